@@ -1,0 +1,1 @@
+#include "ebike/float/numerics.hpp"

@@ -1,0 +1,1 @@
+# Host programs: the simulator command line (simcli/), scenario files (scenario/), and later assistd.

@@ -1,0 +1,33 @@
+# Test suite. One GoogleTest executable per subfolder (fewer links on a 2-core machine);
+# each *_test.cpp covers one header. Shared fakes and scenarios live in support/.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_library(ebike_test_support INTERFACE)
+target_include_directories(ebike_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_compile_definitions(ebike_test_support INTERFACE
+  EBIKE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" EBIKE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+
+function(ebike_test_folder folder)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp
+       ${CMAKE_CURRENT_SOURCE_DIR}/support/*.cpp)
+  if(NOT sources)
+    return()
+  endif()
+  set(target ebike_${folder}_tests)
+  add_executable(${target} ${sources})
+  target_link_libraries(${target} PRIVATE ebike_test_support GTest::gtest_main ${ARGN})
+  ebike_apply_warnings(${target})
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${folder})
+endfunction()
+
+ebike_test_folder(fixed ebike::core_fixed)
+ebike_test_folder(float ebike::core_float)
+ebike_test_folder(sim ebike::core_float)
+ebike_test_folder(laws ebike::core_float ebike::core_fixed)
+ebike_test_folder(equivalence ebike::core_float ebike::core_fixed)
+
+add_subdirectory(compile_fail)
+if(EBIKE_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
