@@ -1,0 +1,12 @@
+# Compiles SRC with CXX into OBJ, then expects CHECK (check_objects.sh) to reject it.
+execute_process(COMMAND ${CXX} -O0 -c ${SRC} -o ${OBJ} ${FLAGS} RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "the bad object ${SRC} did not compile (${rc}): the companion test proves nothing")
+endif()
+execute_process(COMMAND ${CHECK} ${NM} ${OBJ} RESULT_VARIABLE rc OUTPUT_VARIABLE out)
+message(STATUS "${out}")
+if(rc EQUAL 0)
+  message(FATAL_ERROR "check_objects.sh accepted ${SRC}, which it must reject")
+elseif(NOT rc EQUAL 1)
+  message(FATAL_ERROR "check_objects.sh failed to run (${rc})")
+endif()

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Installs every build and test dependency on a fresh Debian 12 machine (as root or with sudo).
+# Usage: scripts/setup-debian.sh [--cross]   (--cross adds the aarch64 cross compiler + qemu-user)
+set -euo pipefail
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+packages=(
+  build-essential cmake ninja-build git pkg-config
+  libeigen3-dev libgtest-dev libgmock-dev libbenchmark-dev libfmt-dev
+  libcli11-dev libtomlplusplus-dev nlohmann-json3-dev libsystemd-dev
+  g++-aarch64-linux-gnu binutils-aarch64-linux-gnu
+)
+export DEBIAN_FRONTEND=noninteractive
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  $SUDO apt-get update -q
+  $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+echo "setup-debian: all dependencies present"
