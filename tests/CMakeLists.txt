@@ -23,9 +23,10 @@ endfunction()
 
 ebike_test_folder(fixed ebike::core_fixed)
 ebike_test_folder(float ebike::core_float)
-ebike_test_folder(sim ebike::core_float)
+ebike_test_folder(sim ebike::core_float ebike::scenario_io)
 ebike_test_folder(laws ebike::core_float ebike::core_fixed)
-ebike_test_folder(equivalence ebike::core_float ebike::core_fixed)
+ebike_test_folder(equivalence ebike::harness ebike::scenario_io)
+ebike_test_folder(scenario ebike::harness ebike::scenario_io)
 
 add_subdirectory(compile_fail)
 if(EBIKE_BUILD_BENCHMARKS)

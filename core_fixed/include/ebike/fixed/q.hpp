@@ -12,6 +12,9 @@
 // - Literals: Q<I, F>{1.25} is consteval: rounded to nearest at compile time, and a literal
 //   out of range is a compile error. No floating point reaches the object code.
 // - Intermediates are 64-bit: a product of two words is exact before it is rounded.
+// - Accuracy (tests/fixed/q_test.cpp, exact 128-bit references, 7 format triples): *, mul<Out>,
+//   /, q_cast<Out> and literals are correctly rounded: max error 0.5 LSB of the result.
+// - Division semantics (x / 0 saturates with the sign of x, 0 / 0 == 0): see divide.hpp.
 #pragma once
 
 #include <compare>
@@ -66,6 +69,56 @@ constexpr std::int32_t rescale(std::int64_t v, int shift) noexcept {
   return static_cast<std::int32_t>(negative ? -r : r);
 }
 
+// Magnitude of the quotient n * 2^shift / d, rounded to nearest (ties up: the caller applies the
+// sign, which makes the rounding ties-away-from-zero) and saturated to kRawMax.
+// Preconditions: n < 2^32, 0 < d < 2^32, -31 <= shift <= 62. Only 64-bit integer operations:
+// the numerator n * 2^shift can need 94 bits, so for shift > 32 the quotient is produced by long
+// division in two steps (each step shifts a remainder < d < 2^32 by <= 32 bits, which fits).
+constexpr std::uint64_t divide_magnitude(std::uint64_t n, int shift, std::uint64_t d) noexcept {
+  const auto raw_max = static_cast<std::uint64_t>(kRawMax);
+  std::uint64_t q = 0;
+  std::uint64_t r = 0;
+  if (shift <= 0) {
+    // d * 2^-shift < 2^63: one exact division.
+    const std::uint64_t dd = d << (-shift);
+    q = n / dd;
+    r = n % dd;
+    if (r >= dd - r) ++q;  // 2r >= dd without overflowing
+    return q > raw_max ? raw_max : q;
+  }
+  const int first = shift < 32 ? shift : 32;
+  const std::uint64_t num = n << first;
+  q = num / d;
+  r = num % d;
+  const int rest = shift - first;  // 0..30
+  if (rest > 0) {
+    if (q > (raw_max >> rest)) return raw_max;  // the truncated quotient already exceeds the range
+    const std::uint64_t rs = r << rest;           // r < 2^32, rest <= 30: fits
+    q = (q << rest) + rs / d;
+    r = rs % d;
+  }
+  if (r >= d - r) ++q;
+  return q > raw_max ? raw_max : q;
+}
+
+// |v| as an unsigned 64-bit value; valid for every int64 including the minimum.
+constexpr std::uint64_t unsigned_magnitude(std::int64_t v) noexcept {
+  return v < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(v) : static_cast<std::uint64_t>(v);
+}
+
+// Signed rounded quotient a * 2^shift / b of two raw words, saturated; b == 0 saturates with the
+// sign of a, and 0 / 0 is 0 (a controller must never trap; see docs/fixed-point.md).
+constexpr std::int32_t divide_raw(std::int32_t a, std::int32_t b, int shift) noexcept {
+  if (b == 0) {
+    if (a == 0) return 0;
+    return a > 0 ? static_cast<std::int32_t>(kRawMax) : static_cast<std::int32_t>(-kRawMax);
+  }
+  const bool negative = (a < 0) != (b < 0);
+  const std::uint64_t q = divide_magnitude(unsigned_magnitude(a), shift, unsigned_magnitude(b));
+  const auto r = static_cast<std::int32_t>(q);  // q <= kRawMax
+  return negative ? -r : r;
+}
+
 template <class T>
 struct IsQ : std::false_type {};
 template <int I, int F>
@@ -115,9 +168,15 @@ class Q {
   friend constexpr Q operator*(Q a, Q b) noexcept {
     return Q(detail::rescale(std::int64_t{a.raw_} * std::int64_t{b.raw_}, FracBits), RawTag{});
   }
+  // Rounded to nearest (ties away from zero), saturated; x / 0 saturates with the sign of x
+  // and 0 / 0 == 0 (the same rules as div<Out> in divide.hpp).
+  friend constexpr Q operator/(Q a, Q b) noexcept {
+    return Q(detail::divide_raw(a.raw_, b.raw_, FracBits), RawTag{});
+  }
   constexpr Q& operator+=(Q o) noexcept { return *this = *this + o; }
   constexpr Q& operator-=(Q o) noexcept { return *this = *this - o; }
   constexpr Q& operator*=(Q o) noexcept { return *this = *this * o; }
+  constexpr Q& operator/=(Q o) noexcept { return *this = *this / o; }
 
   friend constexpr bool operator==(Q a, Q b) noexcept = default;
   friend constexpr auto operator<=>(Q a, Q b) noexcept = default;

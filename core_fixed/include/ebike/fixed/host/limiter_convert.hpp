@@ -1,0 +1,70 @@
+// Host-only conversions for the safety limiter: float parameters → Q parameters (the way a
+// configuration reaches the fixed core) and a fixed LimitedCommand → float (telemetry, tests).
+// Host-only: uses double and the float numerics; nothing in core_fixed/src includes it.
+//
+// Conventions: every field rounds to nearest and saturates (ebike/fixed/host_convert.hpp).
+// A NaN parameter would convert to zero, which the fixed limiter may accept (e.g. a zero fade
+// band), so a non-finite float field maps to a value the fixed limiter rejects (a negative
+// limit, a zero rate): NaN configurations are kBadConfig in both cores.
+#pragma once
+
+#include <cmath>
+
+#include "ebike/fixed/host_convert.hpp"
+#include "ebike/fixed/numerics.hpp"
+#include "ebike/float/numerics.hpp"
+#include "ebike/law/safety.hpp"
+
+namespace ebike::fixed::host {
+
+namespace detail {
+// Non-finite → a negative value: every field's validity check rejects negatives
+// (torque_start_enabled aside, every numeric field must be ≥ 0 or > 0).
+template <QFormat Out>
+Out param_from_double(double value) noexcept {
+  if (!std::isfinite(value)) return -Out::max();
+  return from_double<Out>(value);
+}
+}  // namespace detail
+
+inline law::LimiterParams<Numerics> to_fixed(const law::LimiterParams<flt::Numerics>& p) noexcept {
+  using detail::param_from_double;
+  using T = Numerics::Torque;
+  using W = Numerics::AngularSpeed;
+  using V = Numerics::Speed;
+  using D = Numerics::Duration;
+  using P = Numerics::Power;
+  using L = Numerics::Length;
+  using G = Numerics::Gradient;
+  law::LimiterParams<Numerics> q;
+  q.speed_profile = p.speed_profile;
+  q.fade_band_mps = param_from_double<V>(p.fade_band_mps);
+  q.cadence_threshold_rad_s = param_from_double<W>(p.cadence_threshold_rad_s);
+  q.torque_start_enabled = p.torque_start_enabled;
+  q.start_torque_nm = param_from_double<T>(p.start_torque_nm);
+  q.torque_start_max_speed_mps = param_from_double<V>(p.torque_start_max_speed_mps);
+  q.cutoff_ramp_s = param_from_double<D>(p.cutoff_ramp_s);
+  q.cutoff_distance_m = param_from_double<L>(p.cutoff_distance_m);
+  q.rise_rate_nm_s = param_from_double<T>(p.rise_rate_nm_s);
+  q.fall_rate_nm_s = param_from_double<T>(p.fall_rate_nm_s);
+  q.walk_max_speed_mps = param_from_double<V>(p.walk_max_speed_mps);
+  q.walk_fade_band_mps = param_from_double<V>(p.walk_fade_band_mps);
+  q.walk_max_torque_nm = param_from_double<T>(p.walk_max_torque_nm);
+  q.max_torque_nm = param_from_double<T>(p.max_torque_nm);
+  q.max_power_w = param_from_double<P>(p.max_power_w);
+  q.wheel_radius_m = param_from_double<L>(p.wheel_radius_m);
+  q.max_pedal_torque_nm = param_from_double<T>(p.max_pedal_torque_nm);
+  q.max_cadence_rad_s = param_from_double<W>(p.max_cadence_rad_s);
+  q.max_wheel_speed_mps = param_from_double<V>(p.max_wheel_speed_mps);
+  q.max_dt_s = param_from_double<D>(p.max_dt_s);
+  q.max_command_nm = param_from_double<T>(p.max_command_nm);
+  q.max_estimate_torque_nm = param_from_double<T>(p.max_estimate_torque_nm);
+  q.max_estimate_gradient_rad = param_from_double<G>(p.max_estimate_gradient_rad);
+  return q;
+}
+
+inline law::LimitedCommand<flt::Numerics> to_float(const law::LimitedCommand<Numerics>& c) noexcept {
+  return {c.motor_torque_nm.to_double(), c.faults, c.latched, c.state};
+}
+
+}  // namespace ebike::fixed::host

@@ -1,0 +1,34 @@
+#include "ebike/sim/scenario.hpp"
+
+namespace ebike::sim {
+
+double Piecewise::at(double x) const noexcept {
+  if (points.empty()) return 0.0;
+  if (x <= points.front().x) return points.front().y;
+  std::size_t i = 0;
+  // Advance past every breakpoint at or before x; repeated x values thus act as a step.
+  while (i + 1 < points.size() && points[i + 1].x <= x) ++i;
+  if (i + 1 == points.size()) return points[i].y;
+  const Breakpoint& a = points[i];
+  const Breakpoint& b = points[i + 1];
+  return a.y + (b.y - a.y) * (x - a.x) / (b.x - a.x);
+}
+
+Scenario ho_30s_30cpm_scenario() {
+  Scenario s;
+  s.name = "ho_30s_30cpm";
+  s.bike_preset = "ho_70kg";
+  s.bike = ho_bike(70.0);
+  s.rider = RiderParams{};
+  s.rider.model = RiderModel::RectifiedSine;
+  s.rider.cadence_mode = CadenceMode::Fixed;
+  s.rider.mean_torque_nm = 30.0;
+  s.rider.cadence_rad_s = 30.0 * 2.0 * 3.14159265358979323846 / 60.0;
+  s.rider.initial_crank_angle_rad = 0.0;  // Ho Fig. 8 starts at top dead centre
+  s.duration_s = 30.0;
+  s.dt_s = 1e-3;
+  s.seed = 1;
+  return s;
+}
+
+}  // namespace ebike::sim

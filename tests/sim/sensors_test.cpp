@@ -1,0 +1,194 @@
+#include "ebike/sim/sensors.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+namespace ebike::sim {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+class SensorsTest : public ::testing::Test {};
+
+TEST_F(SensorsTest, HoTorqueSensorQuantisesAndSaturates) {
+  // GIVEN Ho's 0.7–3.3 V / 0–80 N·m sensor on a 12-bit 3.3 V ADC without noise WHEN 0, 40, 80, 120 and −10 N·m are applied THEN counts and readings follow the line, clamped
+  AnalogTorqueSensorParams p = ho_torque_sensor();
+  p.noise_std_v = 0.0;
+  AnalogTorqueSensor s(p, 1);
+  EXPECT_NEAR(s.measure(0.0), 0.0, s.lsb_nm());
+  EXPECT_EQ(s.last_counts(), 869u);  // round(0.7/3.3·4095)
+  const double lsb = s.lsb_nm();
+  EXPECT_NEAR(lsb, 3.3 / 4095.0 / (2.6 / 80.0), 1e-12);
+  EXPECT_NEAR(s.measure(40.0), 40.0, 0.5 * lsb + 1e-12);
+  EXPECT_NEAR(s.measure(80.0), 80.0, 1e-9);
+  EXPECT_EQ(s.last_counts(), 4095u);
+  EXPECT_NEAR(s.measure(120.0), 80.0, 1e-9);  // saturated
+  EXPECT_EQ(s.last_counts(), 4095u);
+  EXPECT_NEAR(s.measure(-10.0), 0.0, 0.5 * lsb);  // no backward torque
+  EXPECT_EQ(s.last_counts(), 869u);
+  // A change smaller than half an LSB does not show.
+  EXPECT_EQ(s.measure(40.0), s.measure(40.0 + 0.2 * lsb));
+}
+
+TEST_F(SensorsTest, NoiseIsDeterministicPerSeed) {
+  // GIVEN two noisy sensors with the same seed and one with another WHEN read 100 times THEN the first two agree and the third differs
+  AnalogTorqueSensor a(ho_torque_sensor(), 42);
+  AnalogTorqueSensor b(ho_torque_sensor(), 42);
+  AnalogTorqueSensor c(ho_torque_sensor(), 43);
+  bool all_same = true;
+  bool any_diff = false;
+  for (int i = 0; i < 100; ++i) {
+    const double va = a.measure(30.0);
+    all_same = all_same && va == b.measure(30.0);
+    any_diff = any_diff || va != c.measure(30.0);
+  }
+  EXPECT_TRUE(all_same);
+  EXPECT_TRUE(any_diff);
+}
+
+TEST_F(SensorsTest, GmmSensorFollowsEq21AndSaturatesAbove85) {
+  // GIVEN Fan's GMM sensor without noise WHEN 50 N·m and 120 N·m are applied THEN 50 N·m reads back and 120 N·m reads 85
+  AnalogTorqueSensorParams p = fan_gmm_sensor();
+  p.noise_std_v = 0.0;
+  AnalogTorqueSensor s(p, 1);
+  EXPECT_NEAR(s.measure(50.0), 50.0, s.lsb_nm());
+  const double volts = -10.0 + 20.0 * s.last_counts() / 65535.0;
+  EXPECT_NEAR(volts, 1.78 + 0.002724 * 50.0, 20.0 / 65535.0);
+  EXPECT_NEAR(s.measure(120.0), 85.0, s.lsb_nm());
+}
+
+TEST_F(SensorsTest, PasCountsDirectionAndCadence) {
+  // GIVEN a 24-pulse quadrature PAS WHEN the crank turns one turn forward at 6 rad/s, then backwards THEN 96 edges, direction +1 then −1, cadence ≈ ±6 rad/s
+  PasSensor pas(24, 0.5, 0.01, 0.0);
+  double angle = 0.01;
+  double t = 0.0;
+  const std::int64_t start = pas.edge_count();
+  const double dt = 1e-3;
+  const int n = static_cast<int>(std::lround(2.0 * kPi / 6.0 / dt));
+  for (int i = 0; i < n; ++i) {
+    angle += 6.0 * dt;
+    t += dt;
+    pas.update(angle, t);
+  }
+  EXPECT_NEAR(static_cast<double>(pas.edge_count() - start), 96.0, 1.0);
+  EXPECT_EQ(pas.direction(), 1);
+  EXPECT_NEAR(pas.cadence_rad_s(), 6.0, 0.06);
+  for (int i = 0; i < 500; ++i) {
+    angle -= 3.0 * dt;
+    t += dt;
+    pas.update(angle, t);
+  }
+  EXPECT_EQ(pas.direction(), -1);
+  EXPECT_NEAR(pas.cadence_rad_s(), -3.0, 0.05);
+}
+
+TEST_F(SensorsTest, PasQuadratureChannelsLeadForward) {
+  // GIVEN a PAS WHEN stepped edge by edge forward THEN A rises before B (A leads) and the phases cycle 00,10,11,01
+  PasSensor pas(12, 0.5, 0.0, 0.0);
+  const double edge = 2.0 * kPi / 48.0;
+  std::vector<int> states;
+  for (int i = 0; i < 4; ++i) {
+    states.push_back((pas.channel_a() ? 2 : 0) + (pas.channel_b() ? 1 : 0));
+    pas.update((i + 1.5) * edge, 0.01 * (i + 1));
+  }
+  EXPECT_EQ(states, (std::vector<int>{0, 2, 3, 1}));
+}
+
+TEST_F(SensorsTest, PasCadenceTimesOut) {
+  // GIVEN a PAS that saw the crank turn WHEN the crank stops for longer than the timeout THEN the cadence is 0
+  PasSensor pas(24, 0.5, 0.0, 0.0);
+  double t = 0.0;
+  double angle = 0.0;
+  for (int i = 0; i < 1000; ++i) pas.update(angle += 5e-3, t += 1e-3);
+  ASSERT_GT(pas.cadence_rad_s(), 4.0);
+  for (int i = 0; i < 100; ++i) pas.update(angle, t += 1e-3);
+  EXPECT_LT(pas.cadence_rad_s(), 5.0);  // decaying as 1/(time since the last edge)
+  for (int i = 0; i < 500; ++i) pas.update(angle, t += 1e-3);
+  EXPECT_EQ(pas.cadence_rad_s(), 0.0);
+}
+
+TEST_F(SensorsTest, HallInterpolationIsBoundedToOneSector) {
+  // GIVEN eq (18) WHEN the speed estimate would carry the angle beyond the next edge THEN it stops at θ_{k−1} ± π/3
+  EXPECT_NEAR(hall_interpolate_rad(1.0, 100.0, 0.001), 1.1, 1e-12);
+  EXPECT_NEAR(hall_interpolate_rad(1.0, 100.0, 1.0), 1.0 + kPi / 3.0, 1e-12);
+  EXPECT_NEAR(hall_interpolate_rad(1.0, -100.0, 1.0), 1.0 - kPi / 3.0, 1e-12);
+  EXPECT_NEAR(hall_interpolate_rad(1.0, 100.0, -1.0), 1.0, 1e-12);
+}
+
+TEST_F(SensorsTest, HallSpeedAndPositionTrackAConstantSpeedWheel) {
+  // GIVEN a 20-pole-pair hub at 15 rad/s WHEN sampled at 1 kHz for 1 s THEN the speed is within 1 % and the angle within one sector of the truth, never ahead of the next edge
+  HallWheelSensor hall(20, 0.35, 0.5, 0.0, 0.0);
+  double worst_gap = 0.0;
+  for (int i = 1; i <= 1000; ++i) {
+    const double t = i * 1e-3;
+    const double wheel = 15.0 * t;
+    hall.update(wheel, t);
+    if (i > 10) {
+      const double truth = std::fmod(20.0 * wheel, 2.0 * kPi);
+      double gap = std::abs(hall.electrical_angle_rad() - truth);
+      gap = std::min(gap, 2.0 * kPi - gap);
+      worst_gap = std::max(worst_gap, gap);
+    }
+  }
+  EXPECT_NEAR(hall.wheel_speed_rad_s(), 15.0, 0.15);
+  EXPECT_NEAR(hall.wheel_speed_mps(), 15.0 * 0.35, 0.06);
+  EXPECT_LE(worst_gap, kPi / 3.0);
+  EXPECT_GE(hall.sector(), 0);
+  EXPECT_LT(hall.sector(), 6);
+}
+
+TEST_F(SensorsTest, HallSpeedTimesOutWhenTheWheelStops) {
+  // GIVEN a Hall sensor that saw motion WHEN the wheel stops for longer than the timeout THEN the speed reads 0
+  HallWheelSensor hall(20, 0.35, 0.2, 0.0, 0.0);
+  double t = 0.0;
+  for (int i = 0; i < 200; ++i) {
+    t += 1e-3;
+    hall.update(5.0 * t, t);
+  }
+  ASSERT_GT(hall.wheel_speed_rad_s(), 4.0);
+  const double stopped = 5.0 * t;
+  for (int i = 0; i < 300; ++i) hall.update(stopped, t += 1e-3);
+  EXPECT_EQ(hall.wheel_speed_rad_s(), 0.0);
+}
+
+TEST_F(SensorsTest, ButterworthHasUnitDcGainAndRollsOff) {
+  // GIVEN a 5 Hz 4th-order Butterworth at 1 kHz WHEN fed a step and a 100 Hz sine THEN it settles to the step and passes < 1e-4 of the sine
+  Butterworth4 f(5.0, 1000.0);
+  EXPECT_NEAR(f.dc_gain(), 1.0, 1e-12);
+  double y = 0.0;
+  for (int i = 0; i < 3000; ++i) y = f.step(1.0);
+  EXPECT_NEAR(y, 1.0, 1e-9);
+  Butterworth4 g(5.0, 1000.0);
+  double peak = 0.0;
+  for (int i = 0; i < 4000; ++i) {
+    const double out = g.step(std::sin(2.0 * kPi * 100.0 * i * 1e-3));
+    if (i > 2000) peak = std::max(peak, std::abs(out));
+  }
+  EXPECT_LT(peak, 1e-4);
+  // At the cut-off the gain is 1/√2.
+  Butterworth4 h(5.0, 1000.0);
+  double pk = 0.0;
+  for (int i = 0; i < 20000; ++i) {
+    const double out = h.step(std::sin(2.0 * kPi * 5.0 * i * 1e-3));
+    if (i > 10000) pk = std::max(pk, std::abs(out));
+  }
+  EXPECT_NEAR(pk, std::sqrt(0.5), 0.01);
+}
+
+TEST_F(SensorsTest, EncoderWithButterworthSmoothsTheQuantisedSpeed) {
+  // GIVEN Fan's 243-ppr encoder at 1 kHz WHEN the wheel turns at 15 rad/s THEN the raw speed jumps by whole counts and the filtered one is within 1 %
+  EncoderWheelSensor enc(243, 0.35, 5.0, 1e-3, 0.0);
+  double raw_max = 0.0;
+  for (int i = 1; i <= 3000; ++i) {
+    enc.update(15.0 * i * 1e-3);
+    raw_max = std::max(raw_max, enc.raw_speed_rad_s());
+  }
+  EXPECT_NEAR(raw_max, 2.0 * kPi / 243.0 / 1e-3, 1e-9);  // one count per tick
+  EXPECT_NEAR(enc.wheel_speed_rad_s(), 15.0, 0.15);
+  EXPECT_NEAR(enc.wheel_speed_mps(), 15.0 * 0.35, 0.06);
+}
+
+}  // namespace
+}  // namespace ebike::sim
