@@ -19,6 +19,12 @@ Scenario ho_30s_30cpm_scenario() {
   s.name = "ho_30s_30cpm";
   s.bike_preset = "ho_70kg";
   s.bike = ho_bike(70.0);
+  // Ho sec. 4.1: "the average pedaling torque transmitted to the wheel is 24.60 Nm" for a
+  // 30 N·m mean, and sec. 4.2's T_M = 1.83 T_pdl (45 / 24.6): the simulation of the paper
+  // used a crank-to-wheel torque ratio of 24.6 / 30 = 0.82, not eq (3)'s 44/14 nor the
+  // chainring/sprocket 14/44 of the preset. Reproducing its tables needs the paper's ratio
+  // (docs/ho-reproduction.md).
+  s.bike.crank_to_wheel_torque_ratio = 24.6 / 30.0;
   s.rider = RiderParams{};
   s.rider.model = RiderModel::RectifiedSine;
   s.rider.cadence_mode = CadenceMode::Fixed;

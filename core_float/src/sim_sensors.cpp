@@ -24,6 +24,39 @@ int positive_mod(std::int64_t value, int m) noexcept {
 }
 }  // namespace
 
+// ---------------------------------------------------------------- noise
+
+std::uint64_t GaussianNoise::next_bits() noexcept {
+  // SplitMix64: a Weyl sequence through a 64-bit finaliser; every seed gives its own stream.
+  state_ += 0x9E3779B97F4A7C15ULL;
+  std::uint64_t z = state_;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+
+double GaussianNoise::next() noexcept {
+  if (has_spare_) {
+    has_spare_ = false;
+    return spare_;
+  }
+  // Polar method: a point uniform in the unit disc (rejection, accepts π/4 of the draws), then
+  // x·sqrt(−2 ln s / s) and y·sqrt(−2 ln s / s) are two independent normals.
+  constexpr double kTwoPowMinus52 = 0x1.0p-52;  // 53-bit uniforms in [−1, 1)
+  double x = 0.0;
+  double y = 0.0;
+  double s = 0.0;
+  do {
+    x = static_cast<double>(next_bits() >> 11) * kTwoPowMinus52 - 1.0;
+    y = static_cast<double>(next_bits() >> 11) * kTwoPowMinus52 - 1.0;
+    s = x * x + y * y;
+  } while (s >= 1.0 || s == 0.0);
+  const double factor = std::sqrt(-2.0 * std::log(s) / s);
+  spare_ = y * factor;
+  has_spare_ = true;
+  return x * factor;
+}
+
 // ---------------------------------------------------------------- analogue torque sensors
 
 AnalogTorqueSensorParams ho_torque_sensor() noexcept { return AnalogTorqueSensorParams{}; }
@@ -47,8 +80,7 @@ AnalogTorqueSensor::AnalogTorqueSensor(const AnalogTorqueSensorParams& params, s
       counts_per_v_(full_scale_counts_ / (params.adc_max_v - params.adc_min_v)),
       v_per_count_((params.adc_max_v - params.adc_min_v) / full_scale_counts_),
       nm_per_v_(1.0 / params.gain_v_per_nm),
-      rng_(seed),
-      noise_(0.0, params.noise_std_v > 0.0 ? params.noise_std_v : 1.0) {}
+      noise_(seed) {}
 
 double AnalogTorqueSensor::lsb_nm() const noexcept {
   return (params_.adc_max_v - params_.adc_min_v) / full_scale_counts_ / params_.gain_v_per_nm;
@@ -58,7 +90,7 @@ double AnalogTorqueSensor::measure(double true_torque_nm) noexcept {
   const AnalogTorqueSensorParams& p = params_;
   const double torque = std::clamp(true_torque_nm, p.torque_min_nm, p.torque_max_nm);
   double volts = p.offset_v + p.gain_v_per_nm * torque;
-  if (p.noise_std_v > 0.0) volts += noise_(rng_);
+  if (p.noise_std_v > 0.0) volts += p.noise_std_v * noise_.next();
   volts = std::clamp(volts, p.adc_min_v, p.adc_max_v);
   // Round to the nearest count (the argument is ≥ 0, so +0.5 and truncation do it).
   counts_ = static_cast<std::uint32_t>((volts - p.adc_min_v) * counts_per_v_ + 0.5);
@@ -69,10 +101,13 @@ double AnalogTorqueSensor::measure(double true_torque_nm) noexcept {
 
 // ---------------------------------------------------------------- PAS
 
-PasSensor::PasSensor(int pulses_per_rev, double timeout_s, double crank_angle_unwrapped_rad, double time_s) noexcept
+PasSensor::PasSensor(int pulses_per_rev, double timeout_s, double crank_angle_unwrapped_rad, double time_s,
+                     double stop_period_factor, double stop_floor_s) noexcept
     : edges_per_rev_(4 * std::max(1, pulses_per_rev)),
       edge_rad_(kTwoPi / static_cast<double>(edges_per_rev_)),
       timeout_s_(timeout_s),
+      stop_period_factor_(stop_period_factor),
+      stop_floor_s_(stop_floor_s),
       count_(floor_index(crank_angle_unwrapped_rad / edge_rad_)),
       last_angle_rad_(crank_angle_unwrapped_rad),
       last_time_s_(time_s),
@@ -103,13 +138,18 @@ void PasSensor::update(double crank_angle_unwrapped_rad, double time_s) noexcept
   last_time_s_ = time_s;
 
   const double since_s = time_s - last_edge_time_s_;
-  if (period_s_ <= 0.0 || since_s > timeout_s_) {
+  if (period_s_ <= 0.0 || since_s > stop_after_s()) {
     cadence_rad_s_ = 0.0;
   } else {
     // No edge for longer than the last period: the crank is at least this slow.
     const double period = std::max(period_s_, since_s);
     cadence_rad_s_ = static_cast<double>(direction_) * edge_rad_ / period;
   }
+}
+
+double PasSensor::stop_after_s() const noexcept {
+  // An overdue edge by more than the factor is a stop; the timeout caps it at low cadence.
+  return std::min(timeout_s_, std::max(stop_period_factor_ * period_s_, stop_floor_s_));
 }
 
 bool PasSensor::channel_a() const noexcept {

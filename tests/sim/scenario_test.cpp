@@ -85,6 +85,7 @@ TEST_F(ScenarioTest, HoFileMatchesTheScenarioBuiltInCode) {
   const Scenario c = ho_30s_30cpm_scenario();
   EXPECT_EQ(f.bike_preset, c.bike_preset);
   EXPECT_EQ(f.bike.total_mass_kg(), c.bike.total_mass_kg());
+  EXPECT_NEAR(f.bike.crank_to_wheel_torque_ratio, c.bike.crank_to_wheel_torque_ratio, 1e-12);
   EXPECT_EQ(f.rider.model, c.rider.model);
   EXPECT_EQ(f.rider.mean_torque_nm, c.rider.mean_torque_nm);
   EXPECT_NEAR(f.rider.cadence_rad_s, c.rider.cadence_rad_s, 1e-12);

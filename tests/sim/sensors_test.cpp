@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -107,6 +108,129 @@ TEST_F(SensorsTest, PasCadenceTimesOut) {
   EXPECT_LT(pas.cadence_rad_s(), 5.0);  // decaying as 1/(time since the last edge)
   for (int i = 0; i < 500; ++i) pas.update(angle, t += 1e-3);
   EXPECT_EQ(pas.cadence_rad_s(), 0.0);
+}
+
+// --- PAS stop detection (sensors.hpp: zero after max(k × period, floor), capped by timeout) ---
+
+constexpr double kRpm = 2.0 * kPi / 60.0;       // rad/s per rpm
+constexpr double kPedallingThresholdRadS = 1.0;  // the limiter's default pedalling threshold
+
+// Drives a 24-pulse PAS at 1 kHz along crank_at(t) for duration_s; returns the lowest cadence
+// reading after the first 0.2 s (the first edges give no period yet).
+template <class CrankAt>
+double lowest_cadence_rad_s(PasSensor& pas, CrankAt crank_at, double duration_s) {
+  double lowest = 1e9;
+  const int ticks = static_cast<int>(std::lround(duration_s / 1e-3));
+  for (int i = 1; i <= ticks; ++i) {
+    const double t = i * 1e-3;
+    pas.update(crank_at(t), t);
+    if (t > 0.2) lowest = std::min(lowest, pas.cadence_rad_s());
+  }
+  return lowest;
+}
+
+TEST_F(SensorsTest, PasStopIsDetectedAfterTwoEdgePeriods) {
+  // GIVEN a 24-pulse PAS at 40, 60 and 90 rpm WHEN the crank stops dead THEN the cadence is zero within 2 edge periods + 1 tick (not before one period), while the old timeout-only rule stayed above 1 rad/s for 65 ms
+  for (const double rpm : {40.0, 60.0, 90.0}) {
+    const double omega = rpm * kRpm;
+    PasSensor pas(24, 0.5, 0.0, 0.0);
+    PasSensor old_rule(24, 0.5, 0.0, 0.0, 1e9, 0.0);  // factor ∞: zero only at the timeout
+    double angle = 0.0;
+    double t = 0.0;
+    for (int i = 0; i < 1000; ++i) {
+      angle += omega * 1e-3;
+      t += 1e-3;
+      pas.update(angle, t);
+      old_rule.update(angle, t);
+    }
+    ASSERT_NEAR(pas.cadence_rad_s(), omega, 0.02 * omega) << rpm;
+    const double period_s = pas.edge_angle_rad() / omega;
+    const double stop_t = t;
+    double zero_after_s = -1.0;
+    double old_below_threshold_after_s = -1.0;
+    double old_zero_after_s = -1.0;
+    for (int i = 0; i < 700; ++i) {
+      t += 1e-3;
+      pas.update(angle, t);
+      old_rule.update(angle, t);
+      if (zero_after_s < 0.0 && pas.cadence_rad_s() == 0.0) zero_after_s = t - stop_t;
+      if (old_below_threshold_after_s < 0.0 && old_rule.cadence_rad_s() <= kPedallingThresholdRadS) {
+        old_below_threshold_after_s = t - stop_t;
+      }
+      if (old_zero_after_s < 0.0 && old_rule.cadence_rad_s() == 0.0) old_zero_after_s = t - stop_t;
+    }
+    EXPECT_GE(zero_after_s, period_s) << rpm;
+    EXPECT_LE(zero_after_s, 2.0 * period_s + 1e-3 + 1e-9) << rpm;
+    // The old rule: 1/t decay below 1 rad/s after one edge angle's worth of time, zero at 0.5 s.
+    EXPECT_NEAR(old_below_threshold_after_s, pas.edge_angle_rad() / kPedallingThresholdRadS, 2e-3) << rpm;
+    EXPECT_NEAR(old_zero_after_s, 0.5, 2e-3) << rpm;
+  }
+}
+
+TEST_F(SensorsTest, PasSlowCrankIsCappedByTimeoutAndFloorHoldsAtHighCadence) {
+  // GIVEN a PAS WHEN the crank turns at 2 rpm (2 periods = 0.98 s) THEN it still reads zero 0.5 s after its last edge; AND WHEN at 200 rpm THEN the 10 ms floor, not 2 periods (6.3 ms), sets the stop
+  PasSensor slow(24, 0.5, 0.0, 0.0);
+  slow.update(slow.edge_angle_rad() * 1.5, 0.1);  // two edges at 2 rpm: set a period
+  slow.update(slow.edge_angle_rad() * 2.5, 0.1 + slow.edge_angle_rad() / (2.0 * kRpm));
+  EXPECT_NEAR(slow.stop_after_s(), 0.5, 1e-12);
+  PasSensor fast(24, 0.5, 0.0, 0.0);
+  const double omega = 200.0 * kRpm;
+  double angle = 0.0;
+  double t = 0.0;
+  for (int i = 0; i < 500; ++i) fast.update(angle += omega * 1e-3, t += 1e-3);
+  EXPECT_NEAR(fast.stop_after_s(), PasSensor::kDefaultStopFloorS, 1e-12);
+  for (int i = 0; i < 10; ++i) fast.update(angle, t += 1e-3);
+  EXPECT_GT(fast.cadence_rad_s(), 0.0);  // within the floor: decaying, not zero
+  for (int i = 0; i < 2; ++i) fast.update(angle, t += 1e-3);
+  EXPECT_EQ(fast.cadence_rad_s(), 0.0);
+}
+
+TEST_F(SensorsTest, PasNoFalseStopWithWithinStrokeCadenceVariation) {
+  // GIVEN a steady rider at 40-90 rpm whose crank speed varies ±30 % within each stroke (twice per turn) WHEN read at 1 kHz for 3 s THEN the cadence never drops to the 1 rad/s pedalling threshold (no false stop) and stays within the stroke's range
+  for (double rpm = 40.0; rpm <= 90.0; rpm += 10.0) {
+    const double omega0 = rpm * kRpm;
+    PasSensor pas(24, 0.5, 0.0, 0.0);
+    double angle = 0.0;
+    double last_t = 0.0;
+    auto crank_at = [&](double t) {
+      // θ' = ω0 (1 + 0.3 sin 2θ), integrated in 20 sub-steps per tick.
+      const double h = (t - last_t) / 20.0;
+      for (int k = 0; k < 20; ++k) angle += omega0 * (1.0 + 0.3 * std::sin(2.0 * angle)) * h;
+      last_t = t;
+      return angle;
+    };
+    const double lowest = lowest_cadence_rad_s(pas, crank_at, 3.0);
+    EXPECT_GT(lowest, kPedallingThresholdRadS) << rpm;
+    EXPECT_GT(lowest, 0.6 * omega0) << rpm;  // the stroke's slowest point is 0.7 ω0
+  }
+}
+
+// Crank angle for edge intervals alternating long/short around the nominal period, as a
+// quadrature sensor with a phase error between its channels produces at a steady cadence.
+struct AlternatingEdges {
+  double edge_rad;
+  double period_s;  // nominal
+  double long_ratio;
+  double operator()(double t) const {
+    const double pair_s = 2.0 * period_s;  // one long + one short interval
+    const double pairs = std::floor(t / pair_s);
+    const double in_pair = t - pairs * pair_s;
+    const double long_s = long_ratio * period_s;
+    const double short_s = (2.0 - long_ratio) * period_s;
+    const double edges = in_pair < long_s ? in_pair / long_s : 1.0 + (in_pair - long_s) / short_s;
+    return (2.0 * pairs + edges + 0.5) * edge_rad;
+  }
+};
+
+TEST_F(SensorsTest, PasFactorTwoToleratesQuadraturePhaseErrorWhereOnePointFiveFalseStops) {
+  // GIVEN edge intervals alternating 1.22 / 0.78 of nominal (20° channel phase error) at 40-90 rpm WHEN read at 1 kHz for 3 s THEN factor 2 never reads zero, factor 1.5 does (so 1.5 is too tight)
+  for (double rpm = 40.0; rpm <= 90.0; rpm += 10.0) {
+    PasSensor k2(24, 0.5, 0.0, 0.0);
+    PasSensor k15(24, 0.5, 0.0, 0.0, 1.5, PasSensor::kDefaultStopFloorS);
+    const AlternatingEdges crank{k2.edge_angle_rad(), k2.edge_angle_rad() / (rpm * kRpm), 1.22};
+    EXPECT_GT(lowest_cadence_rad_s(k2, crank, 3.0), kPedallingThresholdRadS) << rpm;
+    EXPECT_EQ(lowest_cadence_rad_s(k15, crank, 3.0), 0.0) << rpm;
+  }
 }
 
 TEST_F(SensorsTest, HallInterpolationIsBoundedToOneSector) {

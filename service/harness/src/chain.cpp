@@ -74,6 +74,13 @@ ChainConfig default_chain_config() {
   return ChainConfig{flt::default_assist_params(), law::LimiterParams<flt::Numerics>{}};
 }
 
+ChainConfig quantised(const ChainConfig& config) {
+  ChainConfig q = config;
+  q.law_params = fixed::host::to_double(fixed::host::to_fixed(config.law_params));
+  q.limiter_params = fixed::host::to_double(fixed::host::to_fixed(config.limiter_params));
+  return q;
+}
+
 std::vector<std::string_view> law_names() {
   const auto& names = flt::AllLaws::names;
   return {names.begin(), names.end()};

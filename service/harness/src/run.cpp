@@ -60,7 +60,7 @@ EquivalenceReport compare_float_fixed(const sim::Scenario& scenario, std::string
   EquivalenceReport report;
   report.law = law;
   report.tolerance = tolerance;
-  const auto float_chain = make_chain(law, NumericKind::Float, config);
+  const auto float_chain = make_chain(law, NumericKind::Float, quantised(config));
   const auto fixed_chain = make_chain(law, NumericKind::Fixed, config);
   if (!float_chain || !fixed_chain) return report;
   const RunResult reference = run_closed_loop(scenario, *float_chain);

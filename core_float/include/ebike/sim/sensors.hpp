@@ -1,7 +1,7 @@
 // Sensor models: what the controller can measure of the true state.
 //
 // Conventions
-// - Deterministic: every noisy sensor owns a std::mt19937 seeded from the scenario seed; no
+// - Deterministic: every noisy sensor owns a GaussianNoise seeded from the scenario seed; no
 //   global state. Same seed, same inputs → same readings.
 // - Units: SI at the outputs (N·m, rad, rad/s, m/s); raw values (ADC counts, edge counts,
 //   Hall sectors) are kept for tests and for laws that want them.
@@ -13,9 +13,26 @@
 #pragma once
 
 #include <cstdint>
-#include <random>
 
 namespace ebike::sim {
+
+// Standard normal deviates N(0, 1) for the sensor noise: a SplitMix64 sequence turned into
+// pairs of normals by Marsaglia's polar method, the second of each pair kept for the next call.
+// Why not std::normal_distribution over std::mt19937: libstdc++ builds each uniform from two
+// 32-bit draws in long double arithmetic, which made the noise about a third of a simulator
+// tick (perf, release build); this is several times cheaper, and as deterministic per seed.
+// Statistical quality is far beyond what a few-millivolt ADC noise model needs.
+class GaussianNoise {
+ public:
+  explicit GaussianNoise(std::uint64_t seed) noexcept : state_(seed) {}
+  double next() noexcept;
+
+ private:
+  std::uint64_t next_bits() noexcept;
+  std::uint64_t state_;
+  double spare_ = 0.0;
+  bool has_spare_ = false;
+};
 
 // Linear analogue torque sensor behind an ADC: V = offset + gain·clamp(T, min, max) + noise,
 // clamped to the ADC range, quantised, then converted back to N·m with the nominal line.
@@ -47,17 +64,41 @@ class AnalogTorqueSensor {
   double counts_per_v_;
   double v_per_count_;
   double nm_per_v_;
-  std::mt19937 rng_;
-  std::normal_distribution<double> noise_;
+  GaussianNoise noise_;
   std::uint32_t counts_ = 0;
 };
 
 // PAS / crank sensor: two channels in quadrature, pulses_per_rev pulses each → 4·N edges per
-// turn. Cadence from the time between the last two edges in the same direction; it decays
-// as 1/(time since the last edge) when edges stop and drops to 0 after timeout_s.
+// turn. Cadence from the time between the last two edges in the same direction.
+//
+// Stop detection (what the EN 15194 cut-off distance budget depends on, docs/safety.md): the
+// cadence decays as 1/(time since the last edge) once an edge is overdue, and is reported as
+// zero once no edge has arrived for
+//     min(timeout_s, max(stop_period_factor × last edge period, stop_floor_s)).
+// The old rule (1/t decay, zero only after timeout_s = 0.5 s ≈ 3.5 m at 25 km/h) left the
+// reading above the limiter's 1 rad/s pedalling threshold for edge_angle / 1 rad/s = 65 ms
+// after the crank stopped (0.45 m at 25 km/h, most of the 0.5 m cut-off target). The crank
+// tells us much sooner: at 60 rpm with 24 pulses an edge is due every 10.4 ms, so "two
+// periods without an edge" is a stop 21 ms after the crank stopped, the way good firmwares
+// detect it.
+// Why factor 2 and not tighter: consecutive edge intervals of a steadily pedalling rider are
+// not equal. A real quadrature sensor's channel phase and duty-cycle errors make them
+// alternate long/short (a 20° electrical phase error between the channels gives intervals of
+// 1.22 and 0.78 of nominal, a 1.57 ratio), and the crank speed varies within a stroke (dead
+// centres). Both are tested (tests/sim/sensors_test.cpp): factor 2 gives no false stop at
+// 40-90 rpm with ±30 % within-stroke variation, nor with the alternating intervals; 1.5 does
+// false-stop on the latter. The floor keeps a few ticks of margin at very high cadence (and
+// after a single short interval); 10 ms is below 2 periods at every cadence up to 125 rpm,
+// so it does not slow the stop detection in the riding range. timeout_s caps the rule at low
+// cadence (below ≈ 2.5 rpm two periods exceed 0.5 s).
 class PasSensor {
  public:
-  PasSensor(int pulses_per_rev, double timeout_s, double crank_angle_unwrapped_rad, double time_s) noexcept;
+  static constexpr double kDefaultStopPeriodFactor = 2.0;
+  static constexpr double kDefaultStopFloorS = 0.010;
+
+  PasSensor(int pulses_per_rev, double timeout_s, double crank_angle_unwrapped_rad, double time_s,
+            double stop_period_factor = kDefaultStopPeriodFactor,
+            double stop_floor_s = kDefaultStopFloorS) noexcept;
   void update(double crank_angle_unwrapped_rad, double time_s) noexcept;
 
   [[nodiscard]] std::int64_t edge_count() const noexcept { return count_; }
@@ -67,11 +108,15 @@ class PasSensor {
   [[nodiscard]] double angle_rad() const noexcept;     // quantised to one edge, [0, 2π)
   [[nodiscard]] double cadence_rad_s() const noexcept { return cadence_rad_s_; }
   [[nodiscard]] double edge_angle_rad() const noexcept { return edge_rad_; }
+  // The edge-free time after which the cadence is reported zero, for the current period.
+  [[nodiscard]] double stop_after_s() const noexcept;
 
  private:
   int edges_per_rev_;
   double edge_rad_;
   double timeout_s_;
+  double stop_period_factor_;
+  double stop_floor_s_;
   std::int64_t count_;
   double last_angle_rad_;
   double last_time_s_;

@@ -63,6 +63,37 @@ inline law::LimiterParams<Numerics> to_fixed(const law::LimiterParams<flt::Numer
   return q;
 }
 
+// The values the fixed limiter holds, back in doubles: a float limiter built from these
+// computes with exactly the fixed limiter's parameters (the equivalence harness uses this to
+// separate arithmetic error from parameter representation).
+inline law::LimiterParams<flt::Numerics> to_double(const law::LimiterParams<Numerics>& q) noexcept {
+  law::LimiterParams<flt::Numerics> p;
+  p.speed_profile = q.speed_profile;
+  p.fade_band_mps = q.fade_band_mps.to_double();
+  p.cadence_threshold_rad_s = q.cadence_threshold_rad_s.to_double();
+  p.torque_start_enabled = q.torque_start_enabled;
+  p.start_torque_nm = q.start_torque_nm.to_double();
+  p.torque_start_max_speed_mps = q.torque_start_max_speed_mps.to_double();
+  p.cutoff_ramp_s = q.cutoff_ramp_s.to_double();
+  p.cutoff_distance_m = q.cutoff_distance_m.to_double();
+  p.rise_rate_nm_s = q.rise_rate_nm_s.to_double();
+  p.fall_rate_nm_s = q.fall_rate_nm_s.to_double();
+  p.walk_max_speed_mps = q.walk_max_speed_mps.to_double();
+  p.walk_fade_band_mps = q.walk_fade_band_mps.to_double();
+  p.walk_max_torque_nm = q.walk_max_torque_nm.to_double();
+  p.max_torque_nm = q.max_torque_nm.to_double();
+  p.max_power_w = q.max_power_w.to_double();
+  p.wheel_radius_m = q.wheel_radius_m.to_double();
+  p.max_pedal_torque_nm = q.max_pedal_torque_nm.to_double();
+  p.max_cadence_rad_s = q.max_cadence_rad_s.to_double();
+  p.max_wheel_speed_mps = q.max_wheel_speed_mps.to_double();
+  p.max_dt_s = q.max_dt_s.to_double();
+  p.max_command_nm = q.max_command_nm.to_double();
+  p.max_estimate_torque_nm = q.max_estimate_torque_nm.to_double();
+  p.max_estimate_gradient_rad = q.max_estimate_gradient_rad.to_double();
+  return p;
+}
+
 inline law::LimitedCommand<flt::Numerics> to_float(const law::LimitedCommand<Numerics>& c) noexcept {
   return {c.motor_torque_nm.to_double(), c.faults, c.latched, c.state};
 }

@@ -39,6 +39,10 @@ struct ChainConfig {
 // The defaults of both cores.
 [[nodiscard]] ChainConfig default_chain_config();
 
+// The parameters exactly as the fixed core holds them, back in doubles: a float chain built
+// from this computes with the fixed chain's parameters, so the two differ only by arithmetic.
+[[nodiscard]] ChainConfig quantised(const ChainConfig& config);
+
 struct ChainOutput {
   double law_torque_nm = 0.0;    // what the law asked for
   double motor_torque_nm = 0.0;  // what the limiter let through

@@ -1,0 +1,107 @@
+// Float-vs-fixed equivalence of every law + the safety limiter on every shipped scenario.
+//
+// The float chain rides the scenario closed-loop; the fixed chain is fed the same per-tick
+// inputs and every output sample is compared (ebike/harness/run.hpp). Both chains hold the
+// same parameter values (harness::quantised), so the difference is arithmetic only.
+//
+// Tolerances (derivations in docs/laws.md and docs/safety.md; q = Q8_23 LSB = 2^-23 N·m):
+// - law output: the per-law bound of docs/laws.md: 1e-6 N·m for one or two rounded products
+//   (torque, proportional, cadence), 1e-5 N·m for the ratio laws (sppt/dppt/cgpt: one rounded
+//   division scaled by 45 N·m ≈ 26 q, plus the hand-over blend ≤ 1.5e-5 N·m) and emtb (≤ 39 q),
+//   5e-5 N·m for the power laws (Q16_15 power ≈ 8e-5 W divided by ω ≥ 2.86 rad/s), and
+//   1.5e-5 N·m for the constant laws (exact constants; the hand-over blend only).
+// - motor output: the law's bound plus the limiter's: every tick of a slew ramp rounds
+//   rate × dt once (≤ 0.5 q), and a full ramp lasts ≤ 1000 ticks at 50 N·m/s → ≤ 500 q =
+//   6e-5 N·m; the fade and the power cap add ≤ 2e-5 N·m (docs/safety.md): 1e-4 N·m.
+// - the limiter's state (assist / cut-off / walk / brake / latched) must agree on every tick.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "ebike/harness/run.hpp"
+#include "ebike/scenario/load.hpp"
+
+namespace ebike::harness {
+namespace {
+
+constexpr double kLimiterToleranceNm = 1e-4;
+
+double law_tolerance_nm(std::string_view law) {
+  static const std::map<std::string_view, double, std::less<>> table{
+      {"nmt", 1.5e-5},     {"ct", 1.5e-5},      {"walk", 1.5e-5},  {"cadence", 1e-6},
+      {"torque", 1e-6},    {"proportional", 1e-6}, {"emtb", 1e-5}, {"sppt", 1e-5},
+      {"dppt", 1e-5},      {"cgpt", 1e-5},      {"power", 5e-5},   {"hybrid", 5e-5}};
+  const auto it = table.find(law);
+  return it == table.end() ? -1.0 : it->second;
+}
+
+std::vector<std::filesystem::path> scenario_files() {
+  std::vector<std::filesystem::path> files;
+  for (const auto& entry : std::filesystem::directory_iterator(EBIKE_SOURCE_DIR "/core_float/scenarios")) {
+    if (entry.path().extension() == ".toml") files.push_back(entry.path());
+  }
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+struct Case {
+  std::filesystem::path file;
+  std::string law;
+};
+
+std::vector<Case> all_cases() {
+  std::vector<Case> cases;
+  for (const auto& file : scenario_files()) {
+    for (auto law : law_names()) cases.push_back({file, std::string(law)});
+  }
+  return cases;
+}
+
+class EquivalenceTest : public ::testing::TestWithParam<Case> {};
+
+// GIVEN a shipped scenario and a law WHEN the float chain rides it and the fixed chain replays its
+// inputs THEN every law and motor sample agrees within the Q-format bound and the states match.
+TEST_P(EquivalenceTest, FixedMatchesFloatOnEverySample) {
+  const Case& c = GetParam();
+  const auto loaded = scenario::load_scenario_file(c.file);
+  ASSERT_TRUE(loaded.ok()) << loaded.error().to_string();
+  sim::Scenario scenario = loaded.scenario();
+  // A scenario without assist-level events would ride at level 0 (assist off) and compare
+  // nothing but zeros: ride those at level 3.
+  if (scenario.events.assist_level.empty()) scenario.events.assist_level = {{0.0, 3}};
+
+  const double law_tol = law_tolerance_nm(c.law);
+  ASSERT_GT(law_tol, 0.0) << "no tolerance derived for law " << c.law;
+  const Tolerance tolerance{law_tol, law_tol + kLimiterToleranceNm};
+  const ChainConfig config = configure_for(scenario, default_chain_config());
+  const EquivalenceReport report = compare_float_fixed(scenario, c.law, config, tolerance);
+
+  ASSERT_GT(report.samples, 100u);
+  EXPECT_LE(report.law_error.max_abs_nm, tolerance.law_torque_nm)
+      << "law output, worst at tick " << report.law_error.worst_tick << ": float "
+      << report.law_error.float_at_worst_nm << " vs fixed " << report.law_error.fixed_at_worst_nm;
+  EXPECT_LE(report.motor_error.max_abs_nm, tolerance.motor_torque_nm)
+      << "motor output, worst at tick " << report.motor_error.worst_tick << ": float "
+      << report.motor_error.float_at_worst_nm << " vs fixed " << report.motor_error.fixed_at_worst_nm;
+  EXPECT_EQ(report.state_mismatches, 0u);
+  RecordProperty("law_max_abs_nm", ::testing::PrintToString(report.law_error.max_abs_nm));
+  RecordProperty("motor_max_abs_nm", ::testing::PrintToString(report.motor_error.max_abs_nm));
+}
+
+INSTANTIATE_TEST_SUITE_P(AllScenariosAllLaws, EquivalenceTest, ::testing::ValuesIn(all_cases()),
+                         [](const ::testing::TestParamInfo<Case>& param_info) {
+                           return param_info.param.file.stem().string() + "_" + param_info.param.law;
+                         });
+
+// GIVEN the shipped scenarios WHEN counted THEN the harness really has something to compare
+// (an empty directory would make the suite above vacuous).
+TEST(EquivalenceSuiteTest, EveryLawAndScenarioIsCovered) {
+  EXPECT_GE(scenario_files().size(), 7u);
+  EXPECT_EQ(law_names().size(), 12u);
+}
+
+}  // namespace
+}  // namespace ebike::harness
