@@ -1,6 +1,7 @@
 // Simulator throughput at the 1 kHz tick (scenarios built in code, no file I/O).
 //
-// Counters (all rates over the benchmark's wall time):
+// Counters (rates over the benchmark's real, wall-clock time: UseRealTime, so time lost to
+// other processes on a shared machine counts against the simulator — the conservative side):
 //   sim_s_per_wall_s  simulated seconds per wall-clock second (the real-time factor)
 //   x_target          sim_s_per_wall_s / 10,000: the target is >= 1 in Release
 //   ticks_per_s       simulator ticks per wall second
@@ -57,7 +58,7 @@ auto proportional() {
 void BM_SimulatorHo30s(benchmark::State& state) {
   run_scenario(state, ebike::sim::ho_30s_30cpm_scenario(), proportional());
 }
-BENCHMARK(BM_SimulatorHo30s)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SimulatorHo30s)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_SimulatorFanEncoderGmm(benchmark::State& state) {
   ebike::sim::Scenario s = ebike::sim::ho_30s_30cpm_scenario();
@@ -69,7 +70,7 @@ void BM_SimulatorFanEncoderGmm(benchmark::State& state) {
   s.sensors.wheel_speed = ebike::sim::WheelSpeedSensorKind::Encoder;
   run_scenario(state, s, proportional());
 }
-BENCHMARK(BM_SimulatorFanEncoderGmm)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SimulatorFanEncoderGmm)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_SimulatorHo30sChainFloat(benchmark::State& state) {
   const ebike::sim::Scenario s = ebike::sim::ho_30s_30cpm_scenario();
@@ -82,7 +83,7 @@ void BM_SimulatorHo30sChainFloat(benchmark::State& state) {
     };
   });
 }
-BENCHMARK(BM_SimulatorHo30sChainFloat)->Name("BM_SimulatorHo30sChain/float")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SimulatorHo30sChainFloat)->Name("BM_SimulatorHo30sChain/float")->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_SimulatorHo30sChainFixed(benchmark::State& state) {
   const ebike::sim::Scenario s = ebike::sim::ho_30s_30cpm_scenario();
@@ -98,6 +99,6 @@ void BM_SimulatorHo30sChainFixed(benchmark::State& state) {
     };
   });
 }
-BENCHMARK(BM_SimulatorHo30sChainFixed)->Name("BM_SimulatorHo30sChain/fixed")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SimulatorHo30sChainFixed)->Name("BM_SimulatorHo30sChain/fixed")->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

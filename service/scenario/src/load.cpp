@@ -403,8 +403,15 @@ bool read_events(Reader& r, const toml::table& root, sim::Scenario& s) {
     return false;
   }
   e.assist_level.clear();
-  for (std::size_t i = 0; i < raw.size(); ++i) {
-    const toml::node& lvl = *where->as_array()->get(i)->as_array()->get(1);
+  // pairs() has checked every entry is a two-number array; the checks below only keep the
+  // optimiser's null-dereference analysis honest.
+  const toml::array* entries = where != nullptr ? where->as_array() : nullptr;
+  for (std::size_t i = 0; i < raw.size() && entries != nullptr; ++i) {
+    const toml::node* entry = entries->get(i);
+    const toml::array* pair = entry != nullptr ? entry->as_array() : nullptr;
+    const toml::node* level_node = pair != nullptr ? pair->get(1) : nullptr;
+    if (level_node == nullptr) return false;
+    const toml::node& lvl = *level_node;
     const std::string field = index_field("events.assist_level", i);
     if (!lvl.is_integer()) return r.fail(lvl.source(), field, "assist level must be an integer 0..5");
     if (i > 0 && raw[i].first < raw[i - 1].first) return r.fail(lvl.source(), field, "changes must be in time order");
