@@ -161,27 +161,32 @@ TEST_F(SensorsTest, PasStopIsDetectedAfterTwoEdgePeriods) {
     }
     EXPECT_GE(zero_after_s, period_s) << rpm;
     EXPECT_LE(zero_after_s, 2.0 * period_s + 1e-3 + 1e-9) << rpm;
-    // The old rule: 1/t decay below 1 rad/s after one edge angle's worth of time, zero at 0.5 s.
-    EXPECT_NEAR(old_below_threshold_after_s, pas.edge_angle_rad() / kPedallingThresholdRadS, 2e-3) << rpm;
-    EXPECT_NEAR(old_zero_after_s, 0.5, 2e-3) << rpm;
+    // The old rule: 1/t decay below 1 rad/s once one edge angle's worth of time has passed since
+    // the last edge (0 to 1 period before the stop), zero at the 0.5 s timeout.
+    const double old_threshold_s = pas.edge_angle_rad() / kPedallingThresholdRadS;
+    EXPECT_GE(old_below_threshold_after_s, old_threshold_s - period_s) << rpm;
+    EXPECT_LE(old_below_threshold_after_s, old_threshold_s + 1e-3 + 1e-9) << rpm;
+    EXPECT_GE(old_zero_after_s, 0.5 - period_s) << rpm;
+    EXPECT_LE(old_zero_after_s, 0.5 + 1e-3 + 1e-9) << rpm;
+    EXPECT_GT(old_below_threshold_after_s, 2.0 * zero_after_s) << rpm;
   }
 }
 
 TEST_F(SensorsTest, PasSlowCrankIsCappedByTimeoutAndFloorHoldsAtHighCadence) {
-  // GIVEN a PAS WHEN the crank turns at 2 rpm (2 periods = 0.98 s) THEN it still reads zero 0.5 s after its last edge; AND WHEN at 200 rpm THEN the 10 ms floor, not 2 periods (6.3 ms), sets the stop
+  // GIVEN a PAS WHEN the crank turns at 2 rpm (2 periods = 0.63 s) THEN the 0.5 s timeout caps the stop time; AND WHEN at 200 rpm (2 periods = 6.3 ms) THEN the 10 ms floor sets it: still turning 6 ms after the stop, zero after 14 ms
   PasSensor slow(24, 0.5, 0.0, 0.0);
-  slow.update(slow.edge_angle_rad() * 1.5, 0.1);  // two edges at 2 rpm: set a period
-  slow.update(slow.edge_angle_rad() * 2.5, 0.1 + slow.edge_angle_rad() / (2.0 * kRpm));
+  double angle = 0.0;
+  double t = 0.0;
+  for (int i = 0; i < 2000; ++i) slow.update(angle += 2.0 * kRpm * 1e-3, t += 1e-3);
+  ASSERT_GT(slow.cadence_rad_s(), 0.0);
   EXPECT_NEAR(slow.stop_after_s(), 0.5, 1e-12);
   PasSensor fast(24, 0.5, 0.0, 0.0);
   const double omega = 200.0 * kRpm;
-  double angle = 0.0;
-  double t = 0.0;
   for (int i = 0; i < 500; ++i) fast.update(angle += omega * 1e-3, t += 1e-3);
   EXPECT_NEAR(fast.stop_after_s(), PasSensor::kDefaultStopFloorS, 1e-12);
-  for (int i = 0; i < 10; ++i) fast.update(angle, t += 1e-3);
-  EXPECT_GT(fast.cadence_rad_s(), 0.0);  // within the floor: decaying, not zero
-  for (int i = 0; i < 2; ++i) fast.update(angle, t += 1e-3);
+  for (int i = 0; i < 6; ++i) fast.update(angle, t += 1e-3);
+  EXPECT_GT(fast.cadence_rad_s(), 0.0);  // < 10 ms since the last edge: decaying, not zero
+  for (int i = 0; i < 8; ++i) fast.update(angle, t += 1e-3);
   EXPECT_EQ(fast.cadence_rad_s(), 0.0);
 }
 
@@ -218,18 +223,23 @@ struct AlternatingEdges {
     const double long_s = long_ratio * period_s;
     const double short_s = (2.0 - long_ratio) * period_s;
     const double edges = in_pair < long_s ? in_pair / long_s : 1.0 + (in_pair - long_s) / short_s;
-    return (2.0 * pairs + edges + 0.5) * edge_rad;
+    // The PAS edges sit just inside the segment ends, so the intervals between them are the
+    // segment lengths.
+    return (2.0 * pairs + edges + 1e-3) * edge_rad;
   }
 };
 
 TEST_F(SensorsTest, PasFactorTwoToleratesQuadraturePhaseErrorWhereOnePointFiveFalseStops) {
-  // GIVEN edge intervals alternating 1.22 / 0.78 of nominal (20° channel phase error) at 40-90 rpm WHEN read at 1 kHz for 3 s THEN factor 2 never reads zero, factor 1.5 does (so 1.5 is too tight)
+  // GIVEN edge intervals alternating 1.22 / 0.78 of nominal (20° channel phase error) at 40-90 rpm WHEN read at 1 kHz for 3 s THEN factor 2 never reads zero, factor 1.5 does at 40-70 rpm (so 1.5 is too tight)
   for (double rpm = 40.0; rpm <= 90.0; rpm += 10.0) {
     PasSensor k2(24, 0.5, 0.0, 0.0);
     PasSensor k15(24, 0.5, 0.0, 0.0, 1.5, PasSensor::kDefaultStopFloorS);
     const AlternatingEdges crank{k2.edge_angle_rad(), k2.edge_angle_rad() / (rpm * kRpm), 1.22};
     EXPECT_GT(lowest_cadence_rad_s(k2, crank, 3.0), kPedallingThresholdRadS) << rpm;
-    EXPECT_EQ(lowest_cadence_rad_s(k15, crank, 3.0), 0.0) << rpm;
+    // Above 70 rpm 1.5 × the short interval is under the 10 ms floor, which then saves 1.5.
+    if (rpm <= 70.0) {
+      EXPECT_EQ(lowest_cadence_rad_s(k15, crank, 3.0), 0.0) << rpm;
+    }
   }
 }
 

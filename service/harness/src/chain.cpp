@@ -30,6 +30,7 @@ class FloatChain final : public Chain {
     const auto limited = limiter_.step(in, requested);
     return {requested.motor_torque_nm, limited.motor_torque_nm, limited.faults, limited.state};
   }
+  void rider_reset() override { limiter_.rider_reset(); }
   [[nodiscard]] std::string_view law_name() const override { return Law::name; }
   [[nodiscard]] NumericKind numeric() const override { return NumericKind::Float; }
 
@@ -55,6 +56,7 @@ class FixedChain final : public Chain {
     return {fixed::host::to_double(requested).motor_torque_nm, limited.motor_torque_nm,
             limited.faults, limited.state};
   }
+  void rider_reset() override { limiter_.rider_reset(); }
   [[nodiscard]] std::string_view law_name() const override { return Law::name; }
   [[nodiscard]] NumericKind numeric() const override { return NumericKind::Fixed; }
 

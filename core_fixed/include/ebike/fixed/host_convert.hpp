@@ -3,8 +3,9 @@
 // so no floating point reaches the production objects (codegen_checks verifies that).
 //
 // Conventions: from_double rounds to nearest (ties away from zero) and saturates; NaN maps
-// to zero (the caller that cares about NaN checks for it before converting: the limiter's
-// input validation runs on the float side of the boundary).
+// to zero (parameters: configuration validation rejects non-finite values before this).
+// from_measurement is the variant for inputs: NaN maps to +max, which the fixed limiter's
+// plausibility checks reject, so a NaN sensor faults in both cores.
 #pragma once
 
 #include <cmath>
@@ -23,6 +24,17 @@ Out from_double(double value) noexcept {
   if (scaled >= limit) return Out::max();
   if (scaled <= -limit) return Out::min();
   return Out::from_raw(static_cast<std::int64_t>(std::round(scaled)));
+}
+
+// A measurement (sensor reading, estimator output) crossing into the fixed core: like
+// from_double, except that a NaN becomes +max. A Q word cannot say "not a number", and zero
+// is a plausible reading, so a NaN speed would read as standstill and lift the speed limit;
+// a saturated word is out of every plausibility range, so the fixed limiter faults on it as
+// the float limiter faults on the NaN.
+template <QFormat Out>
+Out from_measurement(double value) noexcept {
+  if (std::isnan(value)) return Out::max();
+  return from_double<Out>(value);
 }
 
 template <QFormat Q>

@@ -3,7 +3,8 @@
 // only from host targets that link both cores (tests, simulator, daemon); never from
 // core_fixed/src.
 //
-// Conventions: from_double rounds to nearest and saturates, NaN -> 0 (host_convert.hpp);
+// Conventions: from_double rounds to nearest and saturates, NaN -> 0 for parameters and
+// NaN -> +max for measurements (from_measurement, host_convert.hpp);
 // angles via angle_from_radians (the float laws bin the same counts, laws/common.hpp).
 #pragma once
 
@@ -92,17 +93,18 @@ inline law::AssistParams<flt::Numerics> to_double(const law::AssistParams<Numeri
 inline law::AssistInput<Numerics> to_fixed(const law::AssistInput<flt::Numerics>& in) noexcept {
   using N = Numerics;
   law::AssistInput<N> o{};
-  o.pedal_torque_nm = detail::q<N::Torque>(in.pedal_torque_nm);
+  // Measurements: a NaN saturates (out of range for the limiter) instead of reading as zero.
+  o.pedal_torque_nm = from_measurement<N::Torque>(in.pedal_torque_nm);
   o.crank_angle = angle_from_radians(in.crank_angle);
-  o.cadence_rad_s = detail::q<N::AngularSpeed>(in.cadence_rad_s);
-  o.wheel_speed_mps = detail::q<N::Speed>(in.wheel_speed_mps);
-  o.dt_s = detail::q<N::Duration>(in.dt_s);
+  o.cadence_rad_s = from_measurement<N::AngularSpeed>(in.cadence_rad_s);
+  o.wheel_speed_mps = from_measurement<N::Speed>(in.wheel_speed_mps);
+  o.dt_s = from_measurement<N::Duration>(in.dt_s);
   o.assist_level = in.assist_level;
   o.brake = in.brake;
   o.walk = in.walk;
   o.estimate_valid = in.estimate_valid;
-  o.est_rider_torque_nm = detail::q<N::Torque>(in.est_rider_torque_nm);
-  o.est_gradient_rad = detail::q<N::Gradient>(in.est_gradient_rad);
+  o.est_rider_torque_nm = from_measurement<N::Torque>(in.est_rider_torque_nm);
+  o.est_gradient_rad = from_measurement<N::Gradient>(in.est_gradient_rad);
   return o;
 }
 

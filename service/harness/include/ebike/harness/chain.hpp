@@ -58,6 +58,10 @@ class Chain {
   Chain& operator=(const Chain&) = delete;
 
   virtual ChainOutput step(const law::AssistInput<flt::Numerics>& in) = 0;
+  // The rider's explicit reset (power cycle, long button press): clears a latched hazardous
+  // fault in the limiter (SafetyLimiter::rider_reset(); never kBadConfig). Assist then
+  // restarts from zero, only with pedalling, at the slew rate.
+  virtual void rider_reset() = 0;
   [[nodiscard]] virtual std::string_view law_name() const = 0;
   [[nodiscard]] virtual NumericKind numeric() const = 0;
 };
