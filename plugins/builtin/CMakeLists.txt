@@ -1,0 +1,41 @@
+# Built-in strategy plugins: every law of the cores (float law + fixed twin, through the
+# generic adapter include/ebike/plugin/builtin/law_plugin.hpp) and "noassist", each a MODULE
+# libebike_strategy_<name>.so in ${CMAKE_BINARY_DIR}/plugins, the one directory the daemon and
+# the tests load from.
+set(EBIKE_PLUGIN_OUTPUT_DIR ${CMAKE_BINARY_DIR}/plugins CACHE INTERNAL "where the built-in plugins are built")
+# The same order and names as flt::AllLaws (tests/plugins/builtin_test.cpp checks that every
+# law of the registry has its plugin file).
+set(EBIKE_BUILTIN_LAWS nmt ct sppt dppt cgpt proportional power torque cadence emtb hybrid walk)
+set(EBIKE_BUILTIN_PLUGIN_TARGETS "" CACHE INTERNAL "")
+
+add_library(ebike_builtin_law_adapter INTERFACE)
+target_include_directories(ebike_builtin_law_adapter INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(ebike_builtin_law_adapter INTERFACE
+  ebike::plugin_sdk ebike_pluginhost_abi ebike::core_float ebike::core_fixed)
+
+# A strategy plugin module: hidden visibility, only ebike_plugin_entry exported.
+function(ebike_add_strategy_plugin target output_name)
+  add_library(${target} MODULE ${ARGN})
+  set_target_properties(${target} PROPERTIES
+    PREFIX "lib" OUTPUT_NAME ${output_name}
+    LIBRARY_OUTPUT_DIRECTORY ${EBIKE_PLUGIN_OUTPUT_DIR}
+    CXX_VISIBILITY_PRESET hidden C_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+  target_link_options(${target} PRIVATE
+    -Wl,--version-script=${CMAKE_CURRENT_FUNCTION_LIST_DIR}/exports.map -Wl,--no-undefined)
+  set_property(TARGET ${target} APPEND PROPERTY LINK_DEPENDS ${CMAKE_CURRENT_FUNCTION_LIST_DIR}/exports.map)
+  target_compile_definitions(${target} PRIVATE EBIKE_BUILTIN_VERSION="${PROJECT_VERSION}")
+  ebike_apply_warnings(${target})
+  set(EBIKE_BUILTIN_PLUGIN_TARGETS ${EBIKE_BUILTIN_PLUGIN_TARGETS} ${target} CACHE INTERNAL "")
+endfunction()
+
+foreach(law IN LISTS EBIKE_BUILTIN_LAWS)
+  ebike_add_strategy_plugin(ebike_strategy_${law} ebike_strategy_${law} law_plugin.cpp)
+  target_compile_definitions(ebike_strategy_${law} PRIVATE EBIKE_BUILTIN_LAW="${law}")
+  target_link_libraries(ebike_strategy_${law} PRIVATE ebike_builtin_law_adapter)
+endforeach()
+
+ebike_add_strategy_plugin(ebike_strategy_noassist ebike_strategy_noassist noassist.cpp)
+target_link_libraries(ebike_strategy_noassist PRIVATE ebike::plugin_sdk)
+
+# One target that builds them all (the daemon and the tests depend on it).
+add_custom_target(ebike_builtin_plugins DEPENDS ${EBIKE_BUILTIN_PLUGIN_TARGETS})

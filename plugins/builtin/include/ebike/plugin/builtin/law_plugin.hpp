@@ -1,0 +1,292 @@
+// The generic adapter that turns a law of the cores (a float law and its fixed twin, a
+// fixed::host::LawPair) into a strategy plugin providing both numerics.
+//
+// Conventions
+// - Parameters: the AssistParams fields the law actually reads, as doubles in SI units (name
+//   with the unit, per-level tables as <table>_level1..5), defaults from
+//   flt::default_assist_params(); fields a law does not read keep their defaults. Ranges keep
+//   every value inside its Q format (numerics.hpp) and away from divisions by zero.
+// - The float instance runs the float law on the doubles exactly; the fixed instance converts
+//   them once with fixed::host::to_fixed in create() (management thread: doubles are fine
+//   there) and then runs the fixed law on raw Q words only.
+// - reset/step never allocate or throw (the laws are noexcept; the conversions are copies).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+
+#include "ebike/fixed/host/law_convert.hpp"
+#include "ebike/float/laws/defaults.hpp"
+#include "ebike/plugin/abi.h"
+#include "ebike/plugin/cxx.hpp"
+#include "ebike/pluginhost/abi_convert.hpp"
+
+namespace ebike::builtin {
+
+using Params = law::AssistParams<flt::Numerics>;
+using Table = law::LevelTable<flt::Numerics>;
+
+// One exposed parameter: a scalar field or one level of a per-level table.
+struct ParamSpec {
+  const char* name;
+  const char* description;
+  double min_value;
+  double max_value;
+  double Params::* scalar = nullptr;
+  Table Params::* table = nullptr;
+  std::size_t level = 0;
+
+  [[nodiscard]] constexpr double get(const Params& p) const noexcept {
+    return scalar != nullptr ? p.*scalar : (p.*table)[level];
+  }
+  constexpr void set(Params& p, double v) const noexcept {
+    if (scalar != nullptr) {
+      p.*scalar = v;
+    } else {
+      (p.*table)[level] = v;
+    }
+  }
+};
+
+enum class Id : std::uint8_t {
+  kRatedTorque, kRatedPower, kCtTorque, kPeakFloor, kCgptRef, kStandstill, kProportional,
+  kDrivetrain, kWheelRadius, kPowerMinSpeed, kCadenceThreshold, kBackpedal,
+  kPowerFactor1, kPowerFactor2, kPowerFactor3, kPowerFactor4, kPowerFactor5,
+  kTorqueFactor1, kTorqueFactor2, kTorqueFactor3, kTorqueFactor4, kTorqueFactor5,
+  kCadenceFraction1, kCadenceFraction2, kCadenceFraction3, kCadenceFraction4, kCadenceFraction5,
+  kEmtbSensitivity1, kEmtbSensitivity2, kEmtbSensitivity3, kEmtbSensitivity4, kEmtbSensitivity5,
+  kEmtbMaxGain, kWalkTorque, kHandoverRate, kCount
+};
+
+// Ranges: torques within ±256 N·m (Q8_23) with headroom, durations below 1 s (Q0_31), lengths
+// and speeds bounded away from zero where a law divides by them.
+inline constexpr std::array<ParamSpec, static_cast<std::size_t>(Id::kCount)> kCatalog{{
+    {"rated_torque_nm", "motor rated torque at the wheel: every output is clamped to [0, rated]", 0.0, 200.0,
+     &Params::rated_torque_nm},
+    {"rated_power_w", "cap of the motor power in the power-based modes", 0.0, 2000.0, &Params::rated_power_w},
+    {"ct_torque_nm", "constant torque while pedalling forward (Ho et al. sec. 4.2)", 0.0, 200.0,
+     &Params::ct_torque_nm},
+    {"pedal_peak_floor_nm", "lower bound of the tracked pedal-torque peak (bounds the gain rated/peak)", 1.0,
+     200.0, &Params::pedal_peak_floor_nm},
+    {"cgpt_ref_torque_nm", "reference pedal torque T_ref of CGPT (Ho et al. eq 17)", 0.0, 200.0,
+     &Params::cgpt_ref_torque_nm},
+    {"standstill_timeout_s", "crank still this long = a new start (DPPT quarter turn without assist)", 0.01,
+     0.99, &Params::standstill_timeout_s},
+    {"proportional_ratio", "motor torque per rider torque at the wheel (1 = 1:1)", 0.0, 10.0,
+     &Params::proportional_ratio},
+    {"drivetrain_ratio", "wheel torque per crank torque of the rider", 0.1, 10.0, &Params::drivetrain_ratio},
+    {"wheel_radius_m", "wheel radius (wheel angular speed = speed / radius)", 0.1, 1.0, &Params::wheel_radius_m},
+    {"power_min_speed_mps", "lower bound of the speed used to turn power into torque", 0.1, 10.0,
+     &Params::power_min_speed_mps},
+    {"cadence_threshold_rad_s", "cadence above which the rider pedals forward", 0.0, 20.0,
+     &Params::cadence_threshold_rad_s},
+    {"backpedal_cadence_rad_s", "cadence below minus this = pedalling backwards (no assist)", 0.0, 20.0,
+     &Params::backpedal_cadence_rad_s},
+    {"power_factor_level1", "motor power per rider power, level 1", 0.0, 10.0, nullptr, &Params::power_factor, 1},
+    {"power_factor_level2", "motor power per rider power, level 2", 0.0, 10.0, nullptr, &Params::power_factor, 2},
+    {"power_factor_level3", "motor power per rider power, level 3", 0.0, 10.0, nullptr, &Params::power_factor, 3},
+    {"power_factor_level4", "motor power per rider power, level 4", 0.0, 10.0, nullptr, &Params::power_factor, 4},
+    {"power_factor_level5", "motor power per rider power, level 5", 0.0, 10.0, nullptr, &Params::power_factor, 5},
+    {"torque_factor_level1", "motor torque per rider torque at the wheel, level 1", 0.0, 10.0, nullptr,
+     &Params::torque_factor, 1},
+    {"torque_factor_level2", "motor torque per rider torque at the wheel, level 2", 0.0, 10.0, nullptr,
+     &Params::torque_factor, 2},
+    {"torque_factor_level3", "motor torque per rider torque at the wheel, level 3", 0.0, 10.0, nullptr,
+     &Params::torque_factor, 3},
+    {"torque_factor_level4", "motor torque per rider torque at the wheel, level 4", 0.0, 10.0, nullptr,
+     &Params::torque_factor, 4},
+    {"torque_factor_level5", "motor torque per rider torque at the wheel, level 5", 0.0, 10.0, nullptr,
+     &Params::torque_factor, 5},
+    {"cadence_torque_fraction_level1", "fraction of the rated torque while pedalling, level 1", 0.0, 1.0,
+     nullptr, &Params::cadence_torque_fraction, 1},
+    {"cadence_torque_fraction_level2", "fraction of the rated torque while pedalling, level 2", 0.0, 1.0,
+     nullptr, &Params::cadence_torque_fraction, 2},
+    {"cadence_torque_fraction_level3", "fraction of the rated torque while pedalling, level 3", 0.0, 1.0,
+     nullptr, &Params::cadence_torque_fraction, 3},
+    {"cadence_torque_fraction_level4", "fraction of the rated torque while pedalling, level 4", 0.0, 1.0,
+     nullptr, &Params::cadence_torque_fraction, 4},
+    {"cadence_torque_fraction_level5", "fraction of the rated torque while pedalling, level 5", 0.0, 1.0,
+     nullptr, &Params::cadence_torque_fraction, 5},
+    {"emtb_sensitivity_per_nm_level1", "eMTB gain per N·m of pedal torque, level 1", 0.0, 1.0, nullptr,
+     &Params::emtb_sensitivity_per_nm, 1},
+    {"emtb_sensitivity_per_nm_level2", "eMTB gain per N·m of pedal torque, level 2", 0.0, 1.0, nullptr,
+     &Params::emtb_sensitivity_per_nm, 2},
+    {"emtb_sensitivity_per_nm_level3", "eMTB gain per N·m of pedal torque, level 3", 0.0, 1.0, nullptr,
+     &Params::emtb_sensitivity_per_nm, 3},
+    {"emtb_sensitivity_per_nm_level4", "eMTB gain per N·m of pedal torque, level 4", 0.0, 1.0, nullptr,
+     &Params::emtb_sensitivity_per_nm, 4},
+    {"emtb_sensitivity_per_nm_level5", "eMTB gain per N·m of pedal torque, level 5", 0.0, 1.0, nullptr,
+     &Params::emtb_sensitivity_per_nm, 5},
+    {"emtb_max_gain", "upper bound of the eMTB gain", 0.0, 10.0, &Params::emtb_max_gain},
+    {"walk_torque_nm", "torque while the walk button is held (the limiter caps 6 km/h)", 0.0, 50.0,
+     &Params::walk_torque_nm},
+    {"handover_rate_per_s", "hand-over blend rate: a switch to this law completes in 1/rate s", 0.1, 200.0,
+     &Params::handover_rate_per_s},
+}};
+
+constexpr const ParamSpec& spec(Id id) noexcept { return kCatalog[static_cast<std::size_t>(id)]; }
+
+inline constexpr std::size_t kMaxLawParams = 24;
+
+struct FieldList {
+  std::array<Id, kMaxLawParams> ids{};
+  std::size_t count = 0;
+  bool known = true;
+  constexpr void add(std::initializer_list<Id> more) noexcept {
+    for (Id id : more) ids[count++] = id;
+  }
+  constexpr void add_levels(Id first) noexcept {
+    for (std::size_t l = 0; l < law::kMaxAssistLevel; ++l) {
+      ids[count++] = static_cast<Id>(static_cast<std::size_t>(first) + l);
+    }
+  }
+};
+
+// The fields each law reads (core_float/src/law_*.cpp); every law's output stage reads the
+// rated torque (clamp) and the hand-over rate.
+constexpr FieldList fields_of(std::string_view law) noexcept {
+  FieldList f;
+  f.add({Id::kRatedTorque, Id::kHandoverRate});
+  if (law == "nmt") {
+  } else if (law == "ct") {
+    f.add({Id::kCtTorque, Id::kCadenceThreshold});
+  } else if (law == "sppt") {
+    f.add({Id::kPeakFloor, Id::kBackpedal});
+  } else if (law == "dppt") {
+    f.add({Id::kPeakFloor, Id::kBackpedal, Id::kCadenceThreshold, Id::kStandstill});
+  } else if (law == "cgpt") {
+    f.add({Id::kPeakFloor, Id::kCgptRef, Id::kCadenceThreshold});
+  } else if (law == "proportional") {
+    f.add({Id::kBackpedal, Id::kProportional, Id::kDrivetrain});
+  } else if (law == "power") {
+    f.add({Id::kBackpedal, Id::kRatedPower, Id::kPowerMinSpeed, Id::kWheelRadius});
+    f.add_levels(Id::kPowerFactor1);
+  } else if (law == "torque") {
+    f.add({Id::kBackpedal, Id::kDrivetrain});
+    f.add_levels(Id::kTorqueFactor1);
+  } else if (law == "cadence") {
+    f.add({Id::kCadenceThreshold});
+    f.add_levels(Id::kCadenceFraction1);
+  } else if (law == "emtb") {
+    f.add({Id::kBackpedal, Id::kDrivetrain, Id::kEmtbMaxGain});
+    f.add_levels(Id::kEmtbSensitivity1);
+  } else if (law == "hybrid") {
+    f.add({Id::kBackpedal, Id::kRatedPower, Id::kPowerMinSpeed, Id::kWheelRadius, Id::kDrivetrain});
+    f.add_levels(Id::kPowerFactor1);
+    f.add_levels(Id::kTorqueFactor1);
+  } else if (law == "walk") {
+    f.add({Id::kWalkTorque});
+  } else {
+    f.known = false;
+  }
+  return f;
+}
+
+constexpr const char* description_of(std::string_view law) noexcept {
+  if (law == "nmt") return "Ho et al. sec. 4.1: no motor torque (reference)";
+  if (law == "ct") return "Ho et al. sec. 4.2: constant torque while pedalling forward";
+  if (law == "sppt") return "Ho et al. eq 14: torque proportional to pedal torque over its peak";
+  if (law == "dppt") return "Ho et al. eqs 15-16: SPPT on the pedal torque delayed by 90 degrees of crank";
+  if (law == "cgpt") return "Ho et al. eq 17: torque filling the gap to a reference pedal torque";
+  if (law == "proportional") return "Fan ch. 1: motor torque = ratio x rider torque at the wheel";
+  if (law == "power") return "power assist: motor power = factor[level] x rider power";
+  if (law == "torque") return "torque assist: motor torque = factor[level] x pedal torque";
+  if (law == "cadence") return "cadence PAS: fraction[level] x rated torque while pedalling";
+  if (law == "emtb") return "eMTB: progressive gain = sensitivity[level] x pedal torque";
+  if (law == "hybrid") return "hybrid: the larger of power assist and torque assist";
+  if (law == "walk") return "walk assist: a fixed torque while the walk button is held";
+  return "";
+}
+
+// The index of a law in the cores' registry, AllLaws::size when unknown.
+constexpr std::size_t law_index(std::string_view name) noexcept {
+  for (std::size_t i = 0; i < flt::AllLaws::size; ++i) {
+    if (flt::AllLaws::names[i] == name) return i;
+  }
+  return flt::AllLaws::size;
+}
+
+template <std::size_t I>
+using PairAt = fixed::host::LawPair<flt::AllLaws::at<I>, fixed::AllLaws::at<I>>;
+
+template <class FloatLaw>
+class FloatInstance final : public plugin::Instance {
+ public:
+  explicit FloatInstance(const Params& p) noexcept : law_(p) {}
+  int reset_f64(const ebike_seed_f64& seed) noexcept override {
+    law_.reset(pluginhost::abi::from_c(seed));
+    return plugin::kOk;
+  }
+  int step_f64(const ebike_input_f64& in, ebike_output_f64& out) noexcept override {
+    out = pluginhost::abi::to_c(law_.step(pluginhost::abi::from_c(in)));
+    return plugin::kOk;
+  }
+
+ private:
+  FloatLaw law_;
+};
+
+template <class FixedLaw>
+class FixedInstance final : public plugin::Instance {
+ public:
+  explicit FixedInstance(const law::AssistParams<fixed::Numerics>& p) noexcept : law_(p) {}
+  int reset_q(const ebike_seed_q& seed) noexcept override {
+    law_.reset(pluginhost::abi::from_c(seed));
+    return plugin::kOk;
+  }
+  int step_q(const ebike_input_q& in, ebike_output_q& out) noexcept override {
+    out = pluginhost::abi::to_c(law_.step(pluginhost::abi::from_c(in)));
+    return plugin::kOk;
+  }
+
+ private:
+  FixedLaw law_;
+};
+
+template <class Pair>
+struct LawPlugin {
+  static constexpr FieldList fields = fields_of(Pair::name);
+  static_assert(fields.known, "no parameter list for this law: add it to fields_of()");
+  static_assert(fields.count <= EBIKE_PLUGIN_MAX_PARAMS);
+
+  static constexpr std::array<ebike_param_desc, fields.count> params = [] {
+    constexpr Params defaults = flt::default_assist_params();
+    std::array<ebike_param_desc, fields.count> out{};
+    for (std::size_t i = 0; i < fields.count; ++i) {
+      const ParamSpec& s = spec(fields.ids[i]);
+      out[i] = ebike_param_desc{s.name, s.description, s.min_value, s.max_value, s.get(defaults)};
+    }
+    return out;
+  }();
+
+  // The law's parameters: the defaults with the plugin's parameters set from `values`.
+  static Params to_params(const double* values, std::uint32_t count) {
+    if (count != fields.count || (count > 0 && values == nullptr)) {
+      throw std::invalid_argument("expected " + std::to_string(fields.count) + " parameter values, got " +
+                                  std::to_string(count));
+    }
+    Params p = flt::default_assist_params();
+    for (std::size_t i = 0; i < fields.count; ++i) spec(fields.ids[i]).set(p, values[i]);
+    return p;
+  }
+
+  static std::unique_ptr<plugin::Instance> make(std::uint32_t numeric, const double* values, std::uint32_t count) {
+    const Params p = to_params(values, count);
+    if (numeric == EBIKE_NUMERIC_FLOAT) return std::make_unique<FloatInstance<typename Pair::float_law>>(p);
+    if (numeric == EBIKE_NUMERIC_FIXED) {
+      return std::make_unique<FixedInstance<typename Pair::fixed_law>>(fixed::host::to_fixed(p));
+    }
+    throw std::invalid_argument("unknown numeric " + std::to_string(numeric));
+  }
+
+  static constexpr ebike_plugin_descriptor descriptor = plugin::make_descriptor<&make>(
+      Pair::name.data(), EBIKE_BUILTIN_VERSION, description_of(Pair::name), EBIKE_NUMERIC_FLOAT | EBIKE_NUMERIC_FIXED,
+      params.data(), static_cast<std::uint32_t>(fields.count));
+};
+
+}  // namespace ebike::builtin

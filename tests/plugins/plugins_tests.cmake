@@ -1,0 +1,66 @@
+# Extra wiring of ebike_plugins_tests (created by tests/CMakeLists.txt from tests/plugins/*_test.cpp):
+# the deliberately bad test plugins, the paths the tests use, and build dependencies on every
+# plugin and the checker. Included at the end of the top-level directory
+# (included from tests/CMakeLists.txt), when the test target exists.
+if(NOT TARGET ebike_plugins_tests)
+  return()
+endif()
+
+set(EBIKE_BAD_PLUGIN_DIR ${CMAKE_BINARY_DIR}/tests/bad_plugins)
+set(bad_src ${PROJECT_SOURCE_DIR}/tests/plugins/bad)
+
+# The C subset of cmake/EbikeWarnings.cmake (the C++-only options are errors for a C compiler).
+function(ebike_plugin_test_c_warnings target)
+  target_compile_options(${target} PRIVATE
+    -Wall -Wextra -Wpedantic -Werror -Wconversion -Wsign-conversion -Wdouble-promotion -Wshadow
+    -Wcast-align -Wnull-dereference -Wimplicit-fallthrough -Wformat=2 -Wstrict-prototypes)
+endfunction()
+
+set(bad_targets)
+function(ebike_bad_plugin kind source)
+  set(target ebike_test_plugin_${kind})
+  add_library(${target} MODULE ${source})
+  set_target_properties(${target} PROPERTIES
+    PREFIX "lib" OUTPUT_NAME ${kind} LIBRARY_OUTPUT_DIRECTORY ${EBIKE_BAD_PLUGIN_DIR}
+    C_STANDARD 99 C_VISIBILITY_PRESET hidden CXX_VISIBILITY_PRESET hidden)
+  target_link_libraries(${target} PRIVATE ebike::plugin_sdk)
+  if(source MATCHES "\\.c$")
+    ebike_plugin_test_c_warnings(${target})
+  else()
+    ebike_apply_warnings(${target})
+  endif()
+  if(ARGN)
+    target_compile_definitions(${target} PRIVATE ${ARGN})
+  endif()
+  set(bad_targets ${bad_targets} ${target} PARENT_SCOPE)
+endfunction()
+
+ebike_bad_plugin(good_ratio ${bad_src}/bad_plugin.c)
+ebike_bad_plugin(missing_symbol ${bad_src}/bad_plugin.c BAD_MISSING_SYMBOL)
+ebike_bad_plugin(abi_major2 ${bad_src}/bad_plugin.c BAD_ABI_MAJOR2)
+ebike_bad_plugin(oversized ${bad_src}/bad_plugin.c BAD_OVERSIZED)
+ebike_bad_plugin(undersized ${bad_src}/bad_plugin.c BAD_UNDERSIZED)
+ebike_bad_plugin(no_step_q ${bad_src}/bad_plugin.c BAD_NO_STEP_Q)
+ebike_bad_plugin(no_numerics ${bad_src}/bad_plugin.c BAD_NO_NUMERICS)
+ebike_bad_plugin(too_many_params ${bad_src}/bad_plugin.c BAD_TOO_MANY_PARAMS)
+ebike_bad_plugin(bad_range ${bad_src}/bad_plugin.c BAD_RANGE)
+ebike_bad_plugin(bad_default ${bad_src}/bad_plugin.c BAD_DEFAULT)
+ebike_bad_plugin(dup_param ${bad_src}/bad_plugin.c BAD_DUP_PARAM)
+ebike_bad_plugin(bad_name ${bad_src}/bad_plugin.c "BAD_NAME=\"Bad-Name\"")
+ebike_bad_plugin(dup_a ${bad_src}/bad_plugin.c "BAD_NAME=\"duplicate\"")
+ebike_bad_plugin(dup_b ${bad_src}/bad_plugin.c "BAD_NAME=\"duplicate\"")
+ebike_bad_plugin(fails ${bad_src}/bad_plugin.c BAD_FAILS "BAD_NAME=\"fails\"")
+ebike_bad_plugin(inconsistent ${bad_src}/bad_plugin.c BAD_INCONSISTENT "BAD_NAME=\"inconsistent\"")
+ebike_bad_plugin(throwing ${bad_src}/throwing_plugin.cpp)
+
+add_dependencies(ebike_plugins_tests ${bad_targets} ebike_builtin_plugins)
+if(TARGET ebike-plugin-check)
+  add_dependencies(ebike_plugins_tests ebike-plugin-check)
+  target_link_libraries(ebike_plugins_tests PRIVATE ebike_plugin_check)
+  target_compile_definitions(ebike_plugins_tests PRIVATE EBIKE_PLUGIN_CHECK_EXE="$<TARGET_FILE:ebike-plugin-check>")
+endif()
+target_compile_definitions(ebike_plugins_tests PRIVATE
+  EBIKE_PLUGIN_DIR="${EBIKE_PLUGIN_OUTPUT_DIR}"
+  EBIKE_BAD_PLUGIN_DIR="${EBIKE_BAD_PLUGIN_DIR}"
+  EBIKE_BINARY_DIR="${CMAKE_BINARY_DIR}"
+  EBIKE_CMAKE_COMMAND="${CMAKE_COMMAND}")
