@@ -1,5 +1,7 @@
-# Host programs and their libraries: scenario files, the run harness, the simulator program;
-# later assistd.
-add_subdirectory(scenario)
-add_subdirectory(harness)
-add_subdirectory(simcli)
+# Host programs and their libraries: scenario files, the run harness, the simulator program,
+# the plugin host, the motor-controller link, the daemon and its control client.
+foreach(dir scenario harness simcli pluginhost link control_socket assistd assistctl)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()

@@ -38,8 +38,15 @@ foreach(folder plugins link daemon)
   ebike_test_folder(${folder} ${libs})
 endforeach()
 
+# Extra wiring of the folders whose tests build test plugins or run the programs.
 if(TARGET ebike_plugins_tests)
   include(${CMAKE_CURRENT_SOURCE_DIR}/plugins/plugins_tests.cmake)
+endif()
+if(TARGET ebike_daemon_tests)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/daemon/daemon_tests.cmake)
+  if(TARGET assistctl)
+    add_dependencies(ebike_daemon_tests assistctl)
+  endif()
 endif()
 
 add_subdirectory(compile_fail)

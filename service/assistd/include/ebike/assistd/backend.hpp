@@ -1,0 +1,50 @@
+// What the control loop reads from and writes to each tick: a backend (the built-in simulated
+// bike, a recorded ride, or the motor-controller link of seed 002).
+//
+// Conventions
+// - Units and signs as ebike::law (SI; positive torque forward).
+// - read() and write() run on the control thread once per tick: no allocation, no blocking
+//   (a backend whose I/O could block does it with non-blocking calls and reports stale data),
+//   no logging. open()/close() run on the management thread.
+// - write(0) is always safe; on any backend fault the loop writes zero torque.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace ebike::assistd {
+
+struct BackendFrame {
+  std::uint64_t time_us = 0;     // backend time of the sample
+  double pedal_torque_nm = 0.0;  // crank axle, both legs
+  double crank_angle_rad = 0.0;  // [0, 2π)
+  double cadence_rad_s = 0.0;
+  double wheel_speed_mps = 0.0;
+  bool brake = false;
+  bool walk = false;
+  bool valid = true;             // false: no fresh data this tick (link timeout, end of replay)
+};
+
+struct BackendStatus {
+  bool ok = true;
+  bool finished = false;          // replay reached its end
+  std::uint64_t errors = 0;       // CRC / sequence / I/O errors seen
+  std::string description;        // human-readable, for status (management thread only)
+};
+
+class Backend {
+ public:
+  virtual ~Backend() = default;
+  Backend() = default;
+  Backend(const Backend&) = delete;
+  Backend& operator=(const Backend&) = delete;
+
+  // Control thread, once per tick, in this order: read, then write with this tick's command.
+  virtual void read(BackendFrame& frame) noexcept = 0;
+  virtual void write(double motor_torque_nm) noexcept = 0;
+  // Management thread.
+  [[nodiscard]] virtual BackendStatus status() const = 0;
+  [[nodiscard]] virtual const char* name() const noexcept = 0;
+};
+
+}  // namespace ebike::assistd

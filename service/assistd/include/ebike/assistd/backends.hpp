@@ -1,0 +1,136 @@
+// The built-in backends (sim, replay) and the factory that picks one by name.
+//
+// Conventions
+// - Units and signs as backend.hpp (SI, positive torque forward).
+// - Construction (the factory) runs on the management thread and may allocate, read files and
+//   fail with an error naming the key, file, line and column; read()/write() never allocate.
+// - sim: ebike::sim::Simulator over a scenario (built-in ho_30s_30cpm or a scenario file),
+//   stepped with the loop period inside write(); with loop = true it starts over when the
+//   scenario ends (copy-assigning a pristine simulator built at start-up: no allocation).
+// - replay: a recorded ride (CSV, format in docs/daemon.md), parsed fully at construction.
+//   realtime = true plays it against the monotonic clock (the sample whose time has come);
+//   false plays one row per tick. At the end: loop, or valid = false (zero torque) + finished.
+// - Adding a backend (the motor-controller link): one line in backend_makers() (backends.cpp).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "ebike/assistd/backend.hpp"
+#include "ebike/sim/scenario.hpp"
+#include "ebike/sim/simulator.hpp"
+
+namespace ebike::assistd {
+
+struct SimBackendConfig {
+  std::filesystem::path scenario_file;  // empty: the built-in ho_30s_30cpm ride
+  bool loop = true;                     // start over at the end of the scenario
+  double duration_s = 0.0;              // > 0: overrides the scenario's duration
+};
+
+struct ReplayBackendConfig {
+  std::filesystem::path file;
+  bool realtime = true;
+  bool loop = false;
+};
+
+struct BackendConfig {
+  std::string kind = "sim";
+  std::uint32_t period_us = 1000;  // the loop period (the sim steps with it)
+  SimBackendConfig sim{};
+  ReplayBackendConfig replay{};
+  // Options of backends defined elsewhere ([backend.<kind>] tables other than sim/replay),
+  // values as text; the backend validates its own keys and names them in its errors.
+  std::map<std::string, std::map<std::string, std::string, std::less<>>, std::less<>> options;
+};
+
+// A backend or the reason there is none.
+struct BackendMade {
+  std::unique_ptr<Backend> backend;
+  std::string error;
+};
+
+using BackendMaker = std::function<BackendMade(const BackendConfig&)>;
+
+// Every backend by name ("sim", "replay", …).
+[[nodiscard]] const std::map<std::string, BackendMaker, std::less<>>& backend_makers();
+[[nodiscard]] std::vector<std::string> backend_names();
+[[nodiscard]] BackendMade make_backend(const BackendConfig& config);
+
+// ---------------------------------------------------------------------------------------------
+
+class SimBackend final : public Backend {
+ public:
+  SimBackend(sim::Scenario scenario, bool loop);
+
+  void read(BackendFrame& frame) noexcept override;
+  void write(double motor_torque_nm) noexcept override;
+  [[nodiscard]] BackendStatus status() const override;
+  [[nodiscard]] const char* name() const noexcept override { return "sim"; }
+
+  [[nodiscard]] std::uint64_t laps() const noexcept { return laps_.load(std::memory_order_relaxed); }
+
+ private:
+  sim::Simulator pristine_;
+  sim::Simulator sim_;
+  bool loop_;
+  std::string scenario_name_;
+  std::uint64_t steps_ = 0;
+  std::atomic<std::uint64_t> laps_{0};
+  std::atomic<bool> finished_{false};
+};
+
+// One recorded sample (SI units, as BackendFrame).
+struct ReplaySample {
+  double time_s = 0.0;
+  double pedal_torque_nm = 0.0;
+  double crank_angle_rad = 0.0;
+  double cadence_rad_s = 0.0;
+  double wheel_speed_mps = 0.0;
+  bool brake = false;
+  bool walk = false;
+};
+
+struct ReplayParse {
+  std::vector<ReplaySample> samples;
+  std::string error;  // "file:line:column (name): message" when parsing failed
+};
+
+// Parses a replay CSV. source_name is used in errors in place of a file name.
+[[nodiscard]] ReplayParse parse_replay_csv(std::string_view text, std::string_view source_name);
+[[nodiscard]] ReplayParse load_replay_csv(const std::filesystem::path& file);
+
+class ReplayBackend final : public Backend {
+ public:
+  ReplayBackend(std::vector<ReplaySample> samples, bool realtime, bool loop, std::string source);
+
+  void read(BackendFrame& frame) noexcept override;
+  void write(double motor_torque_nm) noexcept override;
+  [[nodiscard]] BackendStatus status() const override;
+  [[nodiscard]] const char* name() const noexcept override { return "replay"; }
+
+  [[nodiscard]] double last_written_nm() const noexcept { return last_written_nm_.load(std::memory_order_relaxed); }
+
+ private:
+  [[nodiscard]] double lap_duration_s() const noexcept;
+
+  std::vector<ReplaySample> samples_;
+  bool realtime_;
+  bool loop_;
+  std::string source_;
+  std::size_t index_ = 0;
+  std::int64_t start_ns_ = -1;
+  double time_offset_s_ = 0.0;  // added per completed lap so backend time keeps increasing
+  std::atomic<bool> finished_{false};
+  std::atomic<std::uint64_t> rows_played_{0};
+  std::atomic<double> last_written_nm_{0.0};
+};
+
+}  // namespace ebike::assistd

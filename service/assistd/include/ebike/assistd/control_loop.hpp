@@ -1,0 +1,262 @@
+// The control loop: the thin, platform-specific adapter that runs the cores at a fixed rate.
+//
+// One tick: backend.read → input conditioning → (estimator: issue 5) → active strategy →
+// safety limiter → backend.write → deadline monitor → one TelemetryRecord into the ring.
+//
+// Conventions
+// - Threads: the loop owns one thread (start/stop). Everything else in this class is called
+//   from management threads and talks to the loop only through atomics and lock-free
+//   single-slot mailboxes; nothing here blocks the loop and the loop never waits for them.
+// - Tick path: no heap allocation, lock, I/O, logging or exception (tests/daemon proves the
+//   allocation part by counting operator new on the loop thread).
+// - Timing: absolute deadlines on CLOCK_MONOTONIC (clock_nanosleep TIMER_ABSTIME) on a grid
+//   start + k·period. Times are ns (`*_ns`) internally, µs (`*_us`) in configuration.
+// - Overrun: a tick whose work ended after its deadline (the next grid point) — which includes
+//   a wake-up more than one period late. After one, the next deadline is the next grid point
+//   after now (no catch-up burst). After overrun_limit consecutive overruns the loop writes
+//   zero torque at once and latches DaemonFault::kDeadlineFault until reset_fault.
+// - Hot swap: cycle k runs only the old strategy, cycle k+1 only the new one, reset() first
+//   with the last command that reached the motor and the last input. The old instance goes
+//   back through the retired slot and is destroyed by the management thread.
+// - Numerics: float (flt::SafetyLimiter, step_float) or fixed (fixed::host::to_fixed inputs,
+//   fixed::SafetyLimiter, step_fixed). The backend always sees SI doubles.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "ebike/assistd/backend.hpp"
+#include "ebike/assistd/conditioning.hpp"
+#include "ebike/assistd/strategy.hpp"
+#include "ebike/assistd/telemetry.hpp"
+#include "ebike/fixed/safety_limiter.hpp"
+#include "ebike/float/safety_limiter.hpp"
+#include "ebike/law/safety.hpp"
+
+namespace ebike::assistd {
+
+struct LoopConfig {
+  std::uint32_t period_us = 1000;   // 1 kHz
+  Numeric numeric = Numeric::kFixed;
+  std::uint32_t overrun_limit = 3;  // consecutive overruns before the deadline fault
+  bool sched_fifo = true;           // try SCHED_FIFO (warn and run SCHED_OTHER if refused)
+  int rt_priority = 50;             // SCHED_FIFO priority, 1..99
+  bool lock_memory = true;          // try mlockall(MCL_CURRENT | MCL_FUTURE)
+  std::uint8_t assist_level = 2;    // initial level, 0..kMaxAssistLevel
+  std::size_t telemetry_capacity = 16384;  // records, power of two
+  law::LimiterParams<flt::Numerics> limiter{};  // converted to Q formats for the fixed core
+  // Called once on the loop thread before the first tick and once after the last (never on the
+  // tick path). Tests use them to mark the thread; production leaves them empty.
+  std::function<void()> on_thread_start;
+  std::function<void()> on_thread_exit;
+};
+
+// Wake-up latency histogram: 1 µs buckets up to kBuckets µs, plus one overflow bucket.
+// Single writer (the loop), any number of readers; relaxed atomics (a summary may be a tick
+// stale, never torn per counter).
+class LatencyHistogram {
+ public:
+  static constexpr std::size_t kBuckets = 2048;
+
+  struct Summary {
+    std::uint64_t count = 0;
+    std::int64_t p50_ns = 0;  // upper edge of the bucket holding the percentile
+    std::int64_t p99_ns = 0;
+    std::int64_t max_ns = 0;
+    double mean_ns = 0.0;
+  };
+
+  void record(std::int64_t latency_ns) noexcept;
+  [[nodiscard]] Summary summary() const noexcept;
+
+ private:
+  std::array<std::atomic<std::uint64_t>, kBuckets + 1> buckets_{};
+  std::atomic<std::uint64_t> count_{0};
+  std::atomic<std::int64_t> sum_ns_{0};
+  std::atomic<std::int64_t> max_ns_{0};
+};
+
+enum class SwapReason : std::uint8_t { kRequest = 0, kFallback = 1 };
+
+// One strategy change, recorded by the loop at the cycle the new strategy first ran.
+struct SwapEvent {
+  std::uint64_t cycle = 0;        // first cycle of the new strategy
+  std::uint32_t generation = 0;   // its generation
+  SwapReason reason = SwapReason::kRequest;
+  std::int64_t cost_ns = 0;       // time the loop spent on the swap (take + reset + retire)
+};
+
+// Everything status needs, read from the loop's atomics (management thread).
+struct LoopStatus {
+  bool running = false;
+  Numeric numeric = Numeric::kFixed;
+  std::uint32_t period_us = 0;
+  std::uint64_t cycles = 0;
+  std::uint64_t overruns = 0;            // ticks that ended after their deadline
+  std::uint64_t skipped_deadlines = 0;   // grid points dropped when realigning after overruns
+  std::uint32_t consecutive_overruns = 0;
+  std::int64_t max_work_ns = 0;          // longest tick (wake-up to end of work): the loop's own cost
+  std::uint64_t swaps = 0;
+  std::uint64_t last_swap_cycle = 0;
+  std::int64_t last_swap_cost_ns = 0;
+  std::int64_t max_swap_cost_ns = 0;
+  std::uint32_t generation = 0;
+  std::uint64_t strategy_faults = 0;
+  std::uint64_t last_strategy_fault_cycle = 0;
+  bool fallback_active = false;
+  bool deadline_fault = false;
+  std::uint64_t deadline_fault_cycle = 0;
+  std::uint32_t daemon_fault_bits = 0;   // DaemonFault bits of the last tick
+  std::uint32_t limiter_fault_bits = 0;  // law::SafetyFault bits of the last tick
+  bool limiter_latched = false;
+  std::uint8_t limiter_state = 0;        // law::LimiterState
+  std::uint8_t assist_level = 0;
+  double motor_torque_nm = 0.0;          // last torque written to the backend
+  std::uint64_t telemetry_dropped = 0;   // records the ring had no room for
+  std::uint64_t fault_resets = 0;
+  LatencyHistogram::Summary wake_latency{};
+  std::vector<std::string> warnings;     // real-time set-up refused (SCHED_FIFO, mlockall)
+};
+
+class ControlLoop {
+ public:
+  // The fallback (default: noassist) is created by the caller at start-up so that switching
+  // to it on a strategy fault needs nothing from the heap. Both strategies must be of
+  // config.numeric. The backend outlives the loop.
+  ControlLoop(LoopConfig config, Backend& backend, std::unique_ptr<Strategy> initial,
+              std::unique_ptr<Strategy> fallback);
+  ~ControlLoop();  // stops the loop
+  ControlLoop(const ControlLoop&) = delete;
+  ControlLoop& operator=(const ControlLoop&) = delete;
+
+  // Starts the loop thread (real-time set-up is tried here; refusals become warnings()).
+  void start();
+  // Stops at the next tick, writes zero torque, joins. Idempotent.
+  void stop();
+
+  // --- Management side (one management thread at a time; the daemon serialises them) ---
+
+  // Hands a new strategy to the loop; it takes it at its next cycle boundary. Returns the
+  // strategy back (non-null) when the mailbox still holds an earlier one, or when its numeric
+  // is not the loop's.
+  std::unique_ptr<Strategy> offer(std::unique_ptr<Strategy> strategy);
+  [[nodiscard]] bool swap_pending() const noexcept;
+  // Takes back a strategy the loop has not taken yet (nullptr when it already has).
+  std::unique_ptr<Strategy> withdraw() noexcept;
+  // Destroys the instances the loop has handed back (off the loop thread). Returns how many.
+  std::size_t collect_retired();
+  // Pops the swap events recorded since the last call.
+  std::vector<SwapEvent> take_swap_events();
+
+  void set_assist_level(std::uint8_t level) noexcept;
+  // Asks the loop to clear its faults at the next tick (limiter rider_reset, deadline and
+  // strategy fault latches). Returns a ticket; fault_reset_done(ticket) says when it happened.
+  std::uint64_t request_fault_reset() noexcept;
+  [[nodiscard]] bool fault_reset_done(std::uint64_t ticket) const noexcept;
+
+  // The running strategy; valid until the next collect_retired() (which the management thread
+  // serialises with its own reads). Never null once constructed.
+  [[nodiscard]] const Strategy* active_strategy() const noexcept;
+  [[nodiscard]] const Strategy& fallback_strategy() const noexcept { return *fallback_; }
+
+  [[nodiscard]] LoopStatus status() const;
+  [[nodiscard]] std::uint64_t cycles() const noexcept { return cycles_.load(std::memory_order_relaxed); }
+  [[nodiscard]] bool running() const noexcept { return running_.load(std::memory_order_acquire); }
+  [[nodiscard]] const LoopConfig& config() const noexcept { return config_; }
+  // The ring the telemetry hub drains (one consumer).
+  [[nodiscard]] SpscRing<TelemetryRecord>& telemetry() noexcept { return telemetry_; }
+
+  // Test hook: adds this many ns of busy work to every tick (after the write), to force
+  // overruns without a misbehaving strategy. 0 = off. Any thread.
+  void set_extra_tick_work_ns(std::int64_t ns) noexcept { extra_work_ns_.store(ns, std::memory_order_relaxed); }
+
+ private:
+  struct ChainOut {
+    double strategy_torque_nm = 0.0;
+    double motor_torque_nm = 0.0;
+    std::uint32_t limiter_faults = 0;
+    bool latched = false;
+    std::uint8_t state = 0;
+    bool strategy_fault = false;
+  };
+
+  void run() noexcept;
+  void setup_realtime_thread();
+  void tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept;
+  void handle_requests() noexcept;
+  void take_pending() noexcept;
+  void switch_to_fallback() noexcept;
+  bool retire(Strategy* old) noexcept;
+  ChainOut run_float(const law::AssistInput<flt::Numerics>& in, bool step_strategy) noexcept;
+  ChainOut run_fixed(const law::AssistInput<flt::Numerics>& in, bool step_strategy) noexcept;
+  [[nodiscard]] StrategyStatus reset_with_seed(Strategy& strategy, double command_nm) noexcept;
+
+  LoopConfig config_;
+  Backend& backend_;
+  std::unique_ptr<Strategy> fallback_;
+  InputConditioner conditioner_{};
+  flt::SafetyLimiter float_limiter_;
+  fixed::SafetyLimiter fixed_limiter_;
+  std::int64_t period_ns_;
+  double dt_s_;
+  std::vector<std::string> warnings_;
+
+  // Loop-thread state (only the loop touches these while it runs).
+  Strategy* active_ = nullptr;  // owned unless == fallback_.get()
+  Strategy* parked_ = nullptr;  // a faulted strategy waiting for the retired slot
+  law::AssistSeed<flt::Numerics> seed_float_{};
+  law::AssistSeed<fixed::Numerics> seed_fixed_{};
+  std::uint64_t cycle_ = 0;
+  std::uint32_t generation_ = 0;
+  std::uint32_t consecutive_ = 0;
+  bool deadline_fault_ = false;
+  bool strategy_fault_latched_ = false;
+  std::uint64_t reset_seen_ = 0;
+
+  // Mailboxes (lock-free single slots).
+  std::atomic<Strategy*> pending_{nullptr};
+  std::atomic<Strategy*> retired_{nullptr};
+  std::atomic<const Strategy*> active_published_{nullptr};
+  SpscRing<SwapEvent> swap_events_{64};
+  SpscRing<TelemetryRecord> telemetry_;
+
+  // Requests and published state (atomics).
+  std::atomic<bool> stop_{false};
+  std::atomic<bool> running_{false};
+  std::atomic<std::uint8_t> assist_level_;
+  std::atomic<std::uint64_t> reset_requested_{0};
+  std::atomic<std::uint64_t> reset_done_{0};
+  std::atomic<std::int64_t> extra_work_ns_{0};
+  std::atomic<std::uint64_t> cycles_{0};
+  std::atomic<std::uint64_t> overruns_{0};
+  std::atomic<std::uint64_t> skipped_{0};
+  std::atomic<std::uint32_t> consecutive_published_{0};
+  std::atomic<std::int64_t> max_work_ns_{0};
+  std::atomic<std::uint64_t> swaps_{0};
+  std::atomic<std::uint64_t> last_swap_cycle_{0};
+  std::atomic<std::int64_t> last_swap_cost_ns_{0};
+  std::atomic<std::int64_t> max_swap_cost_ns_{0};
+  std::atomic<std::uint32_t> generation_published_{0};
+  std::atomic<std::uint64_t> strategy_faults_{0};
+  std::atomic<std::uint64_t> last_strategy_fault_cycle_{0};
+  std::atomic<bool> fallback_active_{false};
+  std::atomic<bool> deadline_fault_published_{false};
+  std::atomic<std::uint64_t> deadline_fault_cycle_{0};
+  std::atomic<std::uint32_t> daemon_bits_{0};
+  std::atomic<std::uint32_t> limiter_bits_{0};
+  std::atomic<bool> limiter_latched_{false};
+  std::atomic<std::uint8_t> limiter_state_{0};
+  std::atomic<double> motor_torque_nm_{0.0};
+  std::atomic<std::uint64_t> fault_resets_{0};
+  LatencyHistogram latency_{};
+
+  std::thread thread_;
+};
+
+}  // namespace ebike::assistd

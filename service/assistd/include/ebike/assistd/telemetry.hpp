@@ -1,0 +1,91 @@
+// Per-tick telemetry records and the lock-free single-producer/single-consumer ring that
+// carries them off the control thread.
+//
+// Conventions
+// - Producer: the control thread, one push per tick, never blocks: when the ring is full the
+//   record is dropped and the dropped counter incremented.
+// - fault_bits: the limiter's law::SafetyFault bits (bits 0..9 conditions, 16..24 faults) or'ed
+//   with the daemon's own DaemonFault bits (bits 26..31, below), so one word tells the story.
+// - Consumer: one management thread (the telemetry hub), which fans records out to socket
+//   subscribers and the CSV log.
+// - Capacity is a power of two fixed at construction (the buffer is allocated then, never on
+//   the control thread).
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+
+namespace ebike::assistd {
+
+struct TelemetryRecord {
+  std::uint64_t cycle = 0;
+  std::uint64_t time_us = 0;          // monotonic time of the tick's wake-up
+  std::int64_t wake_latency_ns = 0;   // actual wake-up − deadline
+  double pedal_torque_nm = 0.0;
+  double cadence_rad_s = 0.0;
+  double wheel_speed_mps = 0.0;
+  double strategy_torque_nm = 0.0;    // what the strategy asked for
+  double motor_torque_nm = 0.0;       // what the limiter let through
+  std::uint32_t fault_bits = 0;       // law::SafetyFault bits | daemon fault bits
+  std::uint32_t strategy_generation = 0;  // increments at every swap
+  std::uint8_t limiter_state = 0;     // law::LimiterState
+  std::uint8_t assist_level = 0;
+};
+
+// The daemon's fault and condition bits, in the top bits of TelemetryRecord::fault_bits (the
+// limiter's SafetyFault bits stop at 24). Latched ones stay set until reset_fault.
+enum class DaemonFault : std::uint32_t {
+  kNone = 0,
+  kOverrun = 1u << 26,         // this tick's work ended after its deadline (condition)
+  kBackendInvalid = 1u << 27,  // the backend had no fresh data: zero torque (condition)
+  kFallbackActive = 1u << 28,  // running the fallback strategy after a strategy fault (condition)
+  kStrategyFault = 1u << 29,   // a strategy faulted (kFault, NaN, inf, out of range); latched
+  kDeadlineFault = 1u << 30,   // N consecutive overruns: zero torque; latched
+};
+
+constexpr std::uint32_t to_bits(DaemonFault f) noexcept { return static_cast<std::uint32_t>(f); }
+inline constexpr std::uint32_t kDaemonFaultMask = 0xFC000000u;
+
+template <class T>
+class SpscRing {
+ public:
+  explicit SpscRing(std::size_t capacity_pow2)
+      : mask_(capacity_pow2 - 1), buffer_(std::make_unique<T[]>(capacity_pow2)) {}
+
+  // Producer only. False (and dropped() + 1) when full.
+  bool push(const T& value) noexcept {
+    const std::size_t head = head_.load(std::memory_order_relaxed);
+    const std::size_t tail = tail_.load(std::memory_order_acquire);
+    if (head - tail > mask_) {
+      dropped_.fetch_add(1, std::memory_order_relaxed);
+      return false;
+    }
+    buffer_[head & mask_] = value;
+    head_.store(head + 1, std::memory_order_release);
+    return true;
+  }
+
+  // Consumer only.
+  bool pop(T& out) noexcept {
+    const std::size_t tail = tail_.load(std::memory_order_relaxed);
+    const std::size_t head = head_.load(std::memory_order_acquire);
+    if (tail == head) return false;
+    out = buffer_[tail & mask_];
+    tail_.store(tail + 1, std::memory_order_release);
+    return true;
+  }
+
+  [[nodiscard]] std::uint64_t dropped() const noexcept { return dropped_.load(std::memory_order_relaxed); }
+  [[nodiscard]] std::size_t capacity() const noexcept { return mask_ + 1; }
+
+ private:
+  const std::size_t mask_;
+  std::unique_ptr<T[]> buffer_;
+  alignas(64) std::atomic<std::size_t> head_{0};
+  alignas(64) std::atomic<std::size_t> tail_{0};
+  alignas(64) std::atomic<std::uint64_t> dropped_{0};
+};
+
+}  // namespace ebike::assistd

@@ -1,0 +1,325 @@
+#include "ebike/assistd/config.hpp"
+
+#include <toml++/toml.h>
+
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <optional>
+#include <sstream>
+#include <utility>
+#include <vector>
+
+namespace ebike::assistd {
+
+std::string ConfigError::to_string() const {
+  std::ostringstream os;
+  os << file << ':' << line << ':' << column << ": " << (key.empty() ? "<file>" : key) << ": " << message;
+  return os.str();
+}
+
+namespace {
+
+using LimiterParams = law::LimiterParams<flt::Numerics>;
+
+// The limiter's numeric fields by their TOML key (the field names of law::LimiterParams).
+const std::vector<std::pair<std::string_view, double LimiterParams::*>>& limiter_fields() {
+  static const std::vector<std::pair<std::string_view, double LimiterParams::*>> fields = {
+      {"fade_band_mps", &LimiterParams::fade_band_mps},
+      {"cadence_threshold_rad_s", &LimiterParams::cadence_threshold_rad_s},
+      {"start_torque_nm", &LimiterParams::start_torque_nm},
+      {"torque_start_max_speed_mps", &LimiterParams::torque_start_max_speed_mps},
+      {"cutoff_ramp_s", &LimiterParams::cutoff_ramp_s},
+      {"cutoff_distance_m", &LimiterParams::cutoff_distance_m},
+      {"rise_rate_nm_s", &LimiterParams::rise_rate_nm_s},
+      {"fall_rate_nm_s", &LimiterParams::fall_rate_nm_s},
+      {"walk_max_speed_mps", &LimiterParams::walk_max_speed_mps},
+      {"walk_fade_band_mps", &LimiterParams::walk_fade_band_mps},
+      {"walk_max_torque_nm", &LimiterParams::walk_max_torque_nm},
+      {"max_torque_nm", &LimiterParams::max_torque_nm},
+      {"max_power_w", &LimiterParams::max_power_w},
+      {"wheel_radius_m", &LimiterParams::wheel_radius_m},
+      {"max_pedal_torque_nm", &LimiterParams::max_pedal_torque_nm},
+      {"max_cadence_rad_s", &LimiterParams::max_cadence_rad_s},
+      {"max_wheel_speed_mps", &LimiterParams::max_wheel_speed_mps},
+      {"max_dt_s", &LimiterParams::max_dt_s},
+      {"max_command_nm", &LimiterParams::max_command_nm},
+      {"max_estimate_torque_nm", &LimiterParams::max_estimate_torque_nm},
+      {"max_estimate_gradient_rad", &LimiterParams::max_estimate_gradient_rad},
+  };
+  return fields;
+}
+
+class Reader {
+ public:
+  explicit Reader(std::string file) : file_(std::move(file)) {}
+
+  bool fail(const toml::source_region& where, std::string key, std::string message) {
+    if (!error_) error_ = ConfigError{file_, where.begin.line, where.begin.column, std::move(key), std::move(message)};
+    return false;
+  }
+  [[nodiscard]] bool failed() const { return error_.has_value(); }
+  [[nodiscard]] ConfigError error() const { return *error_; }
+
+  // Visits every key of `table`; `on_key` returns false for an unknown key.
+  void keys(const toml::table& table, const std::string& prefix,
+            const std::function<bool(const std::string& key, const std::string& path, const toml::node& node)>& on_key) {
+    for (auto&& [k, v] : table) {
+      if (failed()) return;
+      const std::string key(k.str());
+      const std::string path = prefix.empty() ? key : prefix + "." + key;
+      if (!on_key(key, path, v) && !failed()) fail(k.source(), path, "unknown key");
+    }
+  }
+
+  const toml::table* table(const toml::node& node, const std::string& path) {
+    if (const auto* t = node.as_table()) return t;
+    fail(node.source(), path, "must be a table");
+    return nullptr;
+  }
+
+  bool boolean(const toml::node& node, const std::string& path, bool& out) {
+    if (const auto b = node.value_exact<bool>()) {
+      out = *b;
+      return true;
+    }
+    return fail(node.source(), path, "must be a boolean");
+  }
+
+  bool string(const toml::node& node, const std::string& path, std::string& out) {
+    if (const auto s = node.value_exact<std::string>()) {
+      out = *s;
+      return true;
+    }
+    return fail(node.source(), path, "must be a string");
+  }
+
+  bool path(const toml::node& node, const std::string& key_path, std::filesystem::path& out) {
+    std::string s;
+    if (!string(node, key_path, s)) return false;
+    out = s;
+    return true;
+  }
+
+  // Integers and floats are both numbers here.
+  bool number(const toml::node& node, const std::string& path, double& out, double min_value, double max_value) {
+    std::optional<double> v;
+    if (const auto i = node.value_exact<std::int64_t>()) v = static_cast<double>(*i);
+    if (const auto f = node.value_exact<double>()) v = *f;
+    if (!v) return fail(node.source(), path, "must be a number");
+    if (!std::isfinite(*v) || *v < min_value || *v > max_value) {
+      std::ostringstream os;
+      os << "must be in [" << min_value << ", " << max_value << "], found " << *v;
+      return fail(node.source(), path, os.str());
+    }
+    out = *v;
+    return true;
+  }
+
+  template <class Int>
+  bool integer(const toml::node& node, const std::string& path, Int& out, std::int64_t min_value, std::int64_t max_value) {
+    const auto i = node.value_exact<std::int64_t>();
+    if (!i) return fail(node.source(), path, "must be an integer");
+    if (*i < min_value || *i > max_value) {
+      return fail(node.source(), path,
+                  "must be in [" + std::to_string(min_value) + ", " + std::to_string(max_value) + "], found " +
+                      std::to_string(*i));
+    }
+    out = static_cast<Int>(*i);
+    return true;
+  }
+
+ private:
+  std::string file_;
+  std::optional<ConfigError> error_;
+};
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+void read_daemon(Reader& r, const toml::table& t, DaemonConfig& c) {
+  r.keys(t, "daemon", [&](const std::string& key, const std::string& path, const toml::node& v) {
+    if (key == "plugin_dir") return r.path(v, path, c.plugin_dir), true;
+    if (key == "socket") return r.path(v, path, c.socket), true;
+    if (key == "duration_s") return r.number(v, path, c.duration_s, 0.0, 1e9), true;
+    return false;
+  });
+}
+
+void read_strategy(Reader& r, const toml::table& t, DaemonConfig& c) {
+  r.keys(t, "strategy", [&](const std::string& key, const std::string& path, const toml::node& v) {
+    if (key == "name") return r.string(v, path, c.strategy), true;
+    if (key == "fallback") return r.string(v, path, c.fallback), true;
+    if (key == "numeric") {
+      std::string s;
+      if (r.string(v, path, s)) {
+        const auto n = parse_numeric(s);
+        if (!n) r.fail(v.source(), path, "must be \"float\" or \"fixed\", found \"" + s + "\"");
+        else c.loop.numeric = *n;
+      }
+      return true;
+    }
+    if (key == "assist_level") return r.integer(v, path, c.loop.assist_level, 0, law::kMaxAssistLevel), true;
+    if (key == "params") {
+      if (const auto* params = r.table(v, path)) {
+        r.keys(*params, path, [&](const std::string& name, const std::string& ppath, const toml::node& pv) {
+          double value = 0.0;
+          // Ranges are the plugin's: checked when the instance is created (errors name them).
+          if (r.number(pv, ppath, value, -kInf, kInf)) c.strategy_params[name] = value;
+          return true;
+        });
+      }
+      return true;
+    }
+    return false;
+  });
+}
+
+void read_loop(Reader& r, const toml::table& t, DaemonConfig& c) {
+  r.keys(t, "loop", [&](const std::string& key, const std::string& path, const toml::node& v) {
+    if (key == "period_us") return r.integer(v, path, c.loop.period_us, 100, 50'000), true;
+    if (key == "overrun_limit") return r.integer(v, path, c.loop.overrun_limit, 1, 1000), true;
+    if (key == "sched_fifo") return r.boolean(v, path, c.loop.sched_fifo), true;
+    if (key == "rt_priority") return r.integer(v, path, c.loop.rt_priority, 1, 99), true;
+    if (key == "lock_memory") return r.boolean(v, path, c.loop.lock_memory), true;
+    return false;
+  });
+}
+
+void read_backend(Reader& r, const toml::table& t, DaemonConfig& c) {
+  r.keys(t, "backend", [&](const std::string& key, const std::string& path, const toml::node& v) {
+    if (key == "kind") return r.string(v, path, c.backend.kind), true;
+    if (key == "sim") {
+      if (const auto* s = r.table(v, path)) {
+        r.keys(*s, path, [&](const std::string& k, const std::string& p, const toml::node& n) {
+          if (k == "scenario") return r.path(n, p, c.backend.sim.scenario_file), true;
+          if (k == "loop") return r.boolean(n, p, c.backend.sim.loop), true;
+          if (k == "duration_s") return r.number(n, p, c.backend.sim.duration_s, 0.0, 1e9), true;
+          return false;
+        });
+      }
+      return true;
+    }
+    if (key == "replay") {
+      if (const auto* s = r.table(v, path)) {
+        r.keys(*s, path, [&](const std::string& k, const std::string& p, const toml::node& n) {
+          if (k == "file") return r.path(n, p, c.backend.replay.file), true;
+          if (k == "realtime") return r.boolean(n, p, c.backend.replay.realtime), true;
+          if (k == "loop") return r.boolean(n, p, c.backend.replay.loop), true;
+          return false;
+        });
+      }
+      return true;
+    }
+    // Any other table belongs to a backend registered in backend_makers() (the link): its
+    // values are passed as text and that backend checks its own keys.
+    if (backend_makers().count(key) == 0) return false;
+    if (const auto* s = r.table(v, path)) {
+      auto& options = c.backend.options[key];
+      for (auto&& [k, n] : *s) {
+        std::ostringstream os;
+        if (const auto str = n.value_exact<std::string>()) os << *str;
+        else if (const auto i = n.value_exact<std::int64_t>()) os << *i;
+        else if (const auto f = n.value_exact<double>()) os << *f;
+        else if (const auto b = n.value_exact<bool>()) os << (*b ? "true" : "false");
+        else {
+          r.fail(n.source(), path + "." + std::string(k.str()), "must be a string, number or boolean");
+          return true;
+        }
+        options[std::string(k.str())] = os.str();
+      }
+    }
+    return true;
+  });
+}
+
+void read_telemetry(Reader& r, const toml::table& t, DaemonConfig& c) {
+  r.keys(t, "telemetry", [&](const std::string& key, const std::string& path, const toml::node& v) {
+    if (key == "csv") return r.path(v, path, c.telemetry_csv), true;
+    if (key == "ring_capacity") {
+      if (r.integer(v, path, c.loop.telemetry_capacity, 64, 1 << 24) &&
+          (c.loop.telemetry_capacity & (c.loop.telemetry_capacity - 1)) != 0)
+        r.fail(v.source(), path, "must be a power of two");
+      return true;
+    }
+    if (key == "subscriber_capacity") return r.integer(v, path, c.subscriber_capacity, 1, 1 << 24), true;
+    return false;
+  });
+}
+
+void read_limiter(Reader& r, const toml::table& t, DaemonConfig& c) {
+  r.keys(t, "limiter", [&](const std::string& key, const std::string& path, const toml::node& v) {
+    if (key == "speed_profile") {
+      std::string s;
+      if (r.string(v, path, s)) {
+        if (s == "en15194_25kmh") c.loop.limiter.speed_profile = law::SpeedProfile::kEn15194_25kmh;
+        else if (s == "us_class1_20mph") c.loop.limiter.speed_profile = law::SpeedProfile::kUsClass1_20mph;
+        else if (s == "us_class3_28mph") c.loop.limiter.speed_profile = law::SpeedProfile::kUsClass3_28mph;
+        else r.fail(v.source(), path, "must be \"en15194_25kmh\", \"us_class1_20mph\" or \"us_class3_28mph\"");
+      }
+      return true;
+    }
+    if (key == "torque_start_enabled") return r.boolean(v, path, c.loop.limiter.torque_start_enabled), true;
+    for (const auto& [name, member] : limiter_fields()) {
+      // Ranges: the limiter's own validation (kBadConfig) is the authority; here only the sign.
+      if (key == name) return r.number(v, path, c.loop.limiter.*member, 0.0, 1e6), true;
+    }
+    return false;
+  });
+}
+
+}  // namespace
+
+ConfigResult parse_config(std::string_view toml_text, std::string_view source_name) {
+  toml::table root;
+  try {
+    root = toml::parse(toml_text, source_name);
+  } catch (const toml::parse_error& e) {
+    return ConfigError{std::string(source_name), e.source().begin.line, e.source().begin.column, {},
+                       std::string(e.description())};
+  }
+  DaemonConfig config;
+  Reader r{std::string(source_name)};
+  r.keys(root, "", [&](const std::string& key, const std::string& path, const toml::node& v) {
+    const toml::table* t = nullptr;
+    if (key != "daemon" && key != "strategy" && key != "loop" && key != "backend" && key != "telemetry" &&
+        key != "limiter")
+      return false;
+    t = r.table(v, path);
+    if (t == nullptr) return true;
+    if (key == "daemon") read_daemon(r, *t, config);
+    else if (key == "strategy") read_strategy(r, *t, config);
+    else if (key == "loop") read_loop(r, *t, config);
+    else if (key == "backend") read_backend(r, *t, config);
+    else if (key == "telemetry") read_telemetry(r, *t, config);
+    else read_limiter(r, *t, config);
+    return true;
+  });
+  if (r.failed()) return r.error();
+  return config;
+}
+
+ConfigResult load_config_file(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return ConfigError{path.string(), 0, 0, {}, "cannot open the file"};
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  return parse_config(buffer.str(), path.string());
+}
+
+std::string validate(const DaemonConfig& c) {
+  if (c.loop.period_us < 100 || c.loop.period_us > 50'000) return "loop.period_us: must be in [100, 50000]";
+  if (static_cast<double>(c.loop.period_us) * 1e-6 > c.loop.limiter.max_dt_s)
+    return "loop.period_us: longer than limiter.max_dt_s (the limiter would reject every tick)";
+  if (c.strategy.empty()) return "strategy.name: must not be empty";
+  if (c.fallback.empty()) return "strategy.fallback: must not be empty";
+  if (backend_makers().count(c.backend.kind) == 0) {
+    std::string known;
+    for (const auto& n : backend_names()) known += (known.empty() ? "" : ", ") + n;
+    return "backend.kind: unknown backend \"" + c.backend.kind + "\" (known: " + known + ")";
+  }
+  if (c.backend.kind == "replay" && c.backend.replay.file.empty()) return "backend.replay.file: required for the replay backend";
+  return {};
+}
+
+}  // namespace ebike::assistd
