@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs every build and test dependency on a fresh Debian 12 machine (as root or with sudo).
 # Usage: scripts/setup-debian.sh [--cross]   (--cross adds the aarch64 cross compiler + qemu-user)
+#        scripts/setup-debian.sh --bench     also the optional benchmark tools (scripts/bench-daemon.sh)
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
@@ -10,6 +11,12 @@ packages=(
   libcli11-dev libtomlplusplus-dev nlohmann-json3-dev libsystemd-dev
   g++-aarch64-linux-gnu binutils-aarch64-linux-gnu
 )
+# Optional: only the daemon benchmarks need them (rt-tests: cyclictest, the latency baseline;
+# it pulls in python3, which the benchmark scripts use too).
+bench_packages=(rt-tests python3-minimal)
+for arg in "$@"; do
+  if [ "$arg" = "--bench" ]; then packages+=("${bench_packages[@]}"); fi
+done
 export DEBIAN_FRONTEND=noninteractive
 missing=()
 for p in "${packages[@]}"; do

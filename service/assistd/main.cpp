@@ -3,6 +3,8 @@
 // SIGTERM/SIGINT, a `shutdown` request or --duration-s.
 //
 // Exit codes: 0 clean stop; 2 bad command line or configuration; 1 start-up failure.
+#include <pthread.h>
+
 #include <csignal>
 #include <cstdio>
 #include <memory>
@@ -100,6 +102,17 @@ int main(int argc, char** argv) {
   if (const std::string error = validate(config); !error.empty()) {
     std::fprintf(stderr, "assistd: %s\n", error.c_str());
     return 2;
+  }
+
+  // Every thread of the daemon (loop, telemetry hub, socket server) gets a 512 KiB stack
+  // instead of the 8 MiB default: under mlockall each default stack would be 8 MiB resident
+  // (24 MiB of 38 MiB measured, docs/benchmarks.md). None of them recurses deeply.
+  {
+    pthread_attr_t attr;
+    if (pthread_attr_init(&attr) == 0) {
+      if (pthread_attr_setstacksize(&attr, 512 * 1024) == 0) static_cast<void>(pthread_setattr_default_np(&attr));
+      pthread_attr_destroy(&attr);
+    }
   }
 
   Daemon daemon(config);

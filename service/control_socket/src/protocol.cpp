@@ -68,7 +68,15 @@ bool nesting_within(std::string_view line, std::size_t limit) {
   return true;
 }
 
-std::string in_quotes(std::string_view s) { return "\"" + std::string(s) + "\""; }
+std::string in_quotes(std::string_view s) {
+  // Built with append(): GCC 12 raises a false -Wrestrict on "\"" + std::string at -O3.
+  std::string quoted;
+  quoted.reserve(s.size() + 2);
+  quoted.push_back('"');
+  quoted.append(s);
+  quoted.push_back('"');
+  return quoted;
+}
 
 class FieldError : public std::exception {
  public:
