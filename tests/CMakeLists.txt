@@ -27,6 +27,7 @@ ebike_test_folder(sim ebike::core_float ebike::scenario_io)
 ebike_test_folder(laws ebike::core_float ebike::core_fixed)
 ebike_test_folder(equivalence ebike::harness ebike::scenario_io)
 ebike_test_folder(scenario ebike::harness ebike::scenario_io)
+ebike_test_folder(conditioning ebike::harness ebike::scenario_io)
 # Daemon-side folders: each links what exists (targets appear as the service grows).
 foreach(folder plugins link daemon)
   set(libs)
@@ -37,6 +38,7 @@ foreach(folder plugins link daemon)
   endforeach()
   ebike_test_folder(${folder} ${libs})
 endforeach()
+ebike_test_folder(e2e ${libs})
 
 # Extra wiring of the folders whose tests build test plugins or run the programs.
 if(TARGET ebike_plugins_tests)
@@ -48,6 +50,7 @@ if(TARGET ebike_daemon_tests)
     add_dependencies(ebike_daemon_tests assistctl)
   endif()
 endif()
+include(${CMAKE_CURRENT_SOURCE_DIR}/e2e/e2e_tests.cmake)
 
 add_subdirectory(compile_fail)
 if(EBIKE_BUILD_BENCHMARKS)

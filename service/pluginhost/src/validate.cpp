@@ -15,7 +15,16 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string quoted(const fs::path& p) { return "'" + p.string() + "'"; }
+std::string quoted(const fs::path& p) {
+  // Built with append(): GCC 12 raises a false -Wrestrict on "'" + std::string at -O3.
+  const std::string text = p.string();
+  std::string out;
+  out.reserve(text.size() + 2);
+  out.push_back('\'');
+  out.append(text);
+  out.push_back('\'');
+  return out;
+}
 
 std::string octal_mode(mode_t mode) {
   char buf[16];
@@ -144,12 +153,12 @@ std::string validate_descriptor(const ebike_plugin_descriptor* descriptor, ebike
   if (out.create == nullptr) return "create is NULL, expected a function";
   if (out.destroy == nullptr) return "destroy is NULL, expected a function";
   if ((out.numerics & EBIKE_NUMERIC_FLOAT) != 0) {
-    if (out.reset_f64 == nullptr) return "declares float numerics but reset_f64 is NULL";
-    if (out.step_f64 == nullptr) return "declares float numerics but step_f64 is NULL";
+    if (out.reset_f64 == nullptr) return "declares float numerics but reset_f64 is NULL, expected a function";
+    if (out.step_f64 == nullptr) return "declares float numerics but step_f64 is NULL, expected a function";
   }
   if ((out.numerics & EBIKE_NUMERIC_FIXED) != 0) {
-    if (out.reset_q == nullptr) return "declares fixed numerics but reset_q is NULL";
-    if (out.step_q == nullptr) return "declares fixed numerics but step_q is NULL";
+    if (out.reset_q == nullptr) return "declares fixed numerics but reset_q is NULL, expected a function";
+    if (out.step_q == nullptr) return "declares fixed numerics but step_q is NULL, expected a function";
   }
   if (out.param_count > EBIKE_PLUGIN_MAX_PARAMS) {
     return "param_count " + std::to_string(out.param_count) + ", expected at most " +

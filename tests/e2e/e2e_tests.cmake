@@ -1,0 +1,33 @@
+# Extra wiring of ebike_e2e_tests, included from tests/CMakeLists.txt after the daemon's: the
+# end-to-end tests run the real programs (assistd, and ebike-link-peer for one link test; the other
+# serves the simulated motor controller in-process) and load the built-in plugins, the
+# misbehaving test plugins of tests/daemon and the bad plugins of tests/plugins. Those targets are
+# defined by the other folders' .cmake files; each is used only when it exists, and the test that
+# needs a missing one skips with a message.
+if(NOT TARGET ebike_e2e_tests)
+  return()
+endif()
+if(NOT TARGET assistd)
+  message(WARNING "ebike_e2e_tests: no assistd target, the end-to-end tests will all skip")
+  return()
+endif()
+
+target_compile_definitions(ebike_e2e_tests PRIVATE
+  EBIKE_ASSISTD_PATH="$<TARGET_FILE:assistd>"
+  EBIKE_BUILTIN_PLUGIN_DIR="${CMAKE_BINARY_DIR}/plugins"
+  EBIKE_DAEMON_TEST_PLUGIN_DIR="${CMAKE_BINARY_DIR}/tests/daemon_plugins"
+  EBIKE_BAD_PLUGIN_DIR="${CMAKE_BINARY_DIR}/tests/bad_plugins")
+add_dependencies(ebike_e2e_tests assistd)
+
+foreach(dependency ebike_builtin_plugins
+    ebike_test_strategy_slow ebike_test_strategy_misbehave
+    ebike_test_plugin_abi_major2 ebike_test_plugin_oversized ebike_test_plugin_missing_symbol
+    ebike_test_plugin_undersized ebike_test_plugin_no_step_q ebike_test_plugin_good_ratio)
+  if(TARGET ${dependency})
+    add_dependencies(ebike_e2e_tests ${dependency})
+  endif()
+endforeach()
+if(TARGET ebike-link-peer)
+  target_compile_definitions(ebike_e2e_tests PRIVATE EBIKE_LINK_PEER_PATH="$<TARGET_FILE:ebike-link-peer>")
+  add_dependencies(ebike_e2e_tests ebike-link-peer)
+endif()
