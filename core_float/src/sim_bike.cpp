@@ -4,11 +4,6 @@
 
 namespace ebike::sim {
 
-namespace {
-// Below this speed the bike counts as stopped and the Coulomb forces act as static friction.
-constexpr double kStoppedMps = 1e-9;
-}  // namespace
-
 double BikeParams::equivalent_mass_kg() const noexcept {
   const double rw2 = wheel_radius_m * wheel_radius_m;
   const double rp2 = pedal_wheel_radius_m * pedal_wheel_radius_m;
@@ -164,65 +159,19 @@ double slope_force_n(const BikeParams& p, double slope_rad) noexcept {
 }
 
 Bike::Bike(const BikeParams& params, double initial_speed_mps) noexcept
-    : params_(params), mass_eq_kg_(params.equivalent_mass_kg()), speed_mps_(initial_speed_mps) {}
+    : params_(params),
+      mass_eq_kg_(params.equivalent_mass_kg()),
+      mg_n_(params.total_mass_kg() * params.gravity_mps2),
+      aero_k_(0.5 * params.air_density_kg_m3 * params.drag_coeff * params.frontal_area_m2),
+      viscous_k_((params.rolling_model == RollingModel::StaticDynamic ? params.dynamic_rolling_n_s_m : 0.0) +
+                 params.motor.viscous_friction_nm_s_rad / (params.wheel_radius_m * params.wheel_radius_m)),
+      ho_rolling_c0_(0.0085 + 0.261 / params.tire_pressure_psi),
+      rolling_coeff_(params.rolling_model == RollingModel::ChenTire ? chen_tire_coefficient(params)
+                                                                    : params.static_rolling_coeff),
+      normal_n_(mg_n_ * cos_slope_),
+      slope_n_(mg_n_ * sin_slope_),
+      speed_mps_(initial_speed_mps) {}
 
-void Bike::step(const BikeInputs& in, double dt_s) noexcept {
-  const double v0 = speed_mps_;
-  if (in.slope_rad != slope_cached_rad_) {
-    slope_cached_rad_ = in.slope_rad;
-    cos_slope_ = std::cos(in.slope_rad);
-    sin_slope_ = std::sin(in.slope_rad);
-  }
-  const double mg = params_.total_mass_kg() * params_.gravity_mps2;
-  const double aero = aero_force_n(params_, v0, in.headwind_mps);
-  const double slope = mg * sin_slope_;  // = slope_force_n()
-  const double viscous = viscous_rolling_force_n(params_, v0);
-  // Forces that do not depend on the direction of motion.
-  const double free_n = in.rider_force_n + in.motor_force_n - aero - slope - viscous;
-  // Coulomb forces: rolling and brakes oppose the motion; at rest they hold up to their size.
-  const double rolling = rolling_force_n_normal(params_, v0, mg * cos_slope_);
-  const double coulomb_n = rolling + std::max(0.0, in.brake_force_n);
-  const double roll_share = coulomb_n > 0.0 ? rolling / coulomb_n : 0.0;
-
-  double net_n = 0.0;
-  double coulomb_applied_n = 0.0;  // signed, in the direction of the force
-  if (std::abs(v0) <= kStoppedMps) {
-    if (std::abs(free_n) <= coulomb_n) {
-      coulomb_applied_n = -free_n;  // static friction: stays put, never pushes
-    } else {
-      coulomb_applied_n = -std::copysign(coulomb_n, free_n);
-    }
-  } else {
-    coulomb_applied_n = -std::copysign(coulomb_n, v0);
-  }
-  net_n = free_n + coulomb_applied_n;
-
-  double v1 = v0 + dt_s * net_n / mass_eq_kg_;
-  const bool moving = std::abs(v0) > kStoppedMps;
-  // Friction can bring the bike to rest but not through zero: stop at zero for this tick.
-  if (moving && (v1 > 0.0) != (v0 > 0.0) && std::abs(free_n) <= coulomb_n) v1 = 0.0;
-  if (!moving && std::abs(free_n) <= coulomb_n) v1 = 0.0;
-
-  accel_mps2_ = (v1 - v0) / dt_s;
-  const double v_mid = 0.5 * (v0 + v1);
-  const double ds = v_mid * dt_s;  // semi-implicit position would be v1·dt; the mid-point keeps
-                                   // the work bookkeeping exact and differs by O(dt²)
-  speed_mps_ = v1;
-  distance_m_ += ds;
-
-  loads_.rolling_n = -coulomb_applied_n * roll_share;
-  loads_.brake_n = -coulomb_applied_n * (1.0 - roll_share);
-  loads_.viscous_n = viscous;
-  loads_.aero_n = aero;
-  loads_.slope_n = slope;
-
-  energy_.rider_work_j += in.rider_force_n * ds;
-  energy_.motor_work_j += in.motor_force_n * ds;
-  energy_.rolling_loss_j += loads_.rolling_n * ds;
-  energy_.brake_loss_j += loads_.brake_n * ds;
-  energy_.viscous_loss_j += viscous * ds;
-  energy_.aero_loss_j += aero * ds;
-  energy_.potential_gain_j += slope * ds;
-}
+// Bike::step is inline in bike.hpp (per-tick path).
 
 }  // namespace ebike::sim

@@ -14,6 +14,13 @@ double Piecewise::at(double x) const noexcept {
   return a.y + (b.y - a.y) * (x - a.x) / (b.x - a.x);
 }
 
+bool Piecewise::is_sorted() const noexcept {
+  for (std::size_t i = 1; i < points.size(); ++i) {
+    if (!(points[i - 1].x <= points[i].x)) return false;  // also false on a NaN
+  }
+  return true;
+}
+
 Scenario ho_30s_30cpm_scenario() {
   Scenario s;
   s.name = "ho_30s_30cpm";

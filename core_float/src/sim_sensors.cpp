@@ -6,40 +6,23 @@
 namespace ebike::sim {
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kTwoPi = 2.0 * kPi;
-constexpr double kSectorRad = kPi / 3.0;
-
-std::int64_t floor_index(double value) noexcept { return static_cast<std::int64_t>(std::floor(value)); }
+using sensor_detail::floor_index;
+using sensor_detail::kPi;
+using sensor_detail::kSectorRad;
+using sensor_detail::kTwoPi;
+using sensor_detail::positive_mod;
 
 double wrap(double a) noexcept {
   double r = std::fmod(a, kTwoPi);
   if (r < 0.0) r += kTwoPi;
   return r >= kTwoPi ? 0.0 : r;
 }
-
-int positive_mod(std::int64_t value, int m) noexcept {
-  const std::int64_t r = value % m;
-  return static_cast<int>(r < 0 ? r + m : r);
-}
 }  // namespace
 
 // ---------------------------------------------------------------- noise
 
-std::uint64_t GaussianNoise::next_bits() noexcept {
-  // SplitMix64: a Weyl sequence through a 64-bit finaliser; every seed gives its own stream.
-  state_ += 0x9E3779B97F4A7C15ULL;
-  std::uint64_t z = state_;
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-  return z ^ (z >> 31);
-}
-
-double GaussianNoise::next() noexcept {
-  if (has_spare_) {
-    has_spare_ = false;
-    return spare_;
-  }
+// next_bits() and the spare half of next() are inline in sensors.hpp.
+double GaussianNoise::next_pair() noexcept {
   // Polar method: a point uniform in the unit disc (rejection, accepts π/4 of the draws), then
   // x·sqrt(−2 ln s / s) and y·sqrt(−2 ln s / s) are two independent normals.
   constexpr double kTwoPowMinus52 = 0x1.0p-52;  // 53-bit uniforms in [−1, 1)
@@ -86,18 +69,7 @@ double AnalogTorqueSensor::lsb_nm() const noexcept {
   return (params_.adc_max_v - params_.adc_min_v) / full_scale_counts_ / params_.gain_v_per_nm;
 }
 
-double AnalogTorqueSensor::measure(double true_torque_nm) noexcept {
-  const AnalogTorqueSensorParams& p = params_;
-  const double torque = std::clamp(true_torque_nm, p.torque_min_nm, p.torque_max_nm);
-  double volts = p.offset_v + p.gain_v_per_nm * torque;
-  if (p.noise_std_v > 0.0) volts += p.noise_std_v * noise_.next();
-  volts = std::clamp(volts, p.adc_min_v, p.adc_max_v);
-  // Round to the nearest count (the argument is ≥ 0, so +0.5 and truncation do it).
-  counts_ = static_cast<std::uint32_t>((volts - p.adc_min_v) * counts_per_v_ + 0.5);
-  const double volts_q = p.adc_min_v + static_cast<double>(counts_) * v_per_count_;
-  // The controller converts with the nominal line and clamps to the sensor's range.
-  return std::clamp((volts_q - p.offset_v) * nm_per_v_, p.torque_min_nm, p.torque_max_nm);
-}
+// AnalogTorqueSensor::measure is inline in sensors.hpp.
 
 // ---------------------------------------------------------------- PAS
 
@@ -111,46 +83,10 @@ PasSensor::PasSensor(int pulses_per_rev, double timeout_s, double crank_angle_un
       count_(floor_index(crank_angle_unwrapped_rad / edge_rad_)),
       last_angle_rad_(crank_angle_unwrapped_rad),
       last_time_s_(time_s),
-      last_edge_time_s_(time_s) {}
+      last_edge_time_s_(time_s),
+      angle_rad_(static_cast<double>(positive_mod(count_, edges_per_rev_)) * edge_rad_) {}
 
-void PasSensor::update(double crank_angle_unwrapped_rad, double time_s) noexcept {
-  const std::int64_t new_count = floor_index(crank_angle_unwrapped_rad / edge_rad_);
-  const double dtheta = crank_angle_unwrapped_rad - last_angle_rad_;
-  const double dt = time_s - last_time_s_;
-  if (new_count != count_ && dtheta != 0.0) {
-    const int dir = new_count > count_ ? 1 : -1;
-    const std::int64_t crossed = dir > 0 ? new_count - count_ : count_ - new_count;
-    // The last boundary crossed: going forward it is the new count's lower edge.
-    const double edge_angle = static_cast<double>(dir > 0 ? new_count : new_count + 1) * edge_rad_;
-    const double edge_time = last_time_s_ + (edge_angle - last_angle_rad_) / dtheta * dt;
-    if (crossed >= 2) {
-      period_s_ = edge_rad_ * dt / std::abs(dtheta);
-    } else if (dir == direction_) {
-      period_s_ = edge_time - last_edge_time_s_;
-    } else {
-      period_s_ = 0.0;  // first edge or a reversal: no period yet
-    }
-    direction_ = dir;
-    last_edge_time_s_ = edge_time;
-    count_ = new_count;
-  }
-  last_angle_rad_ = crank_angle_unwrapped_rad;
-  last_time_s_ = time_s;
-
-  const double since_s = time_s - last_edge_time_s_;
-  if (period_s_ <= 0.0 || since_s > stop_after_s()) {
-    cadence_rad_s_ = 0.0;
-  } else {
-    // No edge for longer than the last period: the crank is at least this slow.
-    const double period = std::max(period_s_, since_s);
-    cadence_rad_s_ = static_cast<double>(direction_) * edge_rad_ / period;
-  }
-}
-
-double PasSensor::stop_after_s() const noexcept {
-  // An overdue edge by more than the factor is a stop; the timeout caps it at low cadence.
-  return std::min(timeout_s_, std::max(stop_period_factor_ * period_s_, stop_floor_s_));
-}
+// PasSensor::update, stop_after_s and angle_rad are inline in sensors.hpp.
 
 bool PasSensor::channel_a() const noexcept {
   const int phase = positive_mod(count_, 4);
@@ -160,10 +96,6 @@ bool PasSensor::channel_a() const noexcept {
 bool PasSensor::channel_b() const noexcept {
   const int phase = positive_mod(count_, 4);
   return phase == 2 || phase == 3;
-}
-
-double PasSensor::angle_rad() const noexcept {
-  return static_cast<double>(positive_mod(count_, edges_per_rev_)) * edge_rad_;
 }
 
 // ---------------------------------------------------------------- Hall sectors
@@ -185,53 +117,15 @@ HallWheelSensor::HallWheelSensor(int pole_pairs, double wheel_radius_m, double t
       edge_time_s_(time_s),
       now_s_(time_s) {
   last_wheel_rad_ = wheel_angle_rad;
+  sector_ = positive_mod(index_, 6);
+  speed_mps_ = to_mps(omega_e_);
+  speed_at_edge_mps_ = to_mps(omega_at_edge_);
 }
 
-void HallWheelSensor::update(double wheel_angle_rad, double time_s) noexcept {
-  const double angle_e = static_cast<double>(pole_pairs_) * wheel_angle_rad;
-  const std::int64_t new_index = floor_index(angle_e / kSectorRad);
-  const double prev_angle_e = static_cast<double>(pole_pairs_) * last_wheel_rad_;
-  if (new_index != index_ && angle_e != prev_angle_e) {
-    const int dir = new_index > index_ ? 1 : -1;
-    const std::int64_t crossed = dir > 0 ? new_index - index_ : index_ - new_index;
-    const double edge_angle = static_cast<double>(dir > 0 ? new_index : new_index + 1) * kSectorRad;
-    const double dt = time_s - last_time_s_;
-    const double edge_time = last_time_s_ + (edge_angle - prev_angle_e) / (angle_e - prev_angle_e) * dt;
-    if (crossed >= 2) {
-      omega_at_edge_ = (angle_e - prev_angle_e) / dt;
-    } else if (have_edge_ && last_dir_ == dir && edge_time > edge_time_s_) {
-      omega_at_edge_ = static_cast<double>(dir) * kSectorRad / (edge_time - edge_time_s_);  // eq (19)
-    } else {
-      omega_at_edge_ = 0.0;  // first edge or reversal: no interval yet
-    }
-    have_edge_ = true;
-    last_dir_ = dir;
-    index_ = new_index;
-    last_angle_e_ = edge_angle;
-    edge_time_s_ = edge_time;
-  }
-  last_time_s_ = time_s;
-  last_wheel_rad_ = wheel_angle_rad;
-  now_s_ = time_s;
-
-  const double since_s = time_s - edge_time_s_;
-  if (since_s > timeout_s_ || omega_at_edge_ == 0.0) {
-    omega_e_ = 0.0;
-  } else if (std::abs(omega_at_edge_) * since_s > kSectorRad) {
-    omega_e_ = std::copysign(kSectorRad / since_s, omega_at_edge_);  // overdue edge: slower now
-  } else {
-    omega_e_ = omega_at_edge_;
-  }
-}
-
-int HallWheelSensor::sector() const noexcept { return positive_mod(index_, 6); }
+// HallWheelSensor::update, sector and wheel_speed_rad_s are inline in sensors.hpp.
 
 double HallWheelSensor::electrical_angle_rad() const noexcept {
   return wrap(hall_interpolate_rad(last_angle_e_, omega_e_, now_s_ - edge_time_s_));
-}
-
-double HallWheelSensor::wheel_speed_rad_s() const noexcept {
-  return omega_e_ / static_cast<double>(pole_pairs_);
 }
 
 // ---------------------------------------------------------------- Butterworth
@@ -248,16 +142,6 @@ Butterworth4::Butterworth4(double cutoff_hz, double sample_hz) noexcept {
     s.a1 = 2.0 * (k * k - 1.0) * norm;
     s.a2 = (1.0 - k / q[i] + k * k) * norm;
   }
-}
-
-double Butterworth4::step(double x) noexcept {
-  for (Biquad& s : s_) {
-    const double y = s.b0 * x + s.z1;
-    s.z1 = s.b1 * x - s.a1 * y + s.z2;
-    s.z2 = s.b2 * x - s.a2 * y;
-    x = y;
-  }
-  return x;
 }
 
 void Butterworth4::reset(double value) noexcept {
@@ -280,6 +164,7 @@ EncoderWheelSensor::EncoderWheelSensor(int pulses_per_rev, double wheel_radius_m
     : ppr_(std::max(1, pulses_per_rev)),
       radius_m_(wheel_radius_m),
       dt_s_(dt_s),
+      rad_per_count_(kTwoPi / static_cast<double>(ppr_)),
       filter_(cutoff_hz, 1.0 / dt_s),
       count_(floor_index(wheel_angle_rad * static_cast<double>(ppr_) / kTwoPi)),
       raw_rad_s_(initial_speed_rad_s),
@@ -287,12 +172,6 @@ EncoderWheelSensor::EncoderWheelSensor(int pulses_per_rev, double wheel_radius_m
   filter_.reset(initial_speed_rad_s);
 }
 
-void EncoderWheelSensor::update(double wheel_angle_rad) noexcept {
-  const std::int64_t c = floor_index(wheel_angle_rad * static_cast<double>(ppr_) / kTwoPi);
-  // Fan: pure differentiation of the count, then the filter.
-  raw_rad_s_ = static_cast<double>(c - count_) * (kTwoPi / static_cast<double>(ppr_)) / dt_s_;
-  count_ = c;
-  filtered_rad_s_ = filter_.step(raw_rad_s_);
-}
+// EncoderWheelSensor::update and Butterworth4::step are inline in sensors.hpp.
 
 }  // namespace ebike::sim

@@ -2,6 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+
+// The helpers of step() are also called once by the constructor; without the attribute GCC
+// keeps them out of line (two callers), and a call per helper per tick spills every live
+// double (all XMM registers are caller-saved).
+#define EBIKE_SIM_TICK_INLINE [[gnu::always_inline]] inline
 
 namespace ebike::sim {
 
@@ -17,23 +23,21 @@ bool any_contains(const std::vector<TimeWindow>& windows, double t_s) noexcept {
   return std::any_of(windows.begin(), windows.end(), [t_s](const TimeWindow& w) { return w.contains(t_s); });
 }
 
+// The earliest boundary after t_s at which a window's contains() can change.
+void next_boundary(const std::vector<TimeWindow>& windows, double t_s, double& next_s) noexcept {
+  for (const TimeWindow& w : windows) {
+    if (w.on_s > t_s) next_s = std::min(next_s, w.on_s);
+    if (w.off_s > t_s) next_s = std::min(next_s, w.off_s);
+  }
+}
+
 }  // namespace
 
-law::AssistInput<flt::Numerics> to_assist_input(const SensorFrame& f) noexcept {
-  law::AssistInput<flt::Numerics> in{};
-  in.pedal_torque_nm = f.pedal_torque_nm;
-  in.crank_angle = f.crank_angle_rad;
-  in.cadence_rad_s = f.cadence_rad_s;
-  in.wheel_speed_mps = f.wheel_speed_mps;
-  in.dt_s = f.dt_s;
-  in.assist_level = std::min(f.assist_level, law::kMaxAssistLevel);
-  in.brake = f.brake;
-  in.walk = f.walk;
-  return in;
-}
+// to_assist_input() is inline in simulator.hpp.
 
 Simulator::Simulator(const Scenario& scenario)
     : scenario_(scenario),
+      end_time_s_(scenario.duration_s - 0.5 * scenario.dt_s),
       bike_(scenario.bike, scenario.initial_speed_mps),
       motor_(scenario.bike.motor, scenario.dt_s),
       rider_(scenario.rider),
@@ -43,17 +47,20 @@ Simulator::Simulator(const Scenario& scenario)
       hall_(scenario.sensors.hall_pole_pairs, scenario.bike.wheel_radius_m, scenario.sensors.hall_timeout_s, 0.0,
             0.0),
       encoder_(scenario.sensors.encoder_ppr, scenario.bike.wheel_radius_m, scenario.sensors.butterworth_cutoff_hz,
-               scenario.dt_s, 0.0, scenario.initial_speed_mps / scenario.bike.wheel_radius_m) {
+               scenario.dt_s, 0.0, scenario.initial_speed_mps / scenario.bike.wheel_radius_m),
+      slope_sorted_(scenario.road.slope_rad.is_sorted()),
+      headwind_sorted_(scenario.headwind_mps.is_sorted()) {
   update_events();
   rider_.update(rider_context(), scenario_.dt_s);
   observe();
 }
 
-RiderContext Simulator::rider_context() const noexcept {
+EBIKE_SIM_TICK_INLINE RiderContext Simulator::rider_context() const noexcept {
   RiderContext ctx;
   ctx.time_s = time_s_;
   ctx.speed_mps = bike_.speed_mps();
-  ctx.pedal_wheel_speed_rad_s = bike_.pedal_wheel_speed_rad_s();
+  // Read by the rider in the geared cadence mode only: no division per tick otherwise.
+  if (scenario_.rider.cadence_mode == CadenceMode::Geared) ctx.pedal_wheel_speed_rad_s = bike_.pedal_wheel_speed_rad_s();
   ctx.crank_to_wheel_torque_ratio = scenario_.bike.crank_to_wheel_torque_ratio;
   ctx.slope_rad = slope_rad_;
   ctx.pedalling = pedalling_;
@@ -61,11 +68,8 @@ RiderContext Simulator::rider_context() const noexcept {
   return ctx;
 }
 
-void Simulator::update_events() noexcept {
+void Simulator::update_time_events() noexcept {
   const Events& ev = scenario_.events;
-  const double x = scenario_.road.axis == RoadAxis::Distance ? bike_.distance_m() : time_s_;
-  slope_rad_ = scenario_.road.slope_rad.at(x);
-  headwind_mps_ = scenario_.headwind_mps.at(time_s_);
   brake_ = any_contains(ev.brake, time_s_);
   walk_ = any_contains(ev.walk, time_s_);
   backpedal_ = any_contains(ev.backpedal, time_s_);
@@ -75,9 +79,30 @@ void Simulator::update_events() noexcept {
     if (c.time_s <= time_s_) level = c.level;
   }
   assist_level_ = level;
+  // Every predicate above changes only where time_s_ reaches a boundary (t >= on, t < off,
+  // c.time_s <= t, t < rider_stop_s), so they hold until the first boundary after now.
+  double next_s = std::numeric_limits<double>::infinity();
+  next_boundary(ev.brake, time_s_, next_s);
+  next_boundary(ev.walk, time_s_, next_s);
+  next_boundary(ev.backpedal, time_s_, next_s);
+  next_boundary(ev.rider_pause, time_s_, next_s);
+  for (const AssistChange& c : ev.assist_level) {
+    if (c.time_s > time_s_) next_s = std::min(next_s, c.time_s);
+  }
+  if (ev.rider_stop_s > time_s_) next_s = std::min(next_s, ev.rider_stop_s);
+  events_from_s_ = time_s_;
+  events_until_s_ = next_s;
 }
 
-void Simulator::observe() noexcept {
+EBIKE_SIM_TICK_INLINE void Simulator::update_events() noexcept {
+  const double x = scenario_.road.axis == RoadAxis::Distance ? bike_.distance_m() : time_s_;
+  slope_rad_ = slope_sorted_ ? scenario_.road.slope_rad.at(x, slope_cursor_) : scenario_.road.slope_rad.at(x);
+  headwind_mps_ =
+      headwind_sorted_ ? scenario_.headwind_mps.at(time_s_, headwind_cursor_) : scenario_.headwind_mps.at(time_s_);
+  if (!(time_s_ >= events_from_s_ && time_s_ < events_until_s_)) update_time_events();
+}
+
+EBIKE_SIM_TICK_INLINE void Simulator::observe() noexcept {
   const SensorChoice& c = scenario_.sensors;
   frame_.time_s = time_s_;
   frame_.dt_s = scenario_.dt_s;
@@ -112,6 +137,8 @@ void Simulator::observe() noexcept {
   frame_.assist_level = assist_level_;
 }
 
+// The per-tick path: every call below is inline (bike.hpp, motor.hpp, rider.hpp, sensors.hpp,
+// scenario.hpp), so one tick is one function.
 void Simulator::step(double motor_torque_command_nm) noexcept {
   const double dt = scenario_.dt_s;
   const BikeParams& bp = scenario_.bike;

@@ -19,6 +19,9 @@
 
 #include "ebike/sim/motor.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
 #include <optional>
 #include <string_view>
 
@@ -120,9 +123,10 @@ class Bike {
 
   [[nodiscard]] double speed_mps() const noexcept { return speed_mps_; }
   [[nodiscard]] double distance_m() const noexcept { return distance_m_; }
-  [[nodiscard]] double accel_mps2() const noexcept { return accel_mps2_; }
+  // (v_{n+1} − v_n)/dt of the last step, divided on demand (it is not needed per tick).
+  [[nodiscard]] double accel_mps2() const noexcept { return last_dv_mps_ / last_dt_s_; }
   [[nodiscard]] double wheel_speed_rad_s() const noexcept { return speed_mps_ / params_.wheel_radius_m; }
-  [[nodiscard]] double wheel_accel_rad_s2() const noexcept { return accel_mps2_ / params_.wheel_radius_m; }
+  [[nodiscard]] double wheel_accel_rad_s2() const noexcept { return accel_mps2() / params_.wheel_radius_m; }
   [[nodiscard]] double pedal_wheel_speed_rad_s() const noexcept { return speed_mps_ / params_.pedal_wheel_radius_m; }
   // Unwrapped angle of the hub-motor wheel (what its Hall sensors and encoder see).
   [[nodiscard]] double wheel_angle_rad() const noexcept { return distance_m_ / params_.wheel_radius_m; }
@@ -132,17 +136,109 @@ class Bike {
   [[nodiscard]] const BikeParams& params() const noexcept { return params_; }
 
  private:
+  void update_slope(double slope_rad) noexcept;
+
   BikeParams params_;
   double mass_eq_kg_;
-  // The slope changes rarely; its trigonometry is recomputed only when it does.
+  // Per-tick constants, computed once from params_ with the same expressions (so the same
+  // doubles) as the free functions above evaluate every call.
+  double mg_n_;                // total mass × g
+  double aero_k_;              // ½·ρ·C_d·A, as aero_force_n() groups it
+  double viscous_k_;           // dynamic rolling + motor B/r², as viscous_rolling_force_n()
+  double ho_rolling_c0_;       // 0.0085 + 0.261/P_T, the speed-free part of Ho eq (5)
+  double rolling_coeff_;       // StaticDynamic and ChenTire: the whole (speed-free) coefficient
+  // The slope changes rarely; its trigonometry and the forces that depend on it alone are
+  // recomputed only when it does.
   double slope_cached_rad_ = 0.0;
   double cos_slope_ = 1.0;
   double sin_slope_ = 0.0;
+  double normal_n_;            // m g cos θ
+  double slope_n_;             // m g sin θ  (= slope_force_n())
   double speed_mps_;
   double distance_m_ = 0.0;
-  double accel_mps2_ = 0.0;
+  double last_dv_mps_ = 0.0;
+  double last_dt_s_ = 1.0;
   BikeLoads loads_{};
   BikeEnergy energy_{};
 };
+
+// Inline: called once per simulator tick, so that it is inlined into Simulator::step. The
+// arithmetic is that of the free functions above, term by term in the same order.
+inline void Bike::update_slope(double slope_rad) noexcept {
+  slope_cached_rad_ = slope_rad;
+  cos_slope_ = std::cos(slope_rad);
+  sin_slope_ = std::sin(slope_rad);
+  normal_n_ = mg_n_ * cos_slope_;
+  slope_n_ = mg_n_ * sin_slope_;
+}
+
+inline void Bike::step(const BikeInputs& in, double dt_s) noexcept {
+  // Below this speed the bike counts as stopped and the Coulomb forces act as static friction.
+  constexpr double kStoppedMps = 1e-9;
+  const double v0 = speed_mps_;
+  if (in.slope_rad != slope_cached_rad_) update_slope(in.slope_rad);
+  const double v_air = v0 + in.headwind_mps;  // seed notes: relative air speed
+  const double aero = aero_k_ * v_air * std::abs(v_air);  // = aero_force_n()
+  const double slope = slope_n_;                          // = slope_force_n()
+  const double viscous = viscous_k_ * v0;                 // = viscous_rolling_force_n()
+  // Forces that do not depend on the direction of motion.
+  const double free_n = in.rider_force_n + in.motor_force_n - aero - slope - viscous;
+  // Coulomb forces: rolling and brakes oppose the motion; at rest they hold up to their size.
+  // = rolling_force_n_normal(params_, v0, m g cos θ)
+  const double rolling = params_.rolling_model == RollingModel::HoPressure
+                             ? normal_n_ * (ho_rolling_c0_ + 2.306e-5 * v0 * v0 / params_.tire_pressure_psi)
+                             : rolling_coeff_ * normal_n_;
+  const double brake_n = std::max(0.0, in.brake_force_n);
+  const double coulomb_n = rolling + brake_n;
+  // Without a brake force coulomb_n is rolling itself and rolling/coulomb_n is exactly 1.
+  const double roll_share =
+      coulomb_n > 0.0
+          ? (brake_n == 0.0 && rolling < std::numeric_limits<double>::infinity() ? 1.0 : rolling / coulomb_n)
+          : 0.0;
+
+  double net_n = 0.0;
+  double coulomb_applied_n = 0.0;  // signed, in the direction of the force
+  // Two flags, not one and its negation: a NaN speed is neither stopped nor moving here.
+  const bool stopped = std::abs(v0) <= kStoppedMps;
+  const bool moving = std::abs(v0) > kStoppedMps;
+  const bool held = std::abs(free_n) <= coulomb_n;
+  if (stopped) {
+    if (held) {
+      coulomb_applied_n = -free_n;  // static friction: stays put, never pushes
+    } else {
+      coulomb_applied_n = -std::copysign(coulomb_n, free_n);
+    }
+  } else {
+    coulomb_applied_n = -std::copysign(coulomb_n, v0);
+  }
+  net_n = free_n + coulomb_applied_n;
+
+  double v1 = v0 + dt_s * net_n / mass_eq_kg_;
+  // Friction can bring the bike to rest but not through zero: stop at zero for this tick.
+  if (moving && (v1 > 0.0) != (v0 > 0.0) && held) v1 = 0.0;
+  if (!moving && held) v1 = 0.0;
+
+  last_dv_mps_ = v1 - v0;
+  last_dt_s_ = dt_s;
+  const double v_mid = 0.5 * (v0 + v1);
+  const double ds = v_mid * dt_s;  // semi-implicit position would be v1·dt; the mid-point keeps
+                                   // the work bookkeeping exact and differs by O(dt²)
+  speed_mps_ = v1;
+  distance_m_ += ds;
+
+  loads_.rolling_n = -coulomb_applied_n * roll_share;
+  loads_.brake_n = -coulomb_applied_n * (1.0 - roll_share);
+  loads_.viscous_n = viscous;
+  loads_.aero_n = aero;
+  loads_.slope_n = slope;
+
+  energy_.rider_work_j += in.rider_force_n * ds;
+  energy_.motor_work_j += in.motor_force_n * ds;
+  energy_.rolling_loss_j += loads_.rolling_n * ds;
+  energy_.brake_loss_j += loads_.brake_n * ds;
+  energy_.viscous_loss_j += viscous * ds;
+  energy_.aero_loss_j += aero * ds;
+  energy_.potential_gain_j += slope * ds;
+}
 
 }  // namespace ebike::sim

@@ -16,6 +16,9 @@
 // - Battery power = mechanical power / efficiency when motoring (efficiency × when braking).
 #pragma once
 
+#include <algorithm>
+#include <cmath>
+
 namespace ebike::sim {
 
 enum class MotorKind { FirstOrderLag, FanVoltageDrive };
@@ -55,16 +58,53 @@ class Motor {
   [[nodiscard]] double input_voltage_v() const noexcept { return input_v_; }      // Fan drive only
   [[nodiscard]] double current_a() const noexcept { return current_a_; }          // Fan drive only
   [[nodiscard]] double mechanical_power_w() const noexcept { return power_w_; }
-  [[nodiscard]] double battery_power_w() const noexcept;
+  [[nodiscard]] double battery_power_w() const noexcept {
+    return power_w_ >= 0.0 ? power_w_ / params_.efficiency : power_w_ * params_.efficiency;
+  }
   [[nodiscard]] const MotorParams& params() const noexcept { return params_; }
 
  private:
   MotorParams params_;
-  double lag_alpha_;  // 1 − exp(−W_b·dt)
+  // Per-tick constants, computed once from params_ with the same expressions (so the same
+  // doubles) as the per-tick formulas they replace.
+  double lag_alpha_;       // 1 − exp(−W_b·dt): the exact zero-order-hold coefficient
+  double nm_per_volt_;     // K_t·K/R
+  double no_load_rad_s_;   // bus voltage / hub back-EMF constant
+  double stall_nm_;        // nm_per_volt · U_max
   double torque_nm_ = 0.0;
   double input_v_ = 0.0;
   double current_a_ = 0.0;
   double power_w_ = 0.0;
 };
+
+// Inline: called once per simulator tick, so that it is inlined into Simulator::step.
+inline void Motor::step(double torque_command_nm, double wheel_speed_rad_s) noexcept {
+  const double cmd = std::clamp(torque_command_nm, params_.min_torque_nm, params_.max_torque_nm);
+  if (params_.kind == MotorKind::FirstOrderLag) {
+    // Ho eq (13), exact ZOH discretisation of W_b/(s + W_b): stable for any W_b·dt.
+    torque_nm_ += lag_alpha_ * (cmd - torque_nm_);
+    if (params_.max_power_w > 0.0) {
+      const double w = std::abs(wheel_speed_rad_s);
+      if (w * std::abs(torque_nm_) > params_.max_power_w) {
+        torque_nm_ = std::copysign(params_.max_power_w / w, torque_nm_);
+      }
+    }
+  } else {
+    const MotorParams& p = params_;
+    // Steady standstill map T = K_t·K·U/R inverted: the command picks the driver voltage.
+    input_v_ = std::clamp(cmd / nm_per_volt_, p.input_min_v, p.input_max_v);
+    // Fan eqs (3.7), (3.12), (3.13): i = (K·U − K_b·ω)/R; the bridge cannot sink current.
+    current_a_ = std::max(0.0, (p.amplifier_gain * input_v_ - p.back_emf_v_s_rad * wheel_speed_rad_s) /
+                                   p.resistance_ohm);
+    double torque = p.torque_constant_nm_a * current_a_;
+    // Supply limit: the available torque falls to zero where the hub's back-EMF reaches the
+    // bus voltage (Fan Fig. 2.14: the wheel speed saturates near 23 rad/s).
+    const double envelope_nm = stall_nm_ * std::max(0.0, 1.0 - wheel_speed_rad_s / no_load_rad_s_);
+    torque = std::min(torque, envelope_nm);
+    current_a_ = torque / p.torque_constant_nm_a;
+    torque_nm_ = torque;
+  }
+  power_w_ = torque_nm_ * wheel_speed_rad_s;
+}
 
 }  // namespace ebike::sim

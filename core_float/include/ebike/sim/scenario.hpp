@@ -13,6 +13,8 @@
 #include "ebike/sim/bike.hpp"
 #include "ebike/sim/rider.hpp"
 
+#include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <string>
@@ -28,6 +30,11 @@ struct Breakpoint {
 struct Piecewise {
   std::vector<Breakpoint> points;
   [[nodiscard]] double at(double x) const noexcept;
+  // The same value as at(x) for a table sorted by x (is_sorted()), found from the segment
+  // index of the previous call (cursor, 0 at first) instead of a scan from the front: per-tick
+  // lookups with a slowly moving x cost a compare or two.
+  [[nodiscard]] double at(double x, std::size_t& cursor) const noexcept;
+  [[nodiscard]] bool is_sorted() const noexcept;
 };
 
 struct TimeWindow {
@@ -90,5 +97,22 @@ struct Scenario {
 // Ho et al. sec. 4.1 built in code: 70 kg rider, 30 N·m mean rectified sine at 30 cpm, flat,
 // no wind, 30 s. Matches core_float/scenarios/ho_30s_30cpm.toml.
 [[nodiscard]] Scenario ho_30s_30cpm_scenario();
+
+inline double Piecewise::at(double x, std::size_t& cursor) const noexcept {
+  const std::size_t n = points.size();
+  if (n == 0) return 0.0;
+  if (std::isnan(x)) return at(x);  // no cursor for a NaN position: at()'s own result
+  if (x <= points.front().x) return points.front().y;
+  // at() stops at the first i with points[i + 1].x > x; for sorted x that is the one i with
+  // (i == 0 or points[i].x <= x) and (i + 1 == n or points[i + 1].x > x), found from either side.
+  std::size_t i = cursor < n ? cursor : n - 1;
+  while (i + 1 < n && points[i + 1].x <= x) ++i;
+  while (i > 0 && points[i].x > x) --i;
+  cursor = i;
+  if (i + 1 == n) return points[i].y;
+  const Breakpoint& a = points[i];
+  const Breakpoint& b = points[i + 1];
+  return a.y + (b.y - a.y) * (x - a.x) / (b.x - a.x);
+}
 
 }  // namespace ebike::sim

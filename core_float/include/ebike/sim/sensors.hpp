@@ -12,9 +12,31 @@
 //   update() never allocates.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 
 namespace ebike::sim {
+
+namespace sensor_detail {
+inline constexpr double kPi = 3.14159265358979323846;
+inline constexpr double kTwoPi = 2.0 * kPi;
+inline constexpr double kSectorRad = kPi / 3.0;
+
+// static_cast<int64_t>(std::floor(value)) without the libm call (GCC calls floor() on x86-64
+// without SSE4.1): truncate, then step down when truncation went up (negative non-integers).
+// Exact wherever the original is defined (|value| < 2^63): the truncated value is an integer
+// double, so the comparison is exact.
+inline std::int64_t floor_index(double value) noexcept {
+  const auto t = static_cast<std::int64_t>(value);
+  return static_cast<double>(t) > value ? t - 1 : t;
+}
+
+inline int positive_mod(std::int64_t value, int m) noexcept {
+  const std::int64_t r = value % m;
+  return static_cast<int>(r < 0 ? r + m : r);
+}
+}  // namespace sensor_detail
 
 // Standard normal deviates N(0, 1) for the sensor noise: a SplitMix64 sequence turned into
 // pairs of normals by Marsaglia's polar method, the second of each pair kept for the next call.
@@ -25,10 +47,24 @@ namespace ebike::sim {
 class GaussianNoise {
  public:
   explicit GaussianNoise(std::uint64_t seed) noexcept : state_(seed) {}
-  double next() noexcept;
+  double next() noexcept {
+    if (has_spare_) {
+      has_spare_ = false;
+      return spare_;
+    }
+    return next_pair();
+  }
 
  private:
-  std::uint64_t next_bits() noexcept;
+  std::uint64_t next_bits() noexcept {
+    // SplitMix64: a Weyl sequence through a 64-bit finaliser; every seed gives its own stream.
+    state_ += 0x9E3779B97F4A7C15ULL;
+    std::uint64_t z = state_;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+  }
+  double next_pair() noexcept;
   std::uint64_t state_;
   double spare_ = 0.0;
   bool has_spare_ = false;
@@ -53,7 +89,7 @@ struct AnalogTorqueSensorParams {
 class AnalogTorqueSensor {
  public:
   AnalogTorqueSensor(const AnalogTorqueSensorParams& params, std::uint32_t seed) noexcept;
-  double measure(double true_torque_nm) noexcept;  // returns N·m
+  inline double measure(double true_torque_nm) noexcept;  // returns N·m
   [[nodiscard]] std::uint32_t last_counts() const noexcept { return counts_; }
   [[nodiscard]] double lsb_nm() const noexcept;
   [[nodiscard]] const AnalogTorqueSensorParams& params() const noexcept { return params_; }
@@ -99,17 +135,22 @@ class PasSensor {
   PasSensor(int pulses_per_rev, double timeout_s, double crank_angle_unwrapped_rad, double time_s,
             double stop_period_factor = kDefaultStopPeriodFactor,
             double stop_floor_s = kDefaultStopFloorS) noexcept;
-  void update(double crank_angle_unwrapped_rad, double time_s) noexcept;
+  inline void update(double crank_angle_unwrapped_rad, double time_s) noexcept;
 
   [[nodiscard]] std::int64_t edge_count() const noexcept { return count_; }
   [[nodiscard]] int direction() const noexcept { return direction_; }  // +1, −1, 0 (none yet)
   [[nodiscard]] bool channel_a() const noexcept;
   [[nodiscard]] bool channel_b() const noexcept;
-  [[nodiscard]] double angle_rad() const noexcept;     // quantised to one edge, [0, 2π)
+  // Quantised to one edge, [0, 2π): positive_mod(count, 4·N)·edge, kept up to date at each
+  // edge (an integer division per edge, not per tick).
+  [[nodiscard]] double angle_rad() const noexcept { return angle_rad_; }
   [[nodiscard]] double cadence_rad_s() const noexcept { return cadence_rad_s_; }
   [[nodiscard]] double edge_angle_rad() const noexcept { return edge_rad_; }
   // The edge-free time after which the cadence is reported zero, for the current period.
-  [[nodiscard]] double stop_after_s() const noexcept;
+  [[nodiscard]] double stop_after_s() const noexcept {
+    // An overdue edge by more than the factor is a stop; the timeout caps it at low cadence.
+    return std::min(timeout_s_, std::max(stop_period_factor_ * period_s_, stop_floor_s_));
+  }
 
  private:
   int edges_per_rev_;
@@ -122,8 +163,11 @@ class PasSensor {
   double last_time_s_;
   double last_edge_time_s_;
   double period_s_ = 0.0;  // between the last two same-direction edges, 0 = unknown
+  // direction_·edge_rad_/period_s_, divided once per edge: the cadence while no edge is overdue.
+  double period_cadence_rad_s_ = 0.0;
   int direction_ = 0;
   double cadence_rad_s_ = 0.0;
+  double angle_rad_ = 0.0;  // = positive_mod(count_, edges_per_rev_) · edge_rad_
 };
 
 // Ho eq (18): θ̂ = θ_{k−1} + ω̂_{k−1}(t − t_{k−1}), bounded to [θ_{k−1}, θ_{k−1} + π/3]
@@ -137,13 +181,15 @@ class HallWheelSensor {
  public:
   HallWheelSensor(int pole_pairs, double wheel_radius_m, double timeout_s,
                   double wheel_angle_rad, double time_s) noexcept;
-  void update(double wheel_angle_rad, double time_s) noexcept;
+  inline void update(double wheel_angle_rad, double time_s) noexcept;
 
-  [[nodiscard]] int sector() const noexcept;                         // 0..5
+  [[nodiscard]] int sector() const noexcept { return sector_; }  // 0..5 = positive_mod(index, 6)
   [[nodiscard]] double electrical_angle_rad() const noexcept;       // eq (18), [0, 2π)
   [[nodiscard]] double electrical_speed_rad_s() const noexcept { return omega_e_; }
-  [[nodiscard]] double wheel_speed_rad_s() const noexcept;
-  [[nodiscard]] double wheel_speed_mps() const noexcept { return wheel_speed_rad_s() * radius_m_; }
+  [[nodiscard]] double wheel_speed_rad_s() const noexcept { return omega_e_ / static_cast<double>(pole_pairs_); }
+  // = wheel_speed_rad_s() · radius, kept up to date by update() (divided once per edge while
+  // no edge is overdue).
+  [[nodiscard]] double wheel_speed_mps() const noexcept { return speed_mps_; }
   [[nodiscard]] std::int64_t transitions() const noexcept { return index_; }
 
  private:
@@ -154,10 +200,17 @@ class HallWheelSensor {
   double last_angle_e_;
   double last_time_s_;
   double edge_time_s_;
+  [[nodiscard]] double to_mps(double omega_e_rad_s) const noexcept {
+    return omega_e_rad_s / static_cast<double>(pole_pairs_) * radius_m_;
+  }
+
   double omega_e_ = 0.0;
   double omega_at_edge_ = 0.0;
+  double speed_mps_ = 0.0;          // to_mps(omega_e_), set by the constructor and update()
+  double speed_at_edge_mps_ = 0.0;  // to_mps(omega_at_edge_)
   double now_s_;
   double last_wheel_rad_ = 0.0;
+  int sector_ = 0;  // positive_mod(index_, 6), updated with index_
   int last_dir_ = 0;
   bool have_edge_ = false;
 };
@@ -167,7 +220,15 @@ class HallWheelSensor {
 class Butterworth4 {
  public:
   Butterworth4(double cutoff_hz, double sample_hz) noexcept;
-  double step(double x) noexcept;
+  double step(double x) noexcept {
+    for (Biquad& s : s_) {
+      const double y = s.b0 * x + s.z1;
+      s.z1 = s.b1 * x - s.a1 * y + s.z2;
+      s.z2 = s.b2 * x - s.a2 * y;
+      x = y;
+    }
+    return x;
+  }
   void reset(double value) noexcept;  // settle at a constant input
   [[nodiscard]] double dc_gain() const noexcept;
 
@@ -185,7 +246,14 @@ class EncoderWheelSensor {
  public:
   EncoderWheelSensor(int pulses_per_rev, double wheel_radius_m, double cutoff_hz, double dt_s,
                      double wheel_angle_rad, double initial_speed_rad_s = 0.0) noexcept;
-  void update(double wheel_angle_rad) noexcept;
+  void update(double wheel_angle_rad) noexcept {
+    const std::int64_t c =
+        sensor_detail::floor_index(wheel_angle_rad * static_cast<double>(ppr_) / sensor_detail::kTwoPi);
+    // Fan: pure differentiation of the count, then the filter.
+    raw_rad_s_ = static_cast<double>(c - count_) * rad_per_count_ / dt_s_;
+    count_ = c;
+    filtered_rad_s_ = filter_.step(raw_rad_s_);
+  }
   [[nodiscard]] std::int64_t count() const noexcept { return count_; }
   [[nodiscard]] double raw_speed_rad_s() const noexcept { return raw_rad_s_; }
   [[nodiscard]] double wheel_speed_rad_s() const noexcept { return filtered_rad_s_; }
@@ -195,10 +263,109 @@ class EncoderWheelSensor {
   int ppr_;
   double radius_m_;
   double dt_s_;
+  double rad_per_count_;  // 2π / ppr
   Butterworth4 filter_;
   std::int64_t count_;
   double raw_rad_s_ = 0.0;
   double filtered_rad_s_ = 0.0;
 };
+
+// ---------------------------------------------------------------- per-tick members, inline
+// (called once per simulator tick, so that they are inlined into Simulator::step)
+
+inline double AnalogTorqueSensor::measure(double true_torque_nm) noexcept {
+  const AnalogTorqueSensorParams& p = params_;
+  const double torque = std::clamp(true_torque_nm, p.torque_min_nm, p.torque_max_nm);
+  double volts = p.offset_v + p.gain_v_per_nm * torque;
+  if (p.noise_std_v > 0.0) volts += p.noise_std_v * noise_.next();
+  volts = std::clamp(volts, p.adc_min_v, p.adc_max_v);
+  // Round to the nearest count (the argument is ≥ 0, so +0.5 and truncation do it).
+  counts_ = static_cast<std::uint32_t>((volts - p.adc_min_v) * counts_per_v_ + 0.5);
+  const double volts_q = p.adc_min_v + static_cast<double>(counts_) * v_per_count_;
+  // The controller converts with the nominal line and clamps to the sensor's range.
+  return std::clamp((volts_q - p.offset_v) * nm_per_v_, p.torque_min_nm, p.torque_max_nm);
+}
+
+inline void PasSensor::update(double crank_angle_unwrapped_rad, double time_s) noexcept {
+  const std::int64_t new_count = sensor_detail::floor_index(crank_angle_unwrapped_rad / edge_rad_);
+  const double dtheta = crank_angle_unwrapped_rad - last_angle_rad_;
+  const double dt = time_s - last_time_s_;
+  if (new_count != count_ && dtheta != 0.0) {
+    const int dir = new_count > count_ ? 1 : -1;
+    const std::int64_t crossed = dir > 0 ? new_count - count_ : count_ - new_count;
+    // The last boundary crossed: going forward it is the new count's lower edge.
+    const double edge_angle = static_cast<double>(dir > 0 ? new_count : new_count + 1) * edge_rad_;
+    const double edge_time = last_time_s_ + (edge_angle - last_angle_rad_) / dtheta * dt;
+    if (crossed >= 2) {
+      period_s_ = edge_rad_ * dt / std::abs(dtheta);
+    } else if (dir == direction_) {
+      period_s_ = edge_time - last_edge_time_s_;
+    } else {
+      period_s_ = 0.0;  // first edge or a reversal: no period yet
+    }
+    direction_ = dir;
+    // Used only when period_s_ > 0 (or NaN, which the original max() also propagates).
+    if (!(period_s_ <= 0.0)) period_cadence_rad_s_ = static_cast<double>(direction_) * edge_rad_ / period_s_;
+    last_edge_time_s_ = edge_time;
+    count_ = new_count;
+    angle_rad_ = static_cast<double>(sensor_detail::positive_mod(count_, edges_per_rev_)) * edge_rad_;
+  }
+  last_angle_rad_ = crank_angle_unwrapped_rad;
+  last_time_s_ = time_s;
+
+  const double since_s = time_s - last_edge_time_s_;
+  if (period_s_ <= 0.0 || since_s > stop_after_s()) {
+    cadence_rad_s_ = 0.0;
+  } else if (period_s_ < since_s) {
+    // No edge for longer than the last period: the crank is at least this slow.
+    // (= direction·edge/max(period, since), as std::max picks since_s exactly here)
+    cadence_rad_s_ = static_cast<double>(direction_) * edge_rad_ / since_s;
+  } else {
+    cadence_rad_s_ = period_cadence_rad_s_;
+  }
+}
+
+inline void HallWheelSensor::update(double wheel_angle_rad, double time_s) noexcept {
+  using sensor_detail::kSectorRad;
+  const double angle_e = static_cast<double>(pole_pairs_) * wheel_angle_rad;
+  const std::int64_t new_index = sensor_detail::floor_index(angle_e / kSectorRad);
+  const double prev_angle_e = static_cast<double>(pole_pairs_) * last_wheel_rad_;
+  if (new_index != index_ && angle_e != prev_angle_e) {
+    const int dir = new_index > index_ ? 1 : -1;
+    const std::int64_t crossed = dir > 0 ? new_index - index_ : index_ - new_index;
+    const double edge_angle = static_cast<double>(dir > 0 ? new_index : new_index + 1) * kSectorRad;
+    const double dt = time_s - last_time_s_;
+    const double edge_time = last_time_s_ + (edge_angle - prev_angle_e) / (angle_e - prev_angle_e) * dt;
+    if (crossed >= 2) {
+      omega_at_edge_ = (angle_e - prev_angle_e) / dt;
+    } else if (have_edge_ && last_dir_ == dir && edge_time > edge_time_s_) {
+      omega_at_edge_ = static_cast<double>(dir) * kSectorRad / (edge_time - edge_time_s_);  // eq (19)
+    } else {
+      omega_at_edge_ = 0.0;  // first edge or reversal: no interval yet
+    }
+    speed_at_edge_mps_ = to_mps(omega_at_edge_);
+    have_edge_ = true;
+    last_dir_ = dir;
+    index_ = new_index;
+    sector_ = sensor_detail::positive_mod(index_, 6);
+    last_angle_e_ = edge_angle;
+    edge_time_s_ = edge_time;
+  }
+  last_time_s_ = time_s;
+  last_wheel_rad_ = wheel_angle_rad;
+  now_s_ = time_s;
+
+  const double since_s = time_s - edge_time_s_;
+  if (since_s > timeout_s_ || omega_at_edge_ == 0.0) {
+    omega_e_ = 0.0;
+    speed_mps_ = to_mps(0.0);
+  } else if (std::abs(omega_at_edge_) * since_s > kSectorRad) {
+    omega_e_ = std::copysign(kSectorRad / since_s, omega_at_edge_);  // overdue edge: slower now
+    speed_mps_ = to_mps(omega_e_);
+  } else {
+    omega_e_ = omega_at_edge_;
+    speed_mps_ = speed_at_edge_mps_;
+  }
+}
 
 }  // namespace ebike::sim

@@ -18,7 +18,10 @@
 #include "ebike/sim/scenario.hpp"
 #include "ebike/sim/sensors.hpp"
 
+#include <algorithm>
+#include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <optional>
 
 namespace ebike::sim {
@@ -62,7 +65,19 @@ struct Truth {
   BikeLoads loads{};
 };
 
-[[nodiscard]] law::AssistInput<flt::Numerics> to_assist_input(const SensorFrame& frame) noexcept;
+// Inline: called once per tick by every closed loop (harness, benchmarks, ebike-sim).
+[[nodiscard]] inline law::AssistInput<flt::Numerics> to_assist_input(const SensorFrame& f) noexcept {
+  law::AssistInput<flt::Numerics> in{};
+  in.pedal_torque_nm = f.pedal_torque_nm;
+  in.crank_angle = f.crank_angle_rad;
+  in.cadence_rad_s = f.cadence_rad_s;
+  in.wheel_speed_mps = f.wheel_speed_mps;
+  in.dt_s = f.dt_s;
+  in.assist_level = std::min(f.assist_level, law::kMaxAssistLevel);
+  in.brake = f.brake;
+  in.walk = f.walk;
+  return in;
+}
 
 class Simulator {
  public:
@@ -72,15 +87,17 @@ class Simulator {
   void step(double motor_torque_command_nm) noexcept;
   [[nodiscard]] Truth truth() const noexcept;
 
-  [[nodiscard]] bool done() const noexcept { return time_s_ >= scenario_.duration_s - 0.5 * scenario_.dt_s; }
+  [[nodiscard]] bool done() const noexcept { return time_s_ >= end_time_s_; }
   [[nodiscard]] const Scenario& scenario() const noexcept { return scenario_; }
 
  private:
   [[nodiscard]] RiderContext rider_context() const noexcept;
   void update_events() noexcept;
+  void update_time_events() noexcept;
   void observe() noexcept;
 
   Scenario scenario_;
+  double end_time_s_;  // duration − dt/2, as done() compares
   Bike bike_;
   Motor motor_;
   Rider rider_;
@@ -102,6 +119,16 @@ class Simulator {
   bool pedalling_ = true;
   bool backpedal_ = false;
   std::uint8_t assist_level_ = 0;
+  // The event windows, assist changes and the rider's stop are functions of time alone: their
+  // state holds over [events_from_s_, events_until_s_), up to the next boundary after the time
+  // they were evaluated at, and is re-evaluated only outside it.
+  double events_from_s_ = 0.0;
+  double events_until_s_ = -std::numeric_limits<double>::infinity();
+  // Segment cursors of the road's slope table and the headwind table (when sorted).
+  std::size_t slope_cursor_ = 0;
+  std::size_t headwind_cursor_ = 0;
+  bool slope_sorted_ = true;
+  bool headwind_sorted_ = true;
 };
 
 }  // namespace ebike::sim
