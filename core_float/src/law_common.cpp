@@ -30,11 +30,12 @@ double clamp_output(double torque_nm, double rated_nm) noexcept {
 
 std::uint32_t angle_counts(double angle_rad) noexcept {
   // Same arithmetic as fixed::angle_from_radians (host_convert.hpp), so both cores bin alike.
+  // turns × 2^32 is exact (a power of two), as ldexp would be, without the libm call.
   if (!std::isfinite(angle_rad)) return 0;
   constexpr double kTwoPi = 6.283185307179586476925;
   double turns = angle_rad / kTwoPi;
   turns -= std::floor(turns);
-  const auto counts = static_cast<std::uint64_t>(std::llround(std::ldexp(turns, 32)));
+  const auto counts = static_cast<std::uint64_t>(std::llround(turns * 4294967296.0));
   return static_cast<std::uint32_t>(counts & 0xFFFFFFFFULL);
 }
 

@@ -48,7 +48,7 @@ inline BinaryAngle angle_from_radians(double radians) noexcept {
   constexpr double kTwoPi = 6.283185307179586476925;
   double turns = radians / kTwoPi;
   turns -= std::floor(turns);
-  const auto counts = static_cast<std::uint64_t>(std::llround(std::ldexp(turns, 32)));
+  const auto counts = static_cast<std::uint64_t>(std::llround(turns * 4294967296.0));
   return BinaryAngle::from_raw(static_cast<std::uint32_t>(counts & 0xFFFFFFFFULL));
 }
 
