@@ -1,9 +1,25 @@
-// Replay backend: CSV parsing (errors naming line and column) and playback.
+// Replay backend: CSV parsing (errors naming line and column) and playback, one row per tick
+// and in real time.
+//
+// Conventions
+// - Real-time playback reads CLOCK_MONOTONIC itself (no clock seam): those tests sleep for real
+//   and bracket every read by the test's own clock readings, so the row the backend may give is
+//   a range computed from the bracket, never a guess about scheduling. Rows are 200 ms apart so
+//   that the range is one row unless the machine stalls the test for that long.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
 #include <string>
+#include <thread>
+#include <vector>
 
+#include "daemon_test_support.hpp"
 #include "ebike/assistd/backends.hpp"
+#include "ebike/assistd/control_loop.hpp"
 
 namespace ebike::assistd {
 namespace {
@@ -84,6 +100,141 @@ TEST_F(ReplayBackendTest, LoopingPlaybackStartsOverWithIncreasingTime) {
   EXPECT_TRUE(f.valid);
   EXPECT_DOUBLE_EQ(f.pedal_torque_nm, 10.0);
   EXPECT_GT(f.time_us, t_last);
+}
+
+// Real-time playback, read at known offsets from the first read (see the top of the file).
+class ReplayBackendRealtimeTest : public ::testing::Test {
+ protected:
+  using Clock = std::chrono::steady_clock;  // CLOCK_MONOTONIC, as the backend
+
+  // Row i at time first_s + i × step_s, pedal torque i + 1 N·m (the row's tag).
+  static std::vector<ReplaySample> ride(std::size_t rows, double first_s, double step_s) {
+    std::vector<ReplaySample> samples;
+    for (std::size_t i = 0; i < rows; ++i) {
+      ReplaySample s;
+      s.time_s = first_s + static_cast<double>(i) * step_s;
+      s.pedal_torque_nm = static_cast<double>(i) + 1.0;
+      s.cadence_rad_s = 6.0;
+      s.wheel_speed_mps = 4.0;
+      samples.push_back(s);
+    }
+    return samples;
+  }
+  // The row whose time has come after elapsed_s of playback (the backend's rule).
+  static std::size_t row_due(const std::vector<ReplaySample>& samples, double elapsed_s) {
+    std::size_t i = 0;
+    while (i + 1 < samples.size() && samples[i + 1].time_s - samples.front().time_s <= elapsed_s) ++i;
+    return i;
+  }
+  static double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
+
+  struct Read {
+    BackendFrame frame;
+    double elapsed_lo_s = 0.0;  // the backend's elapsed time lies in [lo, hi]
+    double elapsed_hi_s = 0.0;
+  };
+  // The first read: starts the backend's clock.
+  Read read_first(ReplayBackend& b) {
+    Read r;
+    first_before_ = Clock::now();
+    b.read(r.frame);
+    first_after_ = Clock::now();
+    return r;
+  }
+  // A read once at_s has passed since the first read.
+  Read read_at(ReplayBackend& b, double at_s) {
+    std::this_thread::sleep_until(first_before_ + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(at_s)));
+    Read r;
+    const auto before = Clock::now();
+    b.read(r.frame);
+    const auto after = Clock::now();
+    r.elapsed_lo_s = seconds(before - first_after_);
+    r.elapsed_hi_s = seconds(after - first_before_);
+    return r;
+  }
+
+  Clock::time_point first_before_;
+  Clock::time_point first_after_;
+};
+
+TEST_F(ReplayBackendRealtimeTest, TheSampleIsTheLatestRowWhoseElapsedTimeHasCome) {
+  // GIVEN four rows 200 ms apart starting at time_s = 10 WHEN read at 0, 100, 150, 500 and 550 ms after the first read THEN rows 1, 1, 1, 3, 3 come (by elapsed time, not one per read) with the row's time_us, all valid
+  const std::vector<ReplaySample> samples = ride(4, 10.0, 0.2);
+  ReplayBackend b(samples, /*realtime=*/true, /*loop=*/false, "ride");
+  const Read first = read_first(b);
+  EXPECT_TRUE(first.frame.valid);
+  EXPECT_DOUBLE_EQ(first.frame.pedal_torque_nm, 1.0);
+  EXPECT_EQ(first.frame.time_us, 10'000'000u);
+  for (const double at_s : {0.100, 0.150, 0.500, 0.550}) {
+    const Read r = read_at(b, at_s);
+    const std::size_t lo = row_due(samples, r.elapsed_lo_s);
+    const std::size_t hi = row_due(samples, r.elapsed_hi_s);
+    const auto row = static_cast<std::size_t>(std::lround(r.frame.pedal_torque_nm - 1.0));
+    std::printf("[replay] read at %.0f ms (elapsed %.1f..%.1f ms): row %zu, rows %zu..%zu due\n", at_s * 1e3,
+                r.elapsed_lo_s * 1e3, r.elapsed_hi_s * 1e3, row, lo, hi);
+    ASSERT_TRUE(r.frame.valid) << "at " << at_s << " s";
+    EXPECT_GE(row, lo) << "at " << at_s << " s: an older row than elapsed time allows";
+    EXPECT_LE(row, hi) << "at " << at_s << " s: a row whose time had not come";
+    EXPECT_EQ(r.frame.time_us, static_cast<std::uint64_t>(samples[row].time_s * 1e6)) << "time_us is the row's time";
+  }
+  EXPECT_FALSE(b.status().finished);
+}
+
+TEST_F(ReplayBackendRealtimeTest, EndOfANonLoopingReplayIsInvalidAndFinished) {
+  // GIVEN three rows 200 ms apart, loop = false WHEN read at 0 and 300 ms and then after the last row's time (600 ms) THEN the reads before the end are valid, finished is set once the end has passed, and every read from then on is invalid (the loop writes zero torque for it)
+  const std::vector<ReplaySample> samples = ride(3, 0.0, 0.2);
+  ReplayBackend b(samples, /*realtime=*/true, /*loop=*/false, "ride");
+  EXPECT_TRUE(read_first(b).frame.valid);
+  const Read middle = read_at(b, 0.300);
+  EXPECT_TRUE(middle.frame.valid);
+  EXPECT_FALSE(b.status().finished) << "finished before the end (elapsed " << middle.elapsed_hi_s << " s)";
+  // After the last row's time (0.4 s) the recording is over.
+  const Read end = read_at(b, 0.600);
+  EXPECT_TRUE(b.status().finished) << "not finished " << end.elapsed_lo_s << " s into a 0.4 s recording";
+  for (int i = 0; i < 5; ++i) {
+    BackendFrame f;
+    b.read(f);
+    EXPECT_FALSE(f.valid) << "read " << i << " after the end";
+  }
+  EXPECT_TRUE(b.status().finished);
+  EXPECT_NE(b.status().description.find("real time"), std::string::npos) << b.status().description;
+}
+
+TEST_F(ReplayBackendRealtimeTest, ControlLoopWritesZeroTorqueOnceARealtimeReplayHasEnded) {
+  // GIVEN a control loop at 500 µs on a 150 ms real-time replay (loop = false) with a strategy asking 10 N·m WHEN the replay ends THEN the records flip once from valid data to backend_invalid, every record from then on has zero torque, and the backend reports finished
+  ReplayBackend backend(ride(16, 0.0, 0.010), /*realtime=*/true, /*loop=*/false, "ride");
+  ControlLoop loop(test::test_loop_config(500), backend, std::make_unique<test::ScriptedStrategy>("a", 10.0),
+                   std::make_unique<test::ScriptedStrategy>("zero", 0.0));
+  std::vector<TelemetryRecord> records;
+  loop.start();
+  std::uint64_t finished_at = 0;
+  ASSERT_TRUE(test::wait_for([&] {
+    test::drain(loop.telemetry(), records);
+    if (finished_at == 0 && backend.status().finished) finished_at = loop.cycles();
+    return finished_at != 0 && loop.cycles() >= finished_at + 100;
+  }, std::chrono::milliseconds(5000))) << "the 150 ms replay did not finish within 5 s";
+  loop.stop();
+  test::drain(loop.telemetry(), records);
+  ASSERT_GT(records.size(), 100u);
+
+  const auto invalid = [](const TelemetryRecord& r) { return (r.fault_bits & to_bits(DaemonFault::kBackendInvalid)) != 0u; };
+  const auto first_invalid = std::find_if(records.begin(), records.end(), invalid);
+  ASSERT_NE(first_invalid, records.end()) << "no backend_invalid record after the end of the replay";
+  ASSERT_NE(first_invalid, records.begin()) << "the replay gave no valid frame at all";
+  EXPECT_TRUE(std::all_of(first_invalid, records.end(), invalid)) << "valid data again after the end";
+  EXPECT_TRUE(std::all_of(first_invalid, records.end(), [](const TelemetryRecord& r) { return r.motor_torque_nm == 0.0; }))
+      << "torque after the end of the replay";
+  EXPECT_TRUE(std::none_of(records.begin(), first_invalid, invalid));
+  // The valid part lasted about the recording (150 ms = 300 periods); generous for a loaded machine.
+  const double valid_s = static_cast<double>(first_invalid->time_us - records.front().time_us) * 1e-6;
+  std::printf("[replay] loop: %zu records, valid for %.1f ms, then %td invalid\n", records.size(), valid_s * 1e3,
+              records.end() - first_invalid);
+  EXPECT_GE(valid_s, 0.150 - 0.002);
+  EXPECT_LT(valid_s, 1.0);
+  double max_nm = 0.0;
+  for (auto it = records.begin(); it != first_invalid; ++it) max_nm = std::max(max_nm, it->motor_torque_nm);
+  EXPECT_GT(max_nm, 0.0) << "no assist while the replay ran";
+  EXPECT_TRUE(backend.status().finished);
 }
 
 TEST_F(ReplayBackendTest, FactoryReportsAMissingFile) {

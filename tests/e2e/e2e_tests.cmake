@@ -31,3 +31,21 @@ if(TARGET ebike-link-peer)
   target_compile_definitions(ebike_e2e_tests PRIVATE EBIKE_LINK_PEER_PATH="$<TARGET_FILE:ebike-link-peer>")
   add_dependencies(ebike_e2e_tests ebike-link-peer)
 endif()
+
+# `systemd-analyze verify` of the shipped unit (where the tool exists): any diagnostic fails the
+# test except the one about the ExecStart binary, which is only there once installed
+# (/usr/sbin/assistd). The unit's keys are also checked by AssistdUnitFileTest (gtest).
+find_program(EBIKE_SYSTEMD_ANALYZE systemd-analyze)
+if(EBIKE_SYSTEMD_ANALYZE)
+  add_test(NAME assistd_unit_systemd_analyze_verify
+    COMMAND sh -c [=[
+out=$("$1" verify "$2" 2>&1)
+printf '%s\n' "$out"
+rest=$(printf '%s\n' "$out" | grep -v -e '^$' -e '^assistd\.service: Command /usr/sbin/assistd is not executable: No such file or directory$')
+if [ -n "$rest" ]; then echo "systemd-analyze verify: unexpected diagnostics:"; printf '%s\n' "$rest"; exit 1; fi
+echo "systemd-analyze verify: clean (apart from the not yet installed ExecStart binary)"
+]=] sh "${EBIKE_SYSTEMD_ANALYZE}" "${PROJECT_SOURCE_DIR}/service/systemd/assistd.service")
+  set_tests_properties(assistd_unit_systemd_analyze_verify PROPERTIES LABELS e2e TIMEOUT 60)
+else()
+  message(STATUS "ebike_e2e_tests: systemd-analyze not found, assistd_unit_systemd_analyze_verify not added")
+endif()
