@@ -152,21 +152,25 @@ int Daemon::run() {
   if (!started_) return 1;
   notify::ready(status_line());
   const auto watchdog = notify::watchdog_interval();
-  auto last_ping = std::chrono::steady_clock::now();
-  auto last_status = last_ping;
-  std::uint64_t cycles_at_ping = loop_->cycles();
+  auto last_check = std::chrono::steady_clock::now();
+  auto last_status = last_check;
+  std::uint64_t cycles_at_check = loop_->cycles();
   while (!stop_requested()) {
     std::this_thread::sleep_for(10ms);
     service();
     const auto now = std::chrono::steady_clock::now();
-    // WATCHDOG=1 only while the loop is alive: a stuck loop lets systemd restart us.
-    if (watchdog.count() > 0 && now - last_ping >= watchdog / 2) {
+    // WATCHDOG=1 only while the loop is alive: a stuck loop lets systemd restart us. Alive
+    // means at least half the cycles the period promises since the last check, so a loop
+    // crawling at one cycle a second does not keep the watchdog fed either.
+    if (watchdog.count() > 0 && now - last_check >= watchdog / 2) {
       const std::uint64_t cycles = loop_->cycles();
-      if (cycles > cycles_at_ping) {
+      const double expected_cycles = std::chrono::duration<double>(now - last_check).count() /
+                                     (static_cast<double>(config_.loop.period_us) * 1e-6);
+      if (cycles > cycles_at_check && static_cast<double>(cycles - cycles_at_check) >= 0.5 * expected_cycles) {
         notify::watchdog();
-        cycles_at_ping = cycles;
-        last_ping = now;
       }
+      cycles_at_check = cycles;
+      last_check = now;
     }
     if (now - last_status >= 5s) {
       notify::status(status_line());
