@@ -90,6 +90,10 @@ TEST_F(ControlLoopTest, NewStrategyIsSeededWithTheLastMotorTorque) {
 TEST_F(ControlLoopTest, TorqueStepAcrossSwapStaysWithinTheSlewLimit) {
   // GIVEN 40 N·m asked, then a swap to 0 N·m and back to 40 WHEN the motor torque is traced THEN no tick changes by more than the slew rate × dt
   LoopConfig config = test::test_loop_config(500);
+  // This test is about the slew limit across swaps. On a loaded machine without SCHED_FIFO three
+  // late wake-ups in a row would latch the deadline fault, whose immediate zero is a safety cut
+  // the slew limit does not apply to (tested on its own below): keep the deadline monitor out.
+  config.overrun_limit = 1'000'000;
   const double max_step_nm = std::max(config.limiter.rise_rate_nm_s, config.limiter.fall_rate_nm_s) * 500e-6;
   auto loop = make(config, std::make_unique<ScriptedStrategy>("high", 40.0));
   loop->start();

@@ -42,6 +42,9 @@ TEST_F(DaemonTest, ThousandSwapsEachLandOnOneBoundaryWithinTheSlewLimit) {
   DaemonConfig c = config("swaps", {"noassist", "proportional", "torque", "power", "cadence"}, {}, 250);
   c.loop.sched_fifo = true;  // production settings where permitted (warns otherwise)
   c.loop.telemetry_capacity = 1 << 17;
+  // The slew check below must not see the deadline fault's immediate zero (a safety cut, tested
+  // on its own) when a loaded machine wakes the loop late three times in a row.
+  c.loop.overrun_limit = 1'000'000;
   Daemon daemon(c);
   ASSERT_EQ(daemon.start(), "");
   auto sub = daemon.telemetry().subscribe(1 << 16);  // the whole run (about 7000 ticks)
