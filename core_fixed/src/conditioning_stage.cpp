@@ -20,11 +20,13 @@ bool conditioning_params_valid(const ConditioningParams& p) noexcept {
   for (std::size_t i = 1; i < p.calibration_points; ++i) {
     if (!(p.calibration[i - 1].torque_nm < p.calibration[i].torque_nm)) return false;
   }
-  const Q8_23 positives[] = {p.stuck_torque_nm, p.stuck_ripple_nm, p.max_accel_mps2, p.wheel_lost_torque_nm};
+  const Q8_23 positives[] = {p.stuck_torque_nm, p.stuck_ripple_nm, p.max_accel_mps2,
+                             p.wheel_lost_torque_nm};
   for (const Q8_23 v : positives) {
     if (!(Q8_23::zero() < v)) return false;
   }
-  if (!(Q16_15::zero() < p.pas_stop_distance_m) || !(Q16_15::zero() < p.wheel_radius_m)) return false;
+  if (!(Q16_15::zero() < p.pas_stop_distance_m) || !(Q16_15::zero() < p.wheel_radius_m))
+    return false;
   if (p.jump_margin_mps < Q8_23::zero()) return false;
   if (p.limp_scale < Q8_23::zero() || Q8_23::one() < p.limp_scale) return false;
   return p.calibration[0].torque_nm == Q8_23::zero();
@@ -33,9 +35,10 @@ bool conditioning_params_valid(const ConditioningParams& p) noexcept {
 // ---------------------------------------------------------------- torque
 
 TorqueConditioner::TorqueConditioner(const ConditioningParams& params) noexcept
-    : params_(params),
-      zero_config_{params.nominal_zero_counts, params.zero_min_counts, params.zero_max_counts, params.zero_learn_ms,
-                   params.drift_band_counts,   params.drift_quiet_ms,  params.drift_rate_x256_per_s} {}
+    : params_(params), zero_config_{params.nominal_zero_counts,  params.zero_min_counts,
+                                    params.zero_max_counts,      params.zero_learn_ms,
+                                    params.drift_band_counts,    params.drift_quiet_ms,
+                                    params.drift_rate_x256_per_s} {}
 
 void TorqueConditioner::rider_reset() noexcept {
   zero_.restart();
@@ -57,8 +60,8 @@ Q8_23 TorqueConditioner::calibrate(std::int32_t above_zero_x256, bool& saturated
     if (above_zero_x256 < hi_x256) {
       const std::int32_t lo_x256 = table[i - 1].counts_above_zero * 256;
       // Fraction of the segment in Q1_30: (d − lo) / (hi − lo) ∈ [0, 1), ≤ 0.5 LSB.
-      const Q1_30 frac = Q1_30::from_raw(
-          round_div(std::int64_t{above_zero_x256 - lo_x256} << 30, std::int64_t{hi_x256 - lo_x256}));
+      const Q1_30 frac = Q1_30::from_raw(round_div(std::int64_t{above_zero_x256 - lo_x256} << 30,
+                                                   std::int64_t{hi_x256 - lo_x256}));
       return table[i - 1].torque_nm + mul<Q8_23>(table[i].torque_nm - table[i - 1].torque_nm, frac);
     }
   }
@@ -72,13 +75,16 @@ Q8_23 TorqueConditioner::step(std::uint16_t counts, std::uint32_t dt_us, const C
   // 1. Electrical window; out-of-window samples are held until the fault is confirmed.
   const bool low = counts < p.open_below_counts;
   const bool high = counts > p.short_above_counts;
-  book.set(FaultCode::kTorqueOpen, open_.update(low, dt_us, p.electrical_set_ms, p.electrical_clear_ms));
-  book.set(FaultCode::kTorqueShort, short_.update(high, dt_us, p.electrical_set_ms, p.electrical_clear_ms));
+  book.set(FaultCode::kTorqueOpen,
+           open_.update(low, dt_us, p.electrical_set_ms, p.electrical_clear_ms));
+  book.set(FaultCode::kTorqueShort,
+           short_.update(high, dt_us, p.electrical_set_ms, p.electrical_clear_ms));
   if (!low && !high) {
     last_valid_counts_ = counts;
     have_valid_ = true;
   }
-  const bool electrical_fault = book.active(FaultCode::kTorqueOpen) || book.active(FaultCode::kTorqueShort);
+  const bool electrical_fault =
+      book.active(FaultCode::kTorqueOpen) || book.active(FaultCode::kTorqueShort);
   if (!have_valid_ || electrical_fault) {
     filtered_nm_ = Q8_23::zero();
     median_.reset();
@@ -94,7 +100,8 @@ Q8_23 TorqueConditioner::step(std::uint16_t counts, std::uint32_t dt_us, const C
   zero_.update(c, dt_us, zero_config_);
   book.set(FaultCode::kTorqueCalibrating, zero_.calibrating());
   book.set(FaultCode::kTorqueOffsetDeferred, zero_.deferred());
-  book.set(FaultCode::kTorqueOffsetImplausible, zero_.state() == law::ZeroTracker::State::kImplausible);
+  book.set(FaultCode::kTorqueOffsetImplausible,
+           zero_.state() == law::ZeroTracker::State::kImplausible);
   if (zero_.calibrating()) {
     filtered_nm_ = Q8_23::zero();
     return Q8_23::zero();
@@ -109,8 +116,10 @@ Q8_23 TorqueConditioner::step(std::uint16_t counts, std::uint32_t dt_us, const C
   filtered_nm_ += mul<Q8_23>(alpha, torque_nm - filtered_nm_);
   // 6. Torque without crank motion.
   // "Pushing": above the threshold at some moment of the last second.
-  if (p.stuck_torque_nm < filtered_nm_) since_push_us_ = 0;
-  else if (since_push_us_ < 1000000u) since_push_us_ += dt_us;
+  if (p.stuck_torque_nm < filtered_nm_)
+    since_push_us_ = 0;
+  else if (since_push_us_ < 1000000u)
+    since_push_us_ += dt_us;
   const bool pushing = since_push_us_ < 1000000u;
   if (crank.trusted) {
     book.set(FaultCode::kTorqueWithoutCadence, false);
@@ -131,8 +140,10 @@ Q8_23 TorqueConditioner::step(std::uint16_t counts, std::uint32_t dt_us, const C
     turn_min_nm_ = min(turn_min_nm_, filtered_nm_);
     turn_max_nm_ = max(turn_max_nm_, filtered_nm_);
     if (crank.turn_completed) {
-      const bool flat = p.stuck_torque_nm < turn_max_nm_ && turn_max_nm_ - turn_min_nm_ < p.stuck_ripple_nm;
-      flat_turns_ = flat ? static_cast<std::uint8_t>(flat_turns_ < 255 ? flat_turns_ + 1 : 255) : std::uint8_t{0};
+      const bool flat =
+          p.stuck_torque_nm < turn_max_nm_ && turn_max_nm_ - turn_min_nm_ < p.stuck_ripple_nm;
+      flat_turns_ = flat ? static_cast<std::uint8_t>(flat_turns_ < 255 ? flat_turns_ + 1 : 255)
+                         : std::uint8_t{0};
       if (flat_turns_ >= p.stuck_turns) book.set(FaultCode::kTorqueStuck, true);
       turn_min_nm_ = filtered_nm_;
       turn_max_nm_ = filtered_nm_;
@@ -144,9 +155,9 @@ Q8_23 TorqueConditioner::step(std::uint16_t counts, std::uint32_t dt_us, const C
 // ---------------------------------------------------------------- cadence
 
 CadenceConditioner::CadenceConditioner(const ConditioningParams& params) noexcept
-    : params_(params),
-      config_{params.pas_edges_per_rev,     params.pas_trust_edges, params.pas_rate_edges,
-              params.pas_stop_period_factor, params.pas_stop_floor_ms, params.pas_stop_max_ms} {}
+    : params_(params), config_{params.pas_edges_per_rev, params.pas_trust_edges,
+                               params.pas_rate_edges,    params.pas_stop_period_factor,
+                               params.pas_stop_floor_ms, params.pas_stop_max_ms} {}
 
 std::uint32_t CadenceConditioner::speed_cap_us(Q8_23 wheel_speed_mps) const noexcept {
   const std::uint64_t cap_us = std::uint64_t{params_.pas_stop_max_ms} * 1000u;
@@ -162,7 +173,8 @@ void CadenceConditioner::step(std::int32_t edge_count, std::uint32_t dt_us, Q8_2
   pas_.update(edge_count, dt_us, speed_cap_us(abs(wheel_speed_mps)), config_);
   book.set(FaultCode::kCadenceVibration,
            vibration_.update(pas_.vibration_event(), dt_us, 0, params_.vibration_clear_ms));
-  book.set(FaultCode::kBackpedal, backpedal_.update(pas_.backward(), dt_us, 0, params_.info_clear_ms));
+  book.set(FaultCode::kBackpedal,
+           backpedal_.update(pas_.backward(), dt_us, 0, params_.info_clear_ms));
   cadence_rad_s_ = Q8_23::zero();
   if (!pas_.trusted(config_)) return;
   const law::EdgeTracker::Span s = pas_.span(config_);
@@ -171,8 +183,10 @@ void CadenceConditioner::step(std::int32_t edge_count, std::uint32_t dt_us, Q8_2
   const std::uint64_t edges = overdue ? 1u : (s.edges < 4096u ? s.edges : 4096u);
   const std::uint64_t time_us = overdue ? pas_.since_edge_us() : s.time_us;
   // ω = 2π · edges / (epr · t): Q8_23 raw = 2π_Q28 · edges · 10^6 / (epr · t_us · 2^5).
-  const auto num = static_cast<std::int64_t>(static_cast<std::uint64_t>(kTwoPi.raw()) * edges * 1000000u);
-  const auto den = static_cast<std::int64_t>(std::uint64_t{params_.pas_edges_per_rev} * time_us * 32u);
+  const auto num =
+      static_cast<std::int64_t>(static_cast<std::uint64_t>(kTwoPi.raw()) * edges * 1000000u);
+  const auto den =
+      static_cast<std::int64_t>(std::uint64_t{params_.pas_edges_per_rev} * time_us * 32u);
   cadence_rad_s_ = Q8_23::from_raw(round_div(num, den));
 }
 
@@ -193,7 +207,8 @@ WheelSpeedConditioner::WheelSpeedConditioner(const ConditioningParams& params) n
 Q8_23 WheelSpeedConditioner::rate_mps(std::uint32_t edges, std::uint32_t time_us) const noexcept {
   // v = C · edges / (epr · t): Q8_23 raw = C_raw · edges · 10^6 / (epr · t_us).
   const std::uint64_t e = edges < 4096u ? edges : 4096u;
-  const auto num = static_cast<std::int64_t>(static_cast<std::uint64_t>(circumference_m_.raw()) * e * 1000000u);
+  const auto num =
+      static_cast<std::int64_t>(static_cast<std::uint64_t>(circumference_m_.raw()) * e * 1000000u);
   const auto den = static_cast<std::int64_t>(std::uint64_t{params_.wheel_edges_per_rev} * time_us);
   return Q8_23::from_raw(round_div(num, den));
 }
@@ -201,8 +216,10 @@ Q8_23 WheelSpeedConditioner::rate_mps(std::uint32_t edges, std::uint32_t time_us
 void WheelSpeedConditioner::step(const law::RawSensorInput& raw, law::FaultBook& book) noexcept {
   const ConditioningParams& p = params_;
   now_us_ += raw.dt_us;
-  const law::WheelEdgeDecoder::Result e = decoder_.update(p.wheel_source, raw.hall_sector, raw.encoder_count);
-  book.set(FaultCode::kHallInvalid, hall_invalid_.update(e.invalid, raw.dt_us, p.hall_invalid_set_ms, p.wheel_clear_ms));
+  const law::WheelEdgeDecoder::Result e =
+      decoder_.update(p.wheel_source, raw.hall_sector, raw.encoder_count);
+  book.set(FaultCode::kHallInvalid,
+           hall_invalid_.update(e.invalid, raw.dt_us, p.hall_invalid_set_ms, p.wheel_clear_ms));
   tracker_.update(e.delta, now_us_);
   bool implausible = e.skipped;
 
@@ -223,9 +240,10 @@ void WheelSpeedConditioner::step(const law::RawSensorInput& raw, law::FaultBook&
       const Q8_23 magnitude = rate_mps(s.edges, s.time_us);
       const Q8_23 proposed = backward ? -magnitude : magnitude;
       const std::uint64_t elapsed_us = umin(now_us_ - last_eval_us_, 100000000u);
-      const Q8_23 allowed = Q8_23::from_raw(round_div(
-          std::int64_t{p.max_accel_mps2.raw()} * static_cast<std::int64_t>(elapsed_us), kUsPerS)) + p.jump_margin_mps +
-          Q8_23::from_raw(abs(speed_mps_).raw() / 8);
+      const Q8_23 allowed = Q8_23::from_raw(round_div(std::int64_t{p.max_accel_mps2.raw()} *
+                                                          static_cast<std::int64_t>(elapsed_us),
+                                                      kUsPerS)) +
+                            p.jump_margin_mps + Q8_23::from_raw(abs(speed_mps_).raw() / 8);
       if (fresh_ || !(allowed < abs(proposed - speed_mps_))) {
         speed_mps_ = proposed;
         rejects_ = 0;
@@ -245,21 +263,25 @@ void WheelSpeedConditioner::step(const law::RawSensorInput& raw, law::FaultBook&
     if (bound < abs(speed_mps_)) speed_mps_ = backward ? -bound : bound;
     last_eval_us_ = now_us_;
   }
-  book.set(FaultCode::kWheelImplausible, implausible_.update(implausible, raw.dt_us, 0, p.info_clear_ms));
+  book.set(FaultCode::kWheelImplausible,
+           implausible_.update(implausible, raw.dt_us, 0, p.info_clear_ms));
 }
 
-void WheelSpeedConditioner::check_loss(Q8_23 pedal_torque_nm, bool cadence_trusted, std::uint32_t dt_us,
-                                       law::FaultBook& book) noexcept {
+void WheelSpeedConditioner::check_loss(Q8_23 pedal_torque_nm, bool cadence_trusted,
+                                       std::uint32_t dt_us, law::FaultBook& book) noexcept {
   const ConditioningParams& p = params_;
   const bool no_signal = speed_mps_ == Q8_23::zero();
   // "Pushing": above the threshold at some moment of the last second.
-  if (!(pedal_torque_nm < p.wheel_lost_torque_nm)) since_push_us_ = 0;
-  else if (since_push_us_ < 1000000u) since_push_us_ += dt_us;
+  if (!(pedal_torque_nm < p.wheel_lost_torque_nm))
+    since_push_us_ = 0;
+  else if (since_push_us_ < 1000000u)
+    since_push_us_ += dt_us;
   if (lost_set_.update(no_signal && cadence_trusted && since_push_us_ < 1000000u, dt_us,
                        p.wheel_lost_ms)) {
     book.set(FaultCode::kWheelSpeedLost, true);
   }
-  if (lost_clear_.update(!no_signal, dt_us, p.wheel_clear_ms)) book.set(FaultCode::kWheelSpeedLost, false);
+  if (lost_clear_.update(!no_signal, dt_us, p.wheel_clear_ms))
+    book.set(FaultCode::kWheelSpeedLost, false);
 }
 
 // ---------------------------------------------------------------- stage
@@ -307,7 +329,8 @@ ConditioningStage::Output ConditioningStage::step(const law::RawSensorInput& raw
   in.cadence_rad_s = cadence_.cadence_rad_s();
   in.wheel_speed_mps = wheel_.speed_mps();
   in.dt_s = dt_seconds(raw.dt_us);
-  in.assist_level = raw.assist_level < law::kMaxAssistLevel ? raw.assist_level : law::kMaxAssistLevel;
+  in.assist_level =
+      raw.assist_level < law::kMaxAssistLevel ? raw.assist_level : law::kMaxAssistLevel;
   in.brake = raw.brake;
   in.walk = raw.walk;
   out.faults = book_.bits();

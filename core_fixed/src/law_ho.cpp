@@ -20,7 +20,9 @@ law::AssistCommand<Numerics> Nmt::step(const law::AssistInput<Numerics>& raw) no
 
 // --- CT ---
 Ct::Ct(const law::AssistParams<Numerics>& params) noexcept
-    : torque_nm_(params.ct_torque_nm), cadence_threshold_rad_s_(params.cadence_threshold_rad_s), out_(params) {}
+    : torque_nm_(params.ct_torque_nm),
+      cadence_threshold_rad_s_(params.cadence_threshold_rad_s),
+      out_(params) {}
 
 law::AssistCommand<Numerics> Ct::step(const law::AssistInput<Numerics>& raw) noexcept {
   const auto in = sanitize(raw);
@@ -43,7 +45,8 @@ law::AssistCommand<Numerics> Sppt::step(const law::AssistInput<Numerics>& raw) n
   const auto in = sanitize(raw);
   const Torque peak_nm = peak_.update(crank_bin(in.crank_angle), in.pedal_torque_nm);
   Torque torque_nm = Torque::zero();
-  if (level_on(in.assist_level) && in.cadence_rad_s >= -backpedal_rad_s_ && in.pedal_torque_nm > Torque::zero()) {
+  if (level_on(in.assist_level) && in.cadence_rad_s >= -backpedal_rad_s_ &&
+      in.pedal_torque_nm > Torque::zero()) {
     // Ho et al. eq (14): rated × (T_pdl / peak), the ratio in Q8_23 (<= 1 here).
     torque_nm = mul<Torque>(rated_nm_, div<Numerics::Ratio>(in.pedal_torque_nm, peak_nm));
   }
@@ -71,7 +74,8 @@ void CrankDelayLine::fill(std::uint32_t bin, Torque torque_nm) noexcept {
   still_s_ = Duration::zero();
 }
 
-void CrankDelayLine::update(std::uint32_t bin, Torque torque_nm, Duration dt_s, Duration timeout_s) noexcept {
+void CrankDelayLine::update(std::uint32_t bin, Torque torque_nm, Duration dt_s,
+                            Duration timeout_s) noexcept {
   bin &= kBinMask;
   if (!has_bin_) {
     has_bin_ = true;

@@ -22,28 +22,33 @@ Torque power_assist_nm(const Params& p, const Input& in) noexcept {
   // T × ω ≤ 256 × 256 W: always within Q16_15.
   const Power rider_w = mul<Power>(in.pedal_torque_nm, in.cadence_rad_s);
   const Power motor_w = min(mul<Power>(p.power_factor[in.assist_level], rider_w), p.rated_power_w);
-  const AngularSpeed wheel_rad_s = div<AngularSpeed>(max(in.wheel_speed_mps, p.power_min_speed_mps), p.wheel_radius_m);
+  const AngularSpeed wheel_rad_s =
+      div<AngularSpeed>(max(in.wheel_speed_mps, p.power_min_speed_mps), p.wheel_radius_m);
   return div<Torque>(motor_w, wheel_rad_s);
 }
 
 Torque torque_assist_nm(const Params& p, const Input& in) noexcept {
   if (!pedal_gate(p, in)) return Torque::zero();
-  return mul<Torque>(mul<Torque>(p.torque_factor[in.assist_level], in.pedal_torque_nm), p.drivetrain_ratio);
+  return mul<Torque>(mul<Torque>(p.torque_factor[in.assist_level], in.pedal_torque_nm),
+                     p.drivetrain_ratio);
 }
 
 Torque proportional_nm(const Params& p, const Input& in) noexcept {
   if (!pedal_gate(p, in)) return Torque::zero();
-  return mul<Torque>(mul<Torque>(p.proportional_ratio, in.pedal_torque_nm), p.drivetrain_ratio);  // Fan ch. 1
+  return mul<Torque>(mul<Torque>(p.proportional_ratio, in.pedal_torque_nm),
+                     p.drivetrain_ratio);  // Fan ch. 1
 }
 
 Torque cadence_assist_nm(const Params& p, const Input& in) noexcept {
-  if (!level_on(in.assist_level) || in.cadence_rad_s <= p.cadence_threshold_rad_s) return Torque::zero();
+  if (!level_on(in.assist_level) || in.cadence_rad_s <= p.cadence_threshold_rad_s)
+    return Torque::zero();
   return mul<Torque>(p.cadence_torque_fraction[in.assist_level], p.rated_torque_nm);
 }
 
 Torque emtb_assist_nm(const Params& p, const Input& in) noexcept {
   if (!pedal_gate(p, in)) return Torque::zero();
-  const Ratio gain = min(mul<Ratio>(p.emtb_sensitivity_per_nm[in.assist_level], in.pedal_torque_nm), p.emtb_max_gain);
+  const Ratio gain = min(mul<Ratio>(p.emtb_sensitivity_per_nm[in.assist_level], in.pedal_torque_nm),
+                         p.emtb_max_gain);
   return mul<Torque>(mul<Torque>(gain, in.pedal_torque_nm), p.drivetrain_ratio);
 }
 
@@ -55,8 +60,8 @@ Torque walk_assist_nm(const Params& p, const Input& in) noexcept {
 
 #define EBIKE_FIXED_STEP(Class, expr)                                                        \
   law::AssistCommand<Numerics> Class::step(const law::AssistInput<Numerics>& raw) noexcept { \
-    const auto in = law_detail::sanitize(raw);                                              \
-    return out_.finish(expr, in.dt_s);                                                      \
+    const auto in = law_detail::sanitize(raw);                                               \
+    return out_.finish(expr, in.dt_s);                                                       \
   }
 
 EBIKE_FIXED_STEP(Proportional, law_detail::proportional_nm(params_, in))
@@ -64,7 +69,8 @@ EBIKE_FIXED_STEP(PowerAssist, law_detail::power_assist_nm(params_, in))
 EBIKE_FIXED_STEP(TorqueAssist, law_detail::torque_assist_nm(params_, in))
 EBIKE_FIXED_STEP(CadenceAssist, law_detail::cadence_assist_nm(params_, in))
 EBIKE_FIXED_STEP(EmtbAssist, law_detail::emtb_assist_nm(params_, in))
-EBIKE_FIXED_STEP(HybridAssist, max(law_detail::power_assist_nm(params_, in), law_detail::torque_assist_nm(params_, in)))
+EBIKE_FIXED_STEP(HybridAssist, max(law_detail::power_assist_nm(params_, in),
+                                   law_detail::torque_assist_nm(params_, in)))
 EBIKE_FIXED_STEP(WalkAssist, law_detail::walk_assist_nm(params_, in))
 
 #undef EBIKE_FIXED_STEP

@@ -13,7 +13,7 @@ using Torque = Numerics::Torque;
 using Speed = Numerics::Speed;
 
 constexpr Speed kWalkSpeedLegalMaxMps{6.0 / 3.6};  // EN 15194 walk assist limit
-constexpr Q16_15 kCutoffDistanceLegalMaxM{2.0};     // EN 15194 cut-off distance
+constexpr Q16_15 kCutoffDistanceLegalMaxM{2.0};    // EN 15194 cut-off distance
 
 // round(a × b / c) to nearest, ties away from zero, saturated to a 32-bit raw word.
 // Requires |a|, |b| ≤ 2^31 (the product fits in 63 bits) and c > 0.
@@ -31,8 +31,8 @@ constexpr std::int32_t mul_div_raw(std::int64_t a, std::int64_t b, std::int64_t 
                                                : quotient);
   return detail::saturate(negative ? -q : q);
 }
-static_assert(mul_div_raw(3, 5, 2) == 8);     // 7.5 → 8
-static_assert(mul_div_raw(-3, 5, 2) == -8);   // sign-symmetric
+static_assert(mul_div_raw(3, 5, 2) == 8);    // 7.5 → 8
+static_assert(mul_div_raw(-3, 5, 2) == -8);  // sign-symmetric
 static_assert(mul_div_raw(1, 1, 3) == 0);
 static_assert(mul_div_raw(std::int64_t{1} << 31, std::int64_t{1} << 31, 1) == detail::kRawMax);
 
@@ -42,7 +42,8 @@ constexpr bool within(Q<I, F> x, Q<I, F> limit) noexcept {
 }
 
 // Torque envelope of a linear fade: full torque up to (limit - band), zero at and above limit.
-constexpr Torque fade_envelope_nm(Speed speed_mps, Speed limit_mps, Speed band_mps, Torque full_nm) noexcept {
+constexpr Torque fade_envelope_nm(Speed speed_mps, Speed limit_mps, Speed band_mps,
+                                  Torque full_nm) noexcept {
   if (speed_mps >= limit_mps) return Torque::zero();
   if (band_mps.raw() <= 0) return full_nm;
   const Torque envelope =
@@ -53,20 +54,22 @@ constexpr Torque fade_envelope_nm(Speed speed_mps, Speed limit_mps, Speed band_m
 bool params_valid(const law::LimiterParams<Numerics>& p, Speed speed_limit_mps) noexcept {
   const auto positive = [](auto x) { return x.raw() > 0; };
   const auto non_negative = [](auto x) { return x.raw() >= 0; };
-  return positive(speed_limit_mps) && non_negative(p.fade_band_mps) && p.fade_band_mps < speed_limit_mps &&
-         positive(p.cadence_threshold_rad_s) && positive(p.start_torque_nm) &&
-         non_negative(p.torque_start_max_speed_mps) && non_negative(p.cutoff_ramp_s) &&
-         non_negative(p.cutoff_distance_m) && p.cutoff_distance_m <= kCutoffDistanceLegalMaxM &&
-         positive(p.rise_rate_nm_s) && positive(p.fall_rate_nm_s) && positive(p.walk_max_speed_mps) &&
+  return positive(speed_limit_mps) && non_negative(p.fade_band_mps) &&
+         p.fade_band_mps < speed_limit_mps && positive(p.cadence_threshold_rad_s) &&
+         positive(p.start_torque_nm) && non_negative(p.torque_start_max_speed_mps) &&
+         non_negative(p.cutoff_ramp_s) && non_negative(p.cutoff_distance_m) &&
+         p.cutoff_distance_m <= kCutoffDistanceLegalMaxM && positive(p.rise_rate_nm_s) &&
+         positive(p.fall_rate_nm_s) && positive(p.walk_max_speed_mps) &&
          p.walk_max_speed_mps <= kWalkSpeedLegalMaxMps && non_negative(p.walk_fade_band_mps) &&
          p.walk_fade_band_mps < p.walk_max_speed_mps && non_negative(p.walk_max_torque_nm) &&
-         positive(p.max_torque_nm) && p.walk_max_torque_nm <= p.max_torque_nm && positive(p.max_power_w) &&
-         positive(p.wheel_radius_m) && positive(p.max_pedal_torque_nm) && positive(p.max_cadence_rad_s) &&
-         positive(p.max_wheel_speed_mps) && positive(p.max_dt_s) && positive(p.max_command_nm) &&
-         p.max_torque_nm <= p.max_command_nm && positive(p.max_estimate_torque_nm) &&
-         positive(p.max_estimate_gradient_rad) &&
+         positive(p.max_torque_nm) && p.walk_max_torque_nm <= p.max_torque_nm &&
+         positive(p.max_power_w) && positive(p.wheel_radius_m) && positive(p.max_pedal_torque_nm) &&
+         positive(p.max_cadence_rad_s) && positive(p.max_wheel_speed_mps) && positive(p.max_dt_s) &&
+         positive(p.max_command_nm) && p.max_torque_nm <= p.max_command_nm &&
+         positive(p.max_estimate_torque_nm) && positive(p.max_estimate_gradient_rad) &&
          // Saturated parameters would defeat the "saturated input is implausible" rule.
-         p.max_pedal_torque_nm < Torque::max() && p.max_cadence_rad_s < Numerics::AngularSpeed::max() &&
+         p.max_pedal_torque_nm < Torque::max() &&
+         p.max_cadence_rad_s < Numerics::AngularSpeed::max() &&
          p.max_wheel_speed_mps < Speed::max() && p.max_dt_s < Numerics::Duration::max() &&
          p.max_command_nm < Torque::max() && p.max_estimate_torque_nm < Torque::max() &&
          p.max_estimate_gradient_rad < Numerics::Gradient::max();
@@ -196,8 +199,8 @@ SafetyLimiter::Output SafetyLimiter::step(const law::AssistInput<Numerics>& in,
   }
   out_nm = min(out_nm, fade_envelope_nm(v_mps, speed_limit_mps, band_mps, ceiling_nm));
   if (v_mps.raw() > 0) {
-    const Torque power_envelope_nm = Torque::from_raw(
-        mul_div_raw(power_radius_wm_.raw(), std::int64_t{1} << 31, v_mps.raw()));
+    const Torque power_envelope_nm =
+        Torque::from_raw(mul_div_raw(power_radius_wm_.raw(), std::int64_t{1} << 31, v_mps.raw()));
     if (out_nm > power_envelope_nm) {
       out_nm = power_envelope_nm;
       faults |= SafetyFault::kPowerLimited;

@@ -17,8 +17,8 @@ bool conditioning_params_valid(const ConditioningParams& p) noexcept {
     const double t = p.calibration[i].torque_nm;
     if (!std::isfinite(t) || t <= p.calibration[i - 1].torque_nm) return false;
   }
-  const double positives[] = {p.stuck_torque_nm, p.stuck_ripple_nm, p.pas_stop_distance_m, p.wheel_radius_m,
-                              p.max_accel_mps2, p.wheel_lost_torque_nm};
+  const double positives[] = {p.stuck_torque_nm, p.stuck_ripple_nm, p.pas_stop_distance_m,
+                              p.wheel_radius_m,  p.max_accel_mps2,  p.wheel_lost_torque_nm};
   for (const double v : positives) {
     if (!std::isfinite(v) || v <= 0.0) return false;
   }
@@ -30,9 +30,10 @@ bool conditioning_params_valid(const ConditioningParams& p) noexcept {
 // ---------------------------------------------------------------- torque
 
 TorqueConditioner::TorqueConditioner(const ConditioningParams& params) noexcept
-    : params_(params),
-      zero_config_{params.nominal_zero_counts, params.zero_min_counts, params.zero_max_counts, params.zero_learn_ms,
-                   params.drift_band_counts,   params.drift_quiet_ms,  params.drift_rate_x256_per_s} {}
+    : params_(params), zero_config_{params.nominal_zero_counts,  params.zero_min_counts,
+                                    params.zero_max_counts,      params.zero_learn_ms,
+                                    params.drift_band_counts,    params.drift_quiet_ms,
+                                    params.drift_rate_x256_per_s} {}
 
 void TorqueConditioner::rider_reset() noexcept {
   zero_.restart();
@@ -53,7 +54,8 @@ double TorqueConditioner::calibrate(std::int32_t above_zero_x256, bool& saturate
     const std::int32_t hi_x256 = table[i].counts_above_zero * 256;
     if (above_zero_x256 < hi_x256) {
       const std::int32_t lo_x256 = table[i - 1].counts_above_zero * 256;
-      const double frac = static_cast<double>(above_zero_x256 - lo_x256) / static_cast<double>(hi_x256 - lo_x256);
+      const double frac =
+          static_cast<double>(above_zero_x256 - lo_x256) / static_cast<double>(hi_x256 - lo_x256);
       return table[i - 1].torque_nm + (table[i].torque_nm - table[i - 1].torque_nm) * frac;
     }
   }
@@ -68,13 +70,16 @@ double TorqueConditioner::step(std::uint16_t counts, std::uint32_t dt_us, const 
   //    the last valid one: a broken wire never reaches the law as a torque step.
   const bool low = counts < p.open_below_counts;
   const bool high = counts > p.short_above_counts;
-  book.set(FaultCode::kTorqueOpen, open_.update(low, dt_us, p.electrical_set_ms, p.electrical_clear_ms));
-  book.set(FaultCode::kTorqueShort, short_.update(high, dt_us, p.electrical_set_ms, p.electrical_clear_ms));
+  book.set(FaultCode::kTorqueOpen,
+           open_.update(low, dt_us, p.electrical_set_ms, p.electrical_clear_ms));
+  book.set(FaultCode::kTorqueShort,
+           short_.update(high, dt_us, p.electrical_set_ms, p.electrical_clear_ms));
   if (!low && !high) {
     last_valid_counts_ = counts;
     have_valid_ = true;
   }
-  const bool electrical_fault = book.active(FaultCode::kTorqueOpen) || book.active(FaultCode::kTorqueShort);
+  const bool electrical_fault =
+      book.active(FaultCode::kTorqueOpen) || book.active(FaultCode::kTorqueShort);
   if (!have_valid_ || electrical_fault) {
     filtered_nm_ = 0.0;
     median_.reset();
@@ -90,7 +95,8 @@ double TorqueConditioner::step(std::uint16_t counts, std::uint32_t dt_us, const 
   zero_.update(c, dt_us, zero_config_);
   book.set(FaultCode::kTorqueCalibrating, zero_.calibrating());
   book.set(FaultCode::kTorqueOffsetDeferred, zero_.deferred());
-  book.set(FaultCode::kTorqueOffsetImplausible, zero_.state() == law::ZeroTracker::State::kImplausible);
+  book.set(FaultCode::kTorqueOffsetImplausible,
+           zero_.state() == law::ZeroTracker::State::kImplausible);
   if (zero_.calibrating()) {
     filtered_nm_ = 0.0;
     return 0.0;
@@ -105,8 +111,10 @@ double TorqueConditioner::step(std::uint16_t counts, std::uint32_t dt_us, const 
   // 6. Torque without crank motion (stuck-high sensor or lost PAS; VESC PR 726).
   // "Pushing": above the threshold at some moment of the last second (a pedalling rider's
   // torque dips at each dead centre; a resting foot or a stuck sensor stays above).
-  if (filtered_nm_ > p.stuck_torque_nm) since_push_us_ = 0;
-  else if (since_push_us_ < 1000000u) since_push_us_ += dt_us;
+  if (filtered_nm_ > p.stuck_torque_nm)
+    since_push_us_ = 0;
+  else if (since_push_us_ < 1000000u)
+    since_push_us_ += dt_us;
   const bool pushing = since_push_us_ < 1000000u;
   if (crank.trusted) {
     book.set(FaultCode::kTorqueWithoutCadence, false);
@@ -128,8 +136,10 @@ double TorqueConditioner::step(std::uint16_t counts, std::uint32_t dt_us, const 
     turn_min_nm_ = std::min(turn_min_nm_, filtered_nm_);
     turn_max_nm_ = std::max(turn_max_nm_, filtered_nm_);
     if (crank.turn_completed) {
-      const bool flat = turn_max_nm_ > p.stuck_torque_nm && turn_max_nm_ - turn_min_nm_ < p.stuck_ripple_nm;
-      flat_turns_ = flat ? static_cast<std::uint8_t>(std::min(flat_turns_ + 1, 255)) : std::uint8_t{0};
+      const bool flat =
+          turn_max_nm_ > p.stuck_torque_nm && turn_max_nm_ - turn_min_nm_ < p.stuck_ripple_nm;
+      flat_turns_ =
+          flat ? static_cast<std::uint8_t>(std::min(flat_turns_ + 1, 255)) : std::uint8_t{0};
       if (flat_turns_ >= p.stuck_turns) book.set(FaultCode::kTorqueStuck, true);
       turn_min_nm_ = filtered_nm_;
       turn_max_nm_ = filtered_nm_;
@@ -141,9 +151,9 @@ double TorqueConditioner::step(std::uint16_t counts, std::uint32_t dt_us, const 
 // ---------------------------------------------------------------- cadence
 
 CadenceConditioner::CadenceConditioner(const ConditioningParams& params) noexcept
-    : params_(params),
-      config_{params.pas_edges_per_rev,     params.pas_trust_edges, params.pas_rate_edges,
-              params.pas_stop_period_factor, params.pas_stop_floor_ms, params.pas_stop_max_ms} {}
+    : params_(params), config_{params.pas_edges_per_rev, params.pas_trust_edges,
+                               params.pas_rate_edges,    params.pas_stop_period_factor,
+                               params.pas_stop_floor_ms, params.pas_stop_max_ms} {}
 
 std::uint32_t CadenceConditioner::speed_cap_us(double wheel_speed_mps) const noexcept {
   const double cap_s = static_cast<double>(params_.pas_stop_max_ms) * 1e-3;
@@ -157,7 +167,8 @@ void CadenceConditioner::step(std::int32_t edge_count, std::uint32_t dt_us, doub
   pas_.update(edge_count, dt_us, speed_cap_us(std::fabs(wheel_speed_mps)), config_);
   book.set(FaultCode::kCadenceVibration,
            vibration_.update(pas_.vibration_event(), dt_us, 0, params_.vibration_clear_ms));
-  book.set(FaultCode::kBackpedal, backpedal_.update(pas_.backward(), dt_us, 0, params_.info_clear_ms));
+  book.set(FaultCode::kBackpedal,
+           backpedal_.update(pas_.backward(), dt_us, 0, params_.info_clear_ms));
   cadence_rad_s_ = 0.0;
   if (!pas_.trusted(config_)) return;
   const law::EdgeTracker::Span s = pas_.span(config_);
@@ -165,8 +176,9 @@ void CadenceConditioner::step(std::int32_t edge_count, std::uint32_t dt_us, doub
   const double edge_rad = kTwoPi / static_cast<double>(params_.pas_edges_per_rev);
   // An edge overdue by more than the last period: the crank is at least this slow now.
   const bool overdue = std::uint64_t{pas_.since_edge_us()} * s.edges > s.time_us;
-  cadence_rad_s_ = overdue ? edge_rad * kUsPerS / static_cast<double>(pas_.since_edge_us())
-                           : edge_rad * static_cast<double>(s.edges) * kUsPerS / static_cast<double>(s.time_us);
+  cadence_rad_s_ =
+      overdue ? edge_rad * kUsPerS / static_cast<double>(pas_.since_edge_us())
+              : edge_rad * static_cast<double>(s.edges) * kUsPerS / static_cast<double>(s.time_us);
 }
 
 double CadenceConditioner::crank_angle_rad() const noexcept {
@@ -189,8 +201,10 @@ double WheelSpeedConditioner::rate_mps(std::uint32_t edges, std::uint32_t time_u
 void WheelSpeedConditioner::step(const law::RawSensorInput& raw, law::FaultBook& book) noexcept {
   const ConditioningParams& p = params_;
   now_us_ += raw.dt_us;
-  const law::WheelEdgeDecoder::Result e = decoder_.update(p.wheel_source, raw.hall_sector, raw.encoder_count);
-  book.set(FaultCode::kHallInvalid, hall_invalid_.update(e.invalid, raw.dt_us, p.hall_invalid_set_ms, p.wheel_clear_ms));
+  const law::WheelEdgeDecoder::Result e =
+      decoder_.update(p.wheel_source, raw.hall_sector, raw.encoder_count);
+  book.set(FaultCode::kHallInvalid,
+           hall_invalid_.update(e.invalid, raw.dt_us, p.hall_invalid_set_ms, p.wheel_clear_ms));
   tracker_.update(e.delta, now_us_);
   bool implausible = e.skipped;
 
@@ -211,8 +225,8 @@ void WheelSpeedConditioner::step(const law::RawSensorInput& raw, law::FaultBook&
       const double proposed = sign * rate_mps(s.edges, s.time_us);
       // Plausible change since the last evaluation: max_accel × elapsed + margin.
       const double allowed =
-          p.max_accel_mps2 * static_cast<double>(now_us_ - last_eval_us_) / kUsPerS + p.jump_margin_mps +
-          std::fabs(speed_mps_) * 0.125;
+          p.max_accel_mps2 * static_cast<double>(now_us_ - last_eval_us_) / kUsPerS +
+          p.jump_margin_mps + std::fabs(speed_mps_) * 0.125;
       if (fresh_ || std::fabs(proposed - speed_mps_) <= allowed) {
         speed_mps_ = proposed;
         rejects_ = 0;
@@ -233,22 +247,26 @@ void WheelSpeedConditioner::step(const law::RawSensorInput& raw, law::FaultBook&
     if (std::fabs(speed_mps_) > bound) speed_mps_ = sign * bound;
     last_eval_us_ = now_us_;
   }
-  book.set(FaultCode::kWheelImplausible, implausible_.update(implausible, raw.dt_us, 0, p.info_clear_ms));
+  book.set(FaultCode::kWheelImplausible,
+           implausible_.update(implausible, raw.dt_us, 0, p.info_clear_ms));
 }
 
-void WheelSpeedConditioner::check_loss(double pedal_torque_nm, bool cadence_trusted, std::uint32_t dt_us,
-                                       law::FaultBook& book) noexcept {
+void WheelSpeedConditioner::check_loss(double pedal_torque_nm, bool cadence_trusted,
+                                       std::uint32_t dt_us, law::FaultBook& book) noexcept {
   const ConditioningParams& p = params_;
   const bool no_signal = speed_mps_ == 0.0;
   // "Pushing": above the threshold at some moment of the last second (a rider's torque dips
   // at each dead centre, so the instantaneous value would restart the timer twice a turn).
-  if (pedal_torque_nm >= p.wheel_lost_torque_nm) since_push_us_ = 0;
-  else if (since_push_us_ < 1000000u) since_push_us_ += dt_us;
+  if (pedal_torque_nm >= p.wheel_lost_torque_nm)
+    since_push_us_ = 0;
+  else if (since_push_us_ < 1000000u)
+    since_push_us_ += dt_us;
   if (lost_set_.update(no_signal && cadence_trusted && since_push_us_ < 1000000u, dt_us,
                        p.wheel_lost_ms)) {
     book.set(FaultCode::kWheelSpeedLost, true);
   }
-  if (lost_clear_.update(!no_signal, dt_us, p.wheel_clear_ms)) book.set(FaultCode::kWheelSpeedLost, false);
+  if (lost_clear_.update(!no_signal, dt_us, p.wheel_clear_ms))
+    book.set(FaultCode::kWheelSpeedLost, false);
 }
 
 // ---------------------------------------------------------------- stage

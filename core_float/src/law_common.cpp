@@ -41,7 +41,8 @@ std::uint32_t angle_counts(double angle_rad) noexcept {
 
 int bin_step(std::uint32_t from, std::uint32_t to) noexcept {
   const auto forward = static_cast<int>((to - from) & kBinMask);
-  return forward >= static_cast<int>(kCrankBins / 2) ? forward - static_cast<int>(kCrankBins) : forward;
+  return forward >= static_cast<int>(kCrankBins / 2) ? forward - static_cast<int>(kCrankBins)
+                                                     : forward;
 }
 
 void PeakTracker::reset(double floor_nm) noexcept {

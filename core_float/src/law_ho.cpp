@@ -19,7 +19,9 @@ law::AssistCommand<Numerics> Nmt::step(const law::AssistInput<Numerics>& raw) no
 
 // --- CT ---
 Ct::Ct(const law::AssistParams<Numerics>& params) noexcept
-    : torque_nm_(params.ct_torque_nm), cadence_threshold_rad_s_(params.cadence_threshold_rad_s), out_(params) {}
+    : torque_nm_(params.ct_torque_nm),
+      cadence_threshold_rad_s_(params.cadence_threshold_rad_s),
+      out_(params) {}
 
 law::AssistCommand<Numerics> Ct::step(const law::AssistInput<Numerics>& raw) noexcept {
   const auto in = sanitize(raw);
@@ -43,7 +45,8 @@ law::AssistCommand<Numerics> Sppt::step(const law::AssistInput<Numerics>& raw) n
   // The tracker runs at every level, so that changing level does not start it afresh.
   const double peak_nm = peak_.update(crank_bin(in.crank_angle), in.pedal_torque_nm);
   double torque_nm = 0.0;
-  if (level_on(in.assist_level) && in.cadence_rad_s >= -backpedal_rad_s_ && in.pedal_torque_nm > 0.0) {
+  if (level_on(in.assist_level) && in.cadence_rad_s >= -backpedal_rad_s_ &&
+      in.pedal_torque_nm > 0.0) {
     torque_nm = rated_nm_ * (in.pedal_torque_nm / peak_nm);  // Ho et al. eq (14)
   }
   return out_.finish(torque_nm, in.dt_s);
@@ -72,7 +75,8 @@ void CrankDelayLine::fill(std::uint32_t bin, double torque_nm) noexcept {
   still_s_ = 0.0;
 }
 
-void CrankDelayLine::update(std::uint32_t bin, double torque_nm, double dt_s, double timeout_s) noexcept {
+void CrankDelayLine::update(std::uint32_t bin, double torque_nm, double dt_s,
+                            double timeout_s) noexcept {
   bin &= kBinMask;
   if (!has_bin_) {
     has_bin_ = true;

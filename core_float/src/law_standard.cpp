@@ -10,7 +10,8 @@ namespace law_detail {
 namespace {
 // A torque-sensor mode assists forward pedal torque only, and never when pedalling backwards.
 bool pedal_gate(const Params& p, const Input& in) noexcept {
-  return level_on(in.assist_level) && in.cadence_rad_s >= -p.backpedal_cadence_rad_s && in.pedal_torque_nm > 0.0;
+  return level_on(in.assist_level) && in.cadence_rad_s >= -p.backpedal_cadence_rad_s &&
+         in.pedal_torque_nm > 0.0;
 }
 }  // namespace
 
@@ -40,7 +41,8 @@ double cadence_assist_nm(const Params& p, const Input& in) noexcept {
 
 double emtb_assist_nm(const Params& p, const Input& in) noexcept {
   if (!pedal_gate(p, in)) return 0.0;
-  const double gain = std::min(p.emtb_sensitivity_per_nm[in.assist_level] * in.pedal_torque_nm, p.emtb_max_gain);
+  const double gain =
+      std::min(p.emtb_sensitivity_per_nm[in.assist_level] * in.pedal_torque_nm, p.emtb_max_gain);
   return (gain * in.pedal_torque_nm) * p.drivetrain_ratio;
 }
 
@@ -50,10 +52,10 @@ double walk_assist_nm(const Params& p, const Input& in) noexcept {
 
 }  // namespace law_detail
 
-#define EBIKE_FLT_STEP(Class, expr)                                                         \
+#define EBIKE_FLT_STEP(Class, expr)                                                          \
   law::AssistCommand<Numerics> Class::step(const law::AssistInput<Numerics>& raw) noexcept { \
-    const auto in = law_detail::sanitize(raw);                                              \
-    return out_.finish(expr, in.dt_s);                                                      \
+    const auto in = law_detail::sanitize(raw);                                               \
+    return out_.finish(expr, in.dt_s);                                                       \
   }
 
 EBIKE_FLT_STEP(Proportional, law_detail::proportional_nm(params_, in))
@@ -61,8 +63,8 @@ EBIKE_FLT_STEP(PowerAssist, law_detail::power_assist_nm(params_, in))
 EBIKE_FLT_STEP(TorqueAssist, law_detail::torque_assist_nm(params_, in))
 EBIKE_FLT_STEP(CadenceAssist, law_detail::cadence_assist_nm(params_, in))
 EBIKE_FLT_STEP(EmtbAssist, law_detail::emtb_assist_nm(params_, in))
-EBIKE_FLT_STEP(HybridAssist,
-               std::max(law_detail::power_assist_nm(params_, in), law_detail::torque_assist_nm(params_, in)))
+EBIKE_FLT_STEP(HybridAssist, std::max(law_detail::power_assist_nm(params_, in),
+                                      law_detail::torque_assist_nm(params_, in)))
 EBIKE_FLT_STEP(WalkAssist, law_detail::walk_assist_nm(params_, in))
 
 #undef EBIKE_FLT_STEP

@@ -23,7 +23,8 @@ bool finite_non_negative(double x) noexcept { return std::isfinite(x) && x >= 0.
 bool within(double x, double limit) noexcept { return std::isfinite(x) && std::fabs(x) <= limit; }
 
 // Torque envelope of a linear fade: full torque up to (limit - band), zero at and above limit.
-double fade_envelope_nm(double speed_mps, double limit_mps, double band_mps, double full_nm) noexcept {
+double fade_envelope_nm(double speed_mps, double limit_mps, double band_mps,
+                        double full_nm) noexcept {
   if (speed_mps >= limit_mps) return 0.0;
   if (band_mps <= 0.0) return full_nm;
   const double envelope = full_nm * (limit_mps - speed_mps) / band_mps;
@@ -37,14 +38,15 @@ bool params_valid(const law::LimiterParams<Numerics>& p, double speed_limit_mps)
          finite_non_negative(p.cutoff_ramp_s) && finite_non_negative(p.cutoff_distance_m) &&
          p.cutoff_distance_m <= kCutoffDistanceLegalMaxM && finite_positive(p.rise_rate_nm_s) &&
          finite_positive(p.fall_rate_nm_s) && finite_positive(p.walk_max_speed_mps) &&
-         p.walk_max_speed_mps <= kWalkSpeedLegalMaxMps && finite_non_negative(p.walk_fade_band_mps) &&
-         p.walk_fade_band_mps < p.walk_max_speed_mps && finite_non_negative(p.walk_max_torque_nm) &&
-         finite_positive(p.max_torque_nm) && p.walk_max_torque_nm <= p.max_torque_nm &&
-         finite_positive(p.max_power_w) && finite_positive(p.wheel_radius_m) &&
-         finite_positive(p.max_pedal_torque_nm) && finite_positive(p.max_cadence_rad_s) &&
-         finite_positive(p.max_wheel_speed_mps) && finite_positive(p.max_dt_s) &&
-         finite_positive(p.max_command_nm) && p.max_torque_nm <= p.max_command_nm &&
-         finite_positive(p.max_estimate_torque_nm) && finite_positive(p.max_estimate_gradient_rad);
+         p.walk_max_speed_mps <= kWalkSpeedLegalMaxMps &&
+         finite_non_negative(p.walk_fade_band_mps) && p.walk_fade_band_mps < p.walk_max_speed_mps &&
+         finite_non_negative(p.walk_max_torque_nm) && finite_positive(p.max_torque_nm) &&
+         p.walk_max_torque_nm <= p.max_torque_nm && finite_positive(p.max_power_w) &&
+         finite_positive(p.wheel_radius_m) && finite_positive(p.max_pedal_torque_nm) &&
+         finite_positive(p.max_cadence_rad_s) && finite_positive(p.max_wheel_speed_mps) &&
+         finite_positive(p.max_dt_s) && finite_positive(p.max_command_nm) &&
+         p.max_torque_nm <= p.max_command_nm && finite_positive(p.max_estimate_torque_nm) &&
+         finite_positive(p.max_estimate_gradient_rad);
 }
 
 }  // namespace
@@ -66,7 +68,8 @@ SafetyFault SafetyLimiter::validate(const law::AssistInput<Numerics>& in,
   if (!std::isfinite(in.crank_angle)) f |= SafetyFault::kBadCrankAngle;
   if (!within(in.cadence_rad_s, params_.max_cadence_rad_s)) f |= SafetyFault::kBadCadence;
   if (!within(in.wheel_speed_mps, params_.max_wheel_speed_mps)) f |= SafetyFault::kBadWheelSpeed;
-  if (!(std::isfinite(in.dt_s) && in.dt_s > 0.0 && in.dt_s <= params_.max_dt_s)) f |= SafetyFault::kBadDt;
+  if (!(std::isfinite(in.dt_s) && in.dt_s > 0.0 && in.dt_s <= params_.max_dt_s))
+    f |= SafetyFault::kBadDt;
   if (in.assist_level > law::kMaxAssistLevel) f |= SafetyFault::kBadAssistLevel;
   if (in.estimate_valid && (!within(in.est_rider_torque_nm, params_.max_estimate_torque_nm) ||
                             !within(in.est_gradient_rad, params_.max_estimate_gradient_rad))) {

@@ -40,9 +40,9 @@ BikeParams fan_giant_suede_e() noexcept {
   BikeParams p;
   p.rider_mass_kg = 65.0;  // Fan's check figure: 65 kg rider + 30 kg bike
   p.bike_mass_kg = 30.0;
-  p.wheel_radius_m = 0.35;        // r_F: front hub motor
-  p.pedal_wheel_radius_m = 0.30;  // r_R: chain-driven rear wheel
-  p.wheel_inertia_kg_m2 = 0.28;   // I_F
+  p.wheel_radius_m = 0.35;             // r_F: front hub motor
+  p.pedal_wheel_radius_m = 0.30;       // r_R: chain-driven rear wheel
+  p.wheel_inertia_kg_m2 = 0.28;        // I_F
   p.pedal_wheel_inertia_kg_m2 = 0.12;  // I_R
   // Not in Fan: a 36/18 climbing gear, so that the 74.6 W rider can hold the 3° hill inside
   // the 20-60 rpm cadence range of sec. 5.5.1 (docs/models.md).
@@ -75,8 +75,8 @@ BikeParams fan_giant_suede_e() noexcept {
 
 BikeParams chen_el168() noexcept {
   BikeParams p;
-  p.bike_mass_kg = 21.0;   // gross weight of the EL-168
-  p.rider_mass_kg = 59.0;  // W = 80 kgf nominal (Chen sec. 2.4)
+  p.bike_mass_kg = 21.0;      // gross weight of the EL-168
+  p.rider_mass_kg = 59.0;     // W = 80 kgf nominal (Chen sec. 2.4)
   p.wheel_radius_m = 0.1524;  // 12-inch wheel
   p.pedal_wheel_radius_m = 0.1524;
   p.wheel_inertia_kg_m2 = 0.0;  // Chen's I = 0.9 lumps the vehicle, docs/models.md
@@ -118,16 +118,19 @@ double ho_wheel_inertia_kg_m2(const BikeParams& p) noexcept {
 double chen_tire_coefficient(const BikeParams& p) noexcept {
   // Chen eq (8) with W in N and P_r in Pa; f_rt = W / (2 w_r r_e P_r) from eq (7).
   const double weight_n = p.total_mass_kg() * p.gravity_mps2;
-  return p.contact_friction_coeff + weight_n / (2.0 * p.tire_width_m * p.wheel_radius_m * p.tire_pressure_pa);
+  return p.contact_friction_coeff +
+         weight_n / (2.0 * p.tire_width_m * p.wheel_radius_m * p.tire_pressure_pa);
 }
 
 double fan_disturbance_n(const BikeParams& p, double slope_rad) noexcept {
   const double mg = p.total_mass_kg() * p.gravity_mps2;
-  return -p.static_rolling_coeff * mg * std::cos(slope_rad) - mg * std::sin(slope_rad);  // Fan eq (3.4)
+  return -p.static_rolling_coeff * mg * std::cos(slope_rad) -
+         mg * std::sin(slope_rad);  // Fan eq (3.4)
 }
 
 double rolling_force_n(const BikeParams& p, double speed_mps, double slope_rad) noexcept {
-  return rolling_force_n_normal(p, speed_mps, p.total_mass_kg() * p.gravity_mps2 * std::cos(slope_rad));
+  return rolling_force_n_normal(p, speed_mps,
+                                p.total_mass_kg() * p.gravity_mps2 * std::cos(slope_rad));
 }
 
 double rolling_force_n_normal(const BikeParams& p, double speed_mps, double normal_n) noexcept {
@@ -143,7 +146,8 @@ double rolling_force_n_normal(const BikeParams& p, double speed_mps, double norm
 }
 
 double viscous_rolling_force_n(const BikeParams& p, double speed_mps) noexcept {
-  const double dynamic = p.rolling_model == RollingModel::StaticDynamic ? p.dynamic_rolling_n_s_m : 0.0;
+  const double dynamic =
+      p.rolling_model == RollingModel::StaticDynamic ? p.dynamic_rolling_n_s_m : 0.0;
   // Motor friction B·ω at the wheel: B·v/r² (Fan eq (3.14), B/r_F term).
   const double motor = p.motor.viscous_friction_nm_s_rad / (p.wheel_radius_m * p.wheel_radius_m);
   return (dynamic + motor) * speed_mps;
@@ -163,8 +167,10 @@ Bike::Bike(const BikeParams& params, double initial_speed_mps) noexcept
       mass_eq_kg_(params.equivalent_mass_kg()),
       mg_n_(params.total_mass_kg() * params.gravity_mps2),
       aero_k_(0.5 * params.air_density_kg_m3 * params.drag_coeff * params.frontal_area_m2),
-      viscous_k_((params.rolling_model == RollingModel::StaticDynamic ? params.dynamic_rolling_n_s_m : 0.0) +
-                 params.motor.viscous_friction_nm_s_rad / (params.wheel_radius_m * params.wheel_radius_m)),
+      viscous_k_((params.rolling_model == RollingModel::StaticDynamic ? params.dynamic_rolling_n_s_m
+                                                                      : 0.0) +
+                 params.motor.viscous_friction_nm_s_rad /
+                     (params.wheel_radius_m * params.wheel_radius_m)),
       ho_rolling_c0_(0.0085 + 0.261 / params.tire_pressure_psi),
       rolling_coeff_(params.rolling_model == RollingModel::ChenTire ? chen_tire_coefficient(params)
                                                                     : params.static_rolling_coeff),

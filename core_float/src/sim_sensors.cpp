@@ -46,18 +46,19 @@ AnalogTorqueSensorParams ho_torque_sensor() noexcept { return AnalogTorqueSensor
 
 AnalogTorqueSensorParams fan_gmm_sensor() noexcept {
   AnalogTorqueSensorParams p;
-  p.offset_v = 1.78;         // Fan eq (2.1)
+  p.offset_v = 1.78;  // Fan eq (2.1)
   p.gain_v_per_nm = 0.002724;
   p.torque_min_nm = 0.0;
-  p.torque_max_nm = 85.0;    // "saturation tendency above 85 N·m" (Fig. 2.10)
-  p.adc_bits = 16;           // NI USB-6211 analogue input
+  p.torque_max_nm = 85.0;  // "saturation tendency above 85 N·m" (Fig. 2.10)
+  p.adc_bits = 16;         // NI USB-6211 analogue input
   p.adc_min_v = -10.0;
   p.adc_max_v = 10.0;
   p.noise_std_v = 0.0005;
   return p;
 }
 
-AnalogTorqueSensor::AnalogTorqueSensor(const AnalogTorqueSensorParams& params, std::uint32_t seed) noexcept
+AnalogTorqueSensor::AnalogTorqueSensor(const AnalogTorqueSensorParams& params,
+                                       std::uint32_t seed) noexcept
     : params_(params),
       full_scale_counts_(std::ldexp(1.0, params.adc_bits) - 1.0),
       counts_per_v_(full_scale_counts_ / (params.adc_max_v - params.adc_min_v)),
@@ -73,8 +74,8 @@ double AnalogTorqueSensor::lsb_nm() const noexcept {
 
 // ---------------------------------------------------------------- PAS
 
-PasSensor::PasSensor(int pulses_per_rev, double timeout_s, double crank_angle_unwrapped_rad, double time_s,
-                     double stop_period_factor, double stop_floor_s) noexcept
+PasSensor::PasSensor(int pulses_per_rev, double timeout_s, double crank_angle_unwrapped_rad,
+                     double time_s, double stop_period_factor, double stop_floor_s) noexcept
     : edges_per_rev_(4 * std::max(1, pulses_per_rev)),
       edge_rad_(kTwoPi / static_cast<double>(edges_per_rev_)),
       timeout_s_(timeout_s),
@@ -100,7 +101,8 @@ bool PasSensor::channel_b() const noexcept {
 
 // ---------------------------------------------------------------- Hall sectors
 
-double hall_interpolate_rad(double last_edge_angle_rad, double omega_hat_rad_s, double elapsed_s) noexcept {
+double hall_interpolate_rad(double last_edge_angle_rad, double omega_hat_rad_s,
+                            double elapsed_s) noexcept {
   // Ho eq (18): extrapolate at the last sector's speed, never past the next Hall edge.
   const double step = omega_hat_rad_s * std::max(0.0, elapsed_s);
   return last_edge_angle_rad + std::clamp(step, -kSectorRad, kSectorRad);
@@ -160,7 +162,8 @@ double Butterworth4::dc_gain() const noexcept {
 // ---------------------------------------------------------------- encoder
 
 EncoderWheelSensor::EncoderWheelSensor(int pulses_per_rev, double wheel_radius_m, double cutoff_hz,
-                                       double dt_s, double wheel_angle_rad, double initial_speed_rad_s) noexcept
+                                       double dt_s, double wheel_angle_rad,
+                                       double initial_speed_rad_s) noexcept
     : ppr_(std::max(1, pulses_per_rev)),
       radius_m_(wheel_radius_m),
       dt_s_(dt_s),

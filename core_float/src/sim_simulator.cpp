@@ -14,13 +14,15 @@ namespace ebike::sim {
 namespace {
 
 AnalogTorqueSensorParams torque_params(const SensorChoice& c) noexcept {
-  AnalogTorqueSensorParams p = c.torque == TorqueSensorKind::Gmm ? fan_gmm_sensor() : ho_torque_sensor();
+  AnalogTorqueSensorParams p =
+      c.torque == TorqueSensorKind::Gmm ? fan_gmm_sensor() : ho_torque_sensor();
   p.noise_std_v = c.torque_noise_v;
   return p;
 }
 
 bool any_contains(const std::vector<TimeWindow>& windows, double t_s) noexcept {
-  return std::any_of(windows.begin(), windows.end(), [t_s](const TimeWindow& w) { return w.contains(t_s); });
+  return std::any_of(windows.begin(), windows.end(),
+                     [t_s](const TimeWindow& w) { return w.contains(t_s); });
 }
 
 // The earliest boundary after t_s at which a window's contains() can change.
@@ -44,10 +46,11 @@ Simulator::Simulator(const Scenario& scenario)
       torque_sensor_(torque_params(scenario.sensors), scenario.seed),
       pas_(scenario.sensors.pas_pulses_per_rev, scenario.sensors.pas_timeout_s,
            scenario.rider.initial_crank_angle_rad, 0.0),
-      hall_(scenario.sensors.hall_pole_pairs, scenario.bike.wheel_radius_m, scenario.sensors.hall_timeout_s, 0.0,
-            0.0),
-      encoder_(scenario.sensors.encoder_ppr, scenario.bike.wheel_radius_m, scenario.sensors.butterworth_cutoff_hz,
-               scenario.dt_s, 0.0, scenario.initial_speed_mps / scenario.bike.wheel_radius_m),
+      hall_(scenario.sensors.hall_pole_pairs, scenario.bike.wheel_radius_m,
+            scenario.sensors.hall_timeout_s, 0.0, 0.0),
+      encoder_(scenario.sensors.encoder_ppr, scenario.bike.wheel_radius_m,
+               scenario.sensors.butterworth_cutoff_hz, scenario.dt_s, 0.0,
+               scenario.initial_speed_mps / scenario.bike.wheel_radius_m),
       slope_sorted_(scenario.road.slope_rad.is_sorted()),
       headwind_sorted_(scenario.headwind_mps.is_sorted()) {
   update_events();
@@ -60,7 +63,8 @@ EBIKE_SIM_TICK_INLINE RiderContext Simulator::rider_context() const noexcept {
   ctx.time_s = time_s_;
   ctx.speed_mps = bike_.speed_mps();
   // Read by the rider in the geared cadence mode only: no division per tick otherwise.
-  if (scenario_.rider.cadence_mode == CadenceMode::Geared) ctx.pedal_wheel_speed_rad_s = bike_.pedal_wheel_speed_rad_s();
+  if (scenario_.rider.cadence_mode == CadenceMode::Geared)
+    ctx.pedal_wheel_speed_rad_s = bike_.pedal_wheel_speed_rad_s();
   ctx.crank_to_wheel_torque_ratio = scenario_.bike.crank_to_wheel_torque_ratio;
   ctx.slope_rad = slope_rad_;
   ctx.pedalling = pedalling_;
@@ -96,9 +100,10 @@ void Simulator::update_time_events() noexcept {
 
 EBIKE_SIM_TICK_INLINE void Simulator::update_events() noexcept {
   const double x = scenario_.road.axis == RoadAxis::Distance ? bike_.distance_m() : time_s_;
-  slope_rad_ = slope_sorted_ ? scenario_.road.slope_rad.at(x, slope_cursor_) : scenario_.road.slope_rad.at(x);
-  headwind_mps_ =
-      headwind_sorted_ ? scenario_.headwind_mps.at(time_s_, headwind_cursor_) : scenario_.headwind_mps.at(time_s_);
+  slope_rad_ = slope_sorted_ ? scenario_.road.slope_rad.at(x, slope_cursor_)
+                             : scenario_.road.slope_rad.at(x);
+  headwind_mps_ = headwind_sorted_ ? scenario_.headwind_mps.at(time_s_, headwind_cursor_)
+                                   : scenario_.headwind_mps.at(time_s_);
   if (!(time_s_ >= events_from_s_ && time_s_ < events_until_s_)) update_time_events();
 }
 

@@ -24,9 +24,11 @@ class Zero final : public ebike::plugin::Instance {
   }
 };
 
-std::unique_ptr<ebike::plugin::Instance> make(std::uint32_t numeric, const double* /*values*/, std::uint32_t count) {
+std::unique_ptr<ebike::plugin::Instance> make(std::uint32_t numeric, const double* /*values*/,
+                                              std::uint32_t count) {
   if (count != 0) throw std::invalid_argument("noassist takes no parameters");
-  if (numeric != EBIKE_NUMERIC_FLOAT && numeric != EBIKE_NUMERIC_FIXED) throw std::invalid_argument("unknown numeric");
+  if (numeric != EBIKE_NUMERIC_FLOAT && numeric != EBIKE_NUMERIC_FIXED)
+    throw std::invalid_argument("unknown numeric");
   return std::make_unique<Zero>();
 }
 

@@ -24,7 +24,8 @@ enum { kParamRatio = 0, kParamCadenceThreshold = 1, kParamMaxTorque = 2, kParamC
 
 static const ebike_param_desc kParams[kParamCount] = {
     {"ratio", "motor torque per pedal torque", 0.0, 4.0, 0.8},
-    {"cadence_threshold_rad_s", "assist only above this cadence (pedalling forward)", 0.0, 20.0, 1.0},
+    {"cadence_threshold_rad_s", "assist only above this cadence (pedalling forward)", 0.0, 20.0,
+     1.0},
     {"max_torque_nm", "upper bound of the motor torque", 0.0, 100.0, 30.0},
 };
 
@@ -48,10 +49,12 @@ static int32_t to_q8_23(double value) {
   return (int32_t)(scaled >= 0.0 ? scaled + 0.5 : scaled - 0.5);
 }
 
-static void* gr_create(uint32_t numeric, const double* values, uint32_t count, char* error, size_t error_size) {
+static void* gr_create(uint32_t numeric, const double* values, uint32_t count, char* error,
+                       size_t error_size) {
   gentle_ratio* self;
   if (count != kParamCount) {
-    snprintf(error, error_size, "expected %u parameter values, got %u", (unsigned)kParamCount, (unsigned)count);
+    snprintf(error, error_size, "expected %u parameter values, got %u", (unsigned)kParamCount,
+             (unsigned)count);
     return NULL;
   }
   if (numeric != EBIKE_NUMERIC_FLOAT && numeric != EBIKE_NUMERIC_FIXED) {
@@ -86,7 +89,8 @@ static int gr_reset_f64(void* instance, const ebike_seed_f64* seed) {
 static int gr_step_f64(void* instance, const ebike_input_f64* in, ebike_output_f64* out) {
   const gentle_ratio* self = (const gentle_ratio*)instance;
   double torque_nm = 0.0;
-  if (level_on(in->assist_level) && in->cadence_rad_s > self->cadence_threshold_rad_s && in->pedal_torque_nm > 0.0) {
+  if (level_on(in->assist_level) && in->cadence_rad_s > self->cadence_threshold_rad_s &&
+      in->pedal_torque_nm > 0.0) {
     torque_nm = self->ratio * in->pedal_torque_nm;
     if (torque_nm > self->max_torque_nm) torque_nm = self->max_torque_nm;
   }

@@ -7,8 +7,8 @@
 //   could not be reached or did not answer (not running, permission, timeout, closed).
 // - Errors go to stderr, prefixed "assistctl: ".
 
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
+#include <CLI/CLI.hpp>
 
 #include <charconv>
 #include <chrono>
@@ -27,9 +27,9 @@
 
 namespace {
 
-using nlohmann::json;
 using ebike::assistd::ControlClient;
 using ebike::assistd::ControlClientError;
+using nlohmann::json;
 
 constexpr int kExitOk = 0;
 constexpr int kExitRefused = 1;
@@ -137,8 +137,10 @@ std::map<std::string, double, std::less<>> parse_params(const std::vector<std::s
 template <class Human>
 int run_request(const Options& options, json request, Human human) {
   ControlClient client(options.socket);
-  const json reply = client.request(std::move(request), std::chrono::milliseconds(options.timeout_ms));
-  if (options.raw_json) fmt::print("{}\n", reply.dump(-1, ' ', false, json::error_handler_t::replace));
+  const json reply =
+      client.request(std::move(request), std::chrono::milliseconds(options.timeout_ms));
+  if (options.raw_json)
+    fmt::print("{}\n", reply.dump(-1, ' ', false, json::error_handler_t::replace));
   if (!reply.value("ok", false)) {
     fmt::print(stderr, "assistctl: daemon refused: {}\n",
                reply.contains("error") ? scalar_text(reply["error"]) : std::string("(no reason)"));
@@ -158,7 +160,8 @@ int watch(const Options& options, std::uint64_t count, std::uint64_t decimate, d
   const json reply = client.request(request, std::chrono::milliseconds(options.timeout_ms));
   if (!reply.value("ok", false)) {
     if (options.raw_json) fmt::print("{}\n", reply.dump());
-    fmt::print(stderr, "assistctl: daemon refused: {}\n", scalar_text(reply.value("error", json())));
+    fmt::print(stderr, "assistctl: daemon refused: {}\n",
+               scalar_text(reply.value("error", json())));
     return kExitRefused;
   }
   if (!options.raw_json) {
@@ -188,7 +191,8 @@ int watch(const Options& options, std::uint64_t count, std::uint64_t decimate, d
                  t.value("cycle", std::uint64_t{0}),
                  fixed(static_cast<double>(t.value("time_us", std::uint64_t{0})) * 1e-6, 3),
                  fixed(t.value("pedal_torque_nm", 0.0), 2), fixed(t.value("cadence_rad_s", 0.0), 2),
-                 fixed(t.value("wheel_speed_mps", 0.0), 2), fixed(t.value("strategy_torque_nm", 0.0), 2),
+                 fixed(t.value("wheel_speed_mps", 0.0), 2),
+                 fixed(t.value("strategy_torque_nm", 0.0), 2),
                  fixed(t.value("motor_torque_nm", 0.0), 2), t.value("fault_bits", std::uint32_t{0}),
                  t.value("assist_level", 0), t.value("strategy_generation", std::uint32_t{0}));
     }
@@ -216,10 +220,12 @@ int main(int argc, char** argv) {
   auto* plugins = app.add_subcommand("plugins", "List loaded plugins and their strategies");
   std::string file;
   auto* load = app.add_subcommand("load", "Load a plugin library from the plugin directory");
-  load->add_option("FILE", file, "Library file name (in the daemon's plugin directory)")->required();
+  load->add_option("FILE", file, "Library file name (in the daemon's plugin directory)")
+      ->required();
   std::string strategy;
   std::vector<std::string> param_pairs;
-  auto* switch_cmd = app.add_subcommand("switch", "Switch to a strategy (hot swap at a cycle boundary)");
+  auto* switch_cmd =
+      app.add_subcommand("switch", "Switch to a strategy (hot swap at a cycle boundary)");
   switch_cmd->add_option("NAME", strategy, "Strategy name")->required();
   switch_cmd->add_option("--param,-p", param_pairs, "Parameter override NAME=VALUE (repeatable)");
   std::string param_name;
@@ -251,7 +257,8 @@ int main(int argc, char** argv) {
   }
 
   try {
-    if (*status) return run_request(options, {{"cmd", "status"}}, [](const json& r) { print_tree(r, 0); });
+    if (*status)
+      return run_request(options, {{"cmd", "status"}}, [](const json& r) { print_tree(r, 0); });
     if (*plugins) return run_request(options, {{"cmd", "list_plugins"}}, print_plugins);
     if (*load) {
       return run_request(options, {{"cmd", "load"}, {"file", file}}, [&](const json& r) {
@@ -268,17 +275,19 @@ int main(int argc, char** argv) {
       });
     }
     if (*set) {
-      return run_request(options, {{"cmd", "set_param"}, {"name", param_name}, {"value", param_value}},
+      return run_request(options,
+                         {{"cmd", "set_param"}, {"name", param_name}, {"value", param_value}},
                          [&](const json& r) {
                            fmt::print("{} = {}\n", param_name, param_value);
                            print_tree(r, 1);
                          });
     }
     if (*level_cmd) {
-      return run_request(options, {{"cmd", "set_assist_level"}, {"level", level}}, [&](const json& r) {
-        fmt::print("assist level {}\n", level);
-        print_tree(r, 1);
-      });
+      return run_request(options, {{"cmd", "set_assist_level"}, {"level", level}},
+                         [&](const json& r) {
+                           fmt::print("assist level {}\n", level);
+                           print_tree(r, 1);
+                         });
     }
     if (*reset) {
       return run_request(options, {{"cmd", "reset_fault"}}, [](const json& r) {

@@ -66,14 +66,18 @@ int main(int argc, char** argv) {
   double duration_s = -1.0;
   std::string telemetry_csv;
   bool no_realtime = false;
-  app.add_option("--config,-c", config_path, "TOML configuration file (docs/daemon.md)")->check(CLI::ExistingFile);
+  app.add_option("--config,-c", config_path, "TOML configuration file (docs/daemon.md)")
+      ->check(CLI::ExistingFile);
   app.add_option("--plugin-dir", plugin_dir, "directory the strategy plugins load from");
   app.add_option("--strategy", strategy, "start-up strategy (plugin name)");
-  app.add_option("--numeric", numeric, "numerics: float | fixed")->check(CLI::IsMember({"float", "fixed"}));
+  app.add_option("--numeric", numeric, "numerics: float | fixed")
+      ->check(CLI::IsMember({"float", "fixed"}));
   app.add_option("--backend", backend, "backend: sim | replay | link");
-  app.add_option("--period-us", period_us, "control period in microseconds")->check(CLI::Range(100u, 50000u));
+  app.add_option("--period-us", period_us, "control period in microseconds")
+      ->check(CLI::Range(100u, 50000u));
   app.add_option("--socket", socket_path, "control socket path");
-  app.add_option("--duration-s", duration_s, "run this long, then exit (0 = until stopped)")->check(CLI::Range(0.0, 1e9));
+  app.add_option("--duration-s", duration_s, "run this long, then exit (0 = until stopped)")
+      ->check(CLI::Range(0.0, 1e9));
   app.add_option("--telemetry-csv", telemetry_csv, "write every telemetry record to this CSV file");
   app.add_flag("--no-realtime", no_realtime, "do not try SCHED_FIFO or mlockall (development)");
   CLI11_PARSE(app, argc, argv);
@@ -110,7 +114,8 @@ int main(int argc, char** argv) {
   {
     pthread_attr_t attr;
     if (pthread_attr_init(&attr) == 0) {
-      if (pthread_attr_setstacksize(&attr, 512 * 1024) == 0) static_cast<void>(pthread_setattr_default_np(&attr));
+      if (pthread_attr_setstacksize(&attr, 512 * 1024) == 0)
+        static_cast<void>(pthread_setattr_default_np(&attr));
       pthread_attr_destroy(&attr);
     }
   }
@@ -136,16 +141,19 @@ int main(int argc, char** argv) {
     server = std::make_unique<ControlSocketServer>(daemon, socket_config, &telemetry);
     server->start();
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "assistd: cannot start the control socket %s: %s\n", socket_config.path.c_str(), e.what());
+    std::fprintf(stderr, "assistd: cannot start the control socket %s: %s\n",
+                 socket_config.path.c_str(), e.what());
     return 1;
   }
   std::fprintf(stderr, "assistd: control socket %s\n", socket_config.path.c_str());
 #else
-  std::fprintf(stderr, "assistd: built without the control socket (ebike_control_socket missing)\n");
+  std::fprintf(stderr,
+               "assistd: built without the control socket (ebike_control_socket missing)\n");
 #endif
 
-  std::fprintf(stderr, "assistd: running %s (%s) on the %s backend at %u us\n", config.strategy.c_str(),
-               std::string(to_string(config.loop.numeric)).c_str(), config.backend.kind.c_str(), config.loop.period_us);
+  std::fprintf(stderr, "assistd: running %s (%s) on the %s backend at %u us\n",
+               config.strategy.c_str(), std::string(to_string(config.loop.numeric)).c_str(),
+               config.backend.kind.c_str(), config.loop.period_us);
   const int rc = daemon.run();
 #if defined(EBIKE_HAVE_CONTROL_SOCKET)
   server->stop();

@@ -1,8 +1,8 @@
 // ebike-sim: runs scenario × law(s) × numeric through the bike simulator and prints Ho et
 // al.'s ride metrics per run (Tables 3-4), rider and battery energy; optionally CSV traces.
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 #include <fmt/os.h>
+#include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <cstdio>
@@ -43,7 +43,9 @@ std::vector<std::string> split(const std::string& text) {
   return out;
 }
 
-std::string fmt_optional(const std::optional<double>& v) { return v ? fmt::format("{:.2f}", *v) : "-"; }
+std::string fmt_optional(const std::optional<double>& v) {
+  return v ? fmt::format("{:.2f}", *v) : "-";
+}
 
 void write_csv(const std::filesystem::path& path, const ebike::harness::RunResult& run) {
   auto out = fmt::output_file(path.string());
@@ -53,13 +55,15 @@ void write_csv(const std::filesystem::path& path, const ebike::harness::RunResul
       "motor_torque_nm,wheel_speed_rad_s,wheel_accel_rad_s2,speed_mps,distance_m,rider_energy_j,"
       "battery_energy_j\n");
   for (const auto& t : run.ticks) {
-    out.print("{:.4f},{:.5f},{:.5f},{:.5f},{:.5f},{:d},{:d},{},{:.5f},{:.5f},{},{},{:.5f},{:.5f},{:.5f},{:.5f},{:.5f},{:.4f},{:.3f},{:.3f}\n",
-              t.truth.time_s, t.input.pedal_torque_nm, t.input.crank_angle, t.input.cadence_rad_s,
-              t.input.wheel_speed_mps, t.input.brake, t.input.walk, t.input.assist_level,
-              t.output.law_torque_nm, t.output.motor_torque_nm, ebike::law::to_bits(t.output.faults),
-              static_cast<int>(t.output.state), t.truth.pedal_torque_nm, t.truth.motor_torque_nm,
-              t.truth.wheel_speed_rad_s, t.truth.wheel_accel_rad_s2, t.truth.speed_mps,
-              t.truth.distance_m, t.truth.rider_energy_j, t.truth.battery_energy_j);
+    out.print(
+        "{:.4f},{:.5f},{:.5f},{:.5f},{:.5f},{:d},{:d},{},{:.5f},{:.5f},{},{},{:.5f},{:.5f},{:.5f},{"
+        ":.5f},{:.5f},{:.4f},{:.3f},{:.3f}\n",
+        t.truth.time_s, t.input.pedal_torque_nm, t.input.crank_angle, t.input.cadence_rad_s,
+        t.input.wheel_speed_mps, t.input.brake, t.input.walk, t.input.assist_level,
+        t.output.law_torque_nm, t.output.motor_torque_nm, ebike::law::to_bits(t.output.faults),
+        static_cast<int>(t.output.state), t.truth.pedal_torque_nm, t.truth.motor_torque_nm,
+        t.truth.wheel_speed_rad_s, t.truth.wheel_accel_rad_s2, t.truth.speed_mps,
+        t.truth.distance_m, t.truth.rider_energy_j, t.truth.battery_energy_j);
   }
 }
 
@@ -92,9 +96,10 @@ int main(int argc, char** argv) {
   app.add_option("--ripple-window", opt.ripple_window_s, "Trailing window of the ripple metrics, s")
       ->check(CLI::PositiveNumber)
       ->default_val(5.0);
-  app.add_flag("--no-limiter", opt.no_limiter,
-               "Send the law's command straight to the simulated motor, without the safety limiter, "
-               "as in Ho et al.'s open-loop study (simulation only: assistd has no such switch)");
+  app.add_flag(
+      "--no-limiter", opt.no_limiter,
+      "Send the law's command straight to the simulated motor, without the safety limiter, "
+      "as in Ho et al.'s open-loop study (simulation only: assistd has no such switch)");
   app.add_option("--csv", opt.csv_dir,
                  "Write one CSV trace per run into this directory (created if missing)");
   CLI11_PARSE(app, argc, argv);
@@ -123,7 +128,8 @@ int main(int argc, char** argv) {
     std::error_code ec;
     std::filesystem::create_directories(opt.csv_dir, ec);
     if (ec) {
-      fmt::print(stderr, "ebike-sim: cannot create CSV directory '{}': {}\n", opt.csv_dir, ec.message());
+      fmt::print(stderr, "ebike-sim: cannot create CSV directory '{}': {}\n", opt.csv_dir,
+                 ec.message());
       return 1;
     }
   }
@@ -144,24 +150,28 @@ int main(int argc, char** argv) {
     }
     auto config = ebike::harness::configure_for(scenario, ebike::harness::default_chain_config());
     config.apply_limiter = !opt.no_limiter;
-    fmt::print("scenario {} ({}, {:.0f} s at dt {:g} s)\n", scenario.name, file, scenario.duration_s,
-               scenario.dt_s);
-    fmt::print("{:<13} {:<5} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>9}\n",
-               "law", "num", "Tp_mean", "Tp_max", "Tm_mean", "Tm_max", "w_rippl", "w_mean", "a_rippl",
-               "a_mean", "t_target", "dist_m", "rider_kJ", "batt_kJ");
+    fmt::print("scenario {} ({}, {:.0f} s at dt {:g} s)\n", scenario.name, file,
+               scenario.duration_s, scenario.dt_s);
+    fmt::print(
+        "{:<13} {:<5} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>9}\n",
+        "law", "num", "Tp_mean", "Tp_max", "Tm_mean", "Tm_max", "w_rippl", "w_mean", "a_rippl",
+        "a_mean", "t_target", "dist_m", "rider_kJ", "batt_kJ");
     for (const auto& law : laws) {
       for (NumericKind numeric : numerics) {
         auto chain = ebike::harness::make_chain(law, numeric, config);
         const auto run = ebike::harness::run_closed_loop(scenario, *chain, metrics_options);
         const auto& m = run.metrics;
-        fmt::print("{:<13} {:<5} {:7.2f} {:7.2f} {:7.2f} {:7.2f} {:8.3f} {:8.2f} {:8.3f} {:8.3f} {:>8} {:8.1f} {:9.2f} {:9.2f}\n",
-                   law, ebike::harness::to_string(numeric), m.mean_pedal_torque_nm, m.max_pedal_torque_nm,
-                   m.mean_motor_torque_nm, m.max_motor_torque_nm, m.speed_ripple_rad_s, m.mean_speed_rad_s,
-                   m.accel_ripple_rad_s2, m.mean_accel_rad_s2, fmt_optional(m.time_to_target_s),
-                   m.distance_m, m.rider_energy_j / 1000.0, m.battery_energy_j / 1000.0);
+        fmt::print(
+            "{:<13} {:<5} {:7.2f} {:7.2f} {:7.2f} {:7.2f} {:8.3f} {:8.2f} {:8.3f} {:8.3f} {:>8} "
+            "{:8.1f} {:9.2f} {:9.2f}\n",
+            law, ebike::harness::to_string(numeric), m.mean_pedal_torque_nm, m.max_pedal_torque_nm,
+            m.mean_motor_torque_nm, m.max_motor_torque_nm, m.speed_ripple_rad_s, m.mean_speed_rad_s,
+            m.accel_ripple_rad_s2, m.mean_accel_rad_s2, fmt_optional(m.time_to_target_s),
+            m.distance_m, m.rider_energy_j / 1000.0, m.battery_energy_j / 1000.0);
         if (!opt.csv_dir.empty()) {
-          const auto path = std::filesystem::path(opt.csv_dir) /
-                            fmt::format("{}_{}_{}.csv", scenario.name, law, ebike::harness::to_string(numeric));
+          const auto path =
+              std::filesystem::path(opt.csv_dir) /
+              fmt::format("{}_{}_{}.csv", scenario.name, law, ebike::harness::to_string(numeric));
           try {
             write_csv(path, run);
           } catch (const std::exception& e) {

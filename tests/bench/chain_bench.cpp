@@ -72,7 +72,8 @@ const Setup& setup() {
     const ebike::sim::Scenario scenario = mixed_scenario();
     out.config = ebike::harness::configure_for(scenario, ebike::harness::default_chain_config());
     for (const std::string_view law : ebike::harness::law_names()) {
-      const auto chain = ebike::harness::make_chain(law, ebike::harness::NumericKind::Float, out.config);
+      const auto chain =
+          ebike::harness::make_chain(law, ebike::harness::NumericKind::Float, out.config);
       const ebike::harness::RunResult run = ebike::harness::run_closed_loop(scenario, *chain);
       LawTrace t;
       t.float_inputs.reserve(run.ticks.size());
@@ -80,7 +81,8 @@ const Setup& setup() {
         t.float_inputs.push_back(tick.input);
         t.fixed_inputs.push_back(ebike::fixed::host::to_fixed(tick.input));
         t.float_commands.push_back({tick.output.law_torque_nm});
-        t.fixed_commands.push_back(ebike::fixed::host::to_fixed(FCommand{tick.output.law_torque_nm}));
+        t.fixed_commands.push_back(
+            ebike::fixed::host::to_fixed(FCommand{tick.output.law_torque_nm}));
       }
       out.traces.emplace(std::string(law), std::move(t));
     }
@@ -94,8 +96,8 @@ const LawTrace& trace(std::string_view law) { return setup().traces.find(law)->s
 // One tick: law then limiter, as the daemon's control path. The index wraps by comparison
 // (the trace is 30,000 ticks, not a power of two); the wrap happens once per 30,000 ticks.
 template <class Law, class Limiter, class Inputs, class LawParams, class LimiterParams>
-void run_chain(benchmark::State& state, const LawParams& law_params, const LimiterParams& limiter_params,
-               const Inputs& inputs) {
+void run_chain(benchmark::State& state, const LawParams& law_params,
+               const LimiterParams& limiter_params, const Inputs& inputs) {
   Law law{law_params};
   Limiter limiter{limiter_params};
   const std::size_t n = inputs.size();
@@ -110,7 +112,8 @@ void run_chain(benchmark::State& state, const LawParams& law_params, const Limit
       benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 
-void run_harness(benchmark::State& state, std::string_view law, ebike::harness::NumericKind numeric) {
+void run_harness(benchmark::State& state, std::string_view law,
+                 ebike::harness::NumericKind numeric) {
   const auto chain = ebike::harness::make_chain(law, numeric, setup().config);
   const std::vector<FInput>& inputs = trace(law).float_inputs;
   const std::size_t n = inputs.size();
@@ -125,7 +128,8 @@ void run_harness(benchmark::State& state, std::string_view law, ebike::harness::
 }
 
 template <class Limiter, class Params, class Inputs, class Commands>
-void run_limiter(benchmark::State& state, const Params& params, const Inputs& inputs, const Commands& commands) {
+void run_limiter(benchmark::State& state, const Params& params, const Inputs& inputs,
+                 const Commands& commands) {
   Limiter limiter{params};
   const std::size_t n = inputs.size();
   std::size_t i = 0;
@@ -148,33 +152,37 @@ const int kRegistered = [] {
     const std::string name(P::name);
     benchmark::RegisterBenchmark(("chain/" + name + "/float").c_str(), [](benchmark::State& state) {
       const auto& cfg = setup().config;
-      run_chain<typename P::float_law, ebike::flt::SafetyLimiter>(state, cfg.law_params, cfg.limiter_params,
-                                                                  trace(P::name).float_inputs);
+      run_chain<typename P::float_law, ebike::flt::SafetyLimiter>(
+          state, cfg.law_params, cfg.limiter_params, trace(P::name).float_inputs);
     });
     benchmark::RegisterBenchmark(("chain/" + name + "/fixed").c_str(), [](benchmark::State& state) {
       const auto& cfg = setup().config;
       run_chain<typename P::fixed_law, ebike::fixed::SafetyLimiter>(
-          state, ebike::fixed::host::to_fixed(cfg.law_params), ebike::fixed::host::to_fixed(cfg.limiter_params),
-          trace(P::name).fixed_inputs);
+          state, ebike::fixed::host::to_fixed(cfg.law_params),
+          ebike::fixed::host::to_fixed(cfg.limiter_params), trace(P::name).fixed_inputs);
     });
   });
   for (const std::string_view law : ebike::harness::law_names()) {
     const std::string name(law);
-    benchmark::RegisterBenchmark(("harness/" + name + "/float").c_str(), [law](benchmark::State& state) {
-      run_harness(state, law, ebike::harness::NumericKind::Float);
-    });
-    benchmark::RegisterBenchmark(("harness/" + name + "/fixed").c_str(), [law](benchmark::State& state) {
-      run_harness(state, law, ebike::harness::NumericKind::Fixed);
-    });
+    benchmark::RegisterBenchmark(("harness/" + name + "/float").c_str(),
+                                 [law](benchmark::State& state) {
+                                   run_harness(state, law, ebike::harness::NumericKind::Float);
+                                 });
+    benchmark::RegisterBenchmark(("harness/" + name + "/fixed").c_str(),
+                                 [law](benchmark::State& state) {
+                                   run_harness(state, law, ebike::harness::NumericKind::Fixed);
+                                 });
   }
   benchmark::RegisterBenchmark("limiter/float", [](benchmark::State& state) {
     const LawTrace& t = trace(kLimiterTraceLaw);
-    run_limiter<ebike::flt::SafetyLimiter>(state, setup().config.limiter_params, t.float_inputs, t.float_commands);
+    run_limiter<ebike::flt::SafetyLimiter>(state, setup().config.limiter_params, t.float_inputs,
+                                           t.float_commands);
   });
   benchmark::RegisterBenchmark("limiter/fixed", [](benchmark::State& state) {
     const LawTrace& t = trace(kLimiterTraceLaw);
-    run_limiter<ebike::fixed::SafetyLimiter>(state, ebike::fixed::host::to_fixed(setup().config.limiter_params),
-                                             t.fixed_inputs, t.fixed_commands);
+    run_limiter<ebike::fixed::SafetyLimiter>(
+        state, ebike::fixed::host::to_fixed(setup().config.limiter_params), t.fixed_inputs,
+        t.fixed_commands);
   });
   return 0;
 }();

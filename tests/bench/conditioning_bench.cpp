@@ -28,10 +28,11 @@ std::vector<law::RawSensorInput> stream() {
     noise = noise * 1664525u + 1013904223u;
     const double torque = i < 300 ? 0.0 : 30.0 * std::fabs(std::sin(crank));
     law::RawSensorInput r;
-    r.torque_adc_counts = static_cast<std::uint16_t>(std::lround((0.7 + torque * 2.6 / 80.0) * 819.0) +
-                                                     static_cast<long>(noise >> 30) - 1);
+    r.torque_adc_counts = static_cast<std::uint16_t>(
+        std::lround((0.7 + torque * 2.6 / 80.0) * 819.0) + static_cast<long>(noise >> 30) - 1);
     r.pas_edge_count = static_cast<std::int32_t>(std::floor(crank / (2.0 * kPi / 96.0)));
-    r.hall_sector = static_cast<std::uint8_t>(static_cast<std::int64_t>(std::floor(wheel * 20.0 / (kPi / 3.0))) % 6);
+    r.hall_sector = static_cast<std::uint8_t>(
+        static_cast<std::int64_t>(std::floor(wheel * 20.0 / (kPi / 3.0))) % 6);
     r.assist_level = 3;
     out.push_back(r);
   }
@@ -42,7 +43,8 @@ template <class Stage, class Params>
 void run(benchmark::State& state, const Params& params) {
   const std::vector<law::RawSensorInput> raws = stream();
   Stage stage(params);
-  for (std::size_t i = 0; i < 300; ++i) benchmark::DoNotOptimize(stage.step(raws[i]));  // past calibration
+  for (std::size_t i = 0; i < 300; ++i)
+    benchmark::DoNotOptimize(stage.step(raws[i]));  // past calibration
   std::size_t i = 300;
   for (auto _ : state) {
     auto out = stage.step(raws[i]);
@@ -51,7 +53,9 @@ void run(benchmark::State& state, const Params& params) {
   }
 }
 
-void BM_ConditioningFloat(benchmark::State& state) { run<flt::ConditioningStage>(state, flt::ConditioningParams{}); }
+void BM_ConditioningFloat(benchmark::State& state) {
+  run<flt::ConditioningStage>(state, flt::ConditioningParams{});
+}
 void BM_ConditioningFixed(benchmark::State& state) {
   run<fixed::ConditioningStage>(state, fixed::host::to_fixed(flt::ConditioningParams{}));
 }

@@ -58,7 +58,8 @@ std::filesystem::path plugin_dir() {
 ebike::pluginhost::PluginHost& host() {
   static ebike::pluginhost::PluginHost h(plugin_dir());
   static const bool loaded = [] {
-    for (const auto& error : h.load_all()) std::fprintf(stderr, "daemon_bench: %s\n", error.message.c_str());
+    for (const auto& error : h.load_all())
+      std::fprintf(stderr, "daemon_bench: %s\n", error.message.c_str());
     return true;
   }();
   static_cast<void>(loaded);
@@ -69,25 +70,31 @@ ebike::pluginhost::PluginHost& host() {
 class EmptyStrategy final : public Strategy {
  public:
   explicit EmptyStrategy(Numeric numeric) : numeric_(numeric) {}
-  StrategyStatus step_float(const ebike::law::AssistInput<ebike::flt::Numerics>&,
-                            ebike::law::AssistCommand<ebike::flt::Numerics>& out) noexcept override {
+  StrategyStatus step_float(
+      const ebike::law::AssistInput<ebike::flt::Numerics>&,
+      ebike::law::AssistCommand<ebike::flt::Numerics>& out) noexcept override {
     out.motor_torque_nm = 0.0;
     return StrategyStatus::kOk;
   }
-  StrategyStatus step_fixed(const ebike::law::AssistInput<ebike::fixed::Numerics>&,
-                            ebike::law::AssistCommand<ebike::fixed::Numerics>& out) noexcept override {
+  StrategyStatus step_fixed(
+      const ebike::law::AssistInput<ebike::fixed::Numerics>&,
+      ebike::law::AssistCommand<ebike::fixed::Numerics>& out) noexcept override {
     out.motor_torque_nm = ebike::fixed::Numerics::Torque::zero();
     return StrategyStatus::kOk;
   }
-  StrategyStatus reset_float(const ebike::law::AssistSeed<ebike::flt::Numerics>&) noexcept override {
+  StrategyStatus reset_float(
+      const ebike::law::AssistSeed<ebike::flt::Numerics>&) noexcept override {
     return StrategyStatus::kOk;
   }
-  StrategyStatus reset_fixed(const ebike::law::AssistSeed<ebike::fixed::Numerics>&) noexcept override {
+  StrategyStatus reset_fixed(
+      const ebike::law::AssistSeed<ebike::fixed::Numerics>&) noexcept override {
     return StrategyStatus::kOk;
   }
   [[nodiscard]] std::string_view name() const noexcept override { return "empty"; }
   [[nodiscard]] Numeric numeric() const noexcept override { return numeric_; }
-  [[nodiscard]] const ebike::assistd::ParamValues& params() const noexcept override { return params_; }
+  [[nodiscard]] const ebike::assistd::ParamValues& params() const noexcept override {
+    return params_;
+  }
 
  private:
   Numeric numeric_;
@@ -117,7 +124,8 @@ bool wait_for(Predicate done, std::chrono::milliseconds timeout = std::chrono::m
 double percentile(std::vector<std::int64_t> values, double fraction) {
   if (values.empty()) return 0.0;
   std::sort(values.begin(), values.end());
-  const auto rank = static_cast<std::size_t>(fraction * static_cast<double>(values.size() - 1) + 0.5);
+  const auto rank =
+      static_cast<std::size_t>(fraction * static_cast<double>(values.size() - 1) + 0.5);
   return static_cast<double>(values[rank]);
 }
 
@@ -132,7 +140,8 @@ void BM_Swap(benchmark::State& state, const std::string& strategy, Numeric numer
     config.period_us = kPeriodUs;
     config.numeric = numeric;
     const std::string fallback = strategy == "empty" ? "empty" : "noassist";
-    ControlLoop loop(config, *backend.backend, make_strategy(strategy, numeric), make_strategy(fallback, numeric));
+    ControlLoop loop(config, *backend.backend, make_strategy(strategy, numeric),
+                     make_strategy(fallback, numeric));
     loop.start();
     const auto warnings = loop.status().warnings;
     bool fifo = true;
@@ -143,14 +152,16 @@ void BM_Swap(benchmark::State& state, const std::string& strategy, Numeric numer
     }
     // A few ordinary ticks first: the chain, the backend and the caches are warm, as in a
     // running daemon.
-    if (!wait_for([&] { return loop.cycles() >= 20; })) throw std::runtime_error("the loop does not tick");
+    if (!wait_for([&] { return loop.cycles() >= 20; }))
+      throw std::runtime_error("the loop does not tick");
 
     std::vector<std::int64_t> costs;
     costs.reserve(static_cast<std::size_t>(state.max_iterations));
     for (auto _ : state) {
       // Management side, not timed: create the instance (what Daemon::switch_strategy does on
       // its caller's thread) and offer it.
-      if (loop.offer(make_strategy(strategy, numeric)) != nullptr) throw std::runtime_error("mailbox busy");
+      if (loop.offer(make_strategy(strategy, numeric)) != nullptr)
+        throw std::runtime_error("mailbox busy");
       std::vector<ebike::assistd::SwapEvent> events;
       const bool taken = wait_for([&] {
         for (const auto& e : loop.take_swap_events()) events.push_back(e);
@@ -158,7 +169,8 @@ void BM_Swap(benchmark::State& state, const std::string& strategy, Numeric numer
       });
       if (!taken) throw std::runtime_error("the loop did not take the strategy");
       const auto& e = events.back();
-      if (e.reason != SwapReason::kRequest) throw std::runtime_error("swap to the fallback: the strategy faulted");
+      if (e.reason != SwapReason::kRequest)
+        throw std::runtime_error("swap to the fallback: the strategy faulted");
       costs.push_back(e.cost_ns);
       state.SetIterationTime(static_cast<double>(e.cost_ns) * 1e-9);
       // Empty the retired slot, or the loop would (rightly) refuse the next swap.
@@ -173,7 +185,8 @@ void BM_Swap(benchmark::State& state, const std::string& strategy, Numeric numer
     state.counters["swap_ns"] = mean;
     state.counters["p50_ns"] = percentile(costs, 0.50);
     state.counters["p99_ns"] = percentile(costs, 0.99);
-    state.counters["max_ns"] = costs.empty() ? 0.0 : static_cast<double>(*std::max_element(costs.begin(), costs.end()));
+    state.counters["max_ns"] =
+        costs.empty() ? 0.0 : static_cast<double>(*std::max_element(costs.begin(), costs.end()));
     state.counters["x_period"] = mean / (static_cast<double>(kPeriodUs) * 1000.0);
     state.counters["x_goal"] = mean / kGoalNs;
     state.counters["tick_max_work_ns"] = static_cast<double>(status.max_work_ns);

@@ -17,8 +17,8 @@
 
 #include "ebike/fixed/host/law_convert.hpp"
 #include "ebike/fixed/host/limiter_convert.hpp"
-#include "ebike/fixed/safety_limiter.hpp"
 #include "ebike/fixed/laws/ho.hpp"
+#include "ebike/fixed/safety_limiter.hpp"
 #include "ebike/float/laws/ho.hpp"
 #include "ebike/float/safety_limiter.hpp"
 #include "ebike/harness/run.hpp"
@@ -32,13 +32,15 @@ void set_counters(benchmark::State& state, double simulated_s, double dt_s) {
   state.counters["sim_s_per_wall_s"] = benchmark::Counter(simulated_s, benchmark::Counter::kIsRate);
   state.counters["x_target"] =
       benchmark::Counter(simulated_s / kTargetRealTimeFactor, benchmark::Counter::kIsRate);
-  state.counters["ticks_per_s"] = benchmark::Counter(simulated_s / dt_s, benchmark::Counter::kIsRate);
+  state.counters["ticks_per_s"] =
+      benchmark::Counter(simulated_s / dt_s, benchmark::Counter::kIsRate);
 }
 
 // Construction is inside the timed loop on purpose: it copies the scenario (a few small
 // vectors), which is part of what a batch of simulator runs costs; it is < 0.1 % of a 30 s run.
 template <class Controller>
-void run_scenario(benchmark::State& state, const ebike::sim::Scenario& scenario, Controller controller) {
+void run_scenario(benchmark::State& state, const ebike::sim::Scenario& scenario,
+                  Controller controller) {
   double simulated_s = 0.0;
   for (auto _ : state) {
     ebike::sim::Simulator sim(scenario);
@@ -52,7 +54,9 @@ void run_scenario(benchmark::State& state, const ebike::sim::Scenario& scenario,
 
 // A trivial proportional law so the frame is read and the motor path is exercised.
 auto proportional() {
-  return [] { return [](const ebike::sim::SensorFrame& frame) { return 0.5 * frame.pedal_torque_nm; }; };
+  return [] {
+    return [](const ebike::sim::SensorFrame& frame) { return 0.5 * frame.pedal_torque_nm; };
+  };
 }
 
 void BM_SimulatorHo30s(benchmark::State& state) {
@@ -77,13 +81,17 @@ void BM_SimulatorHo30sChainFloat(benchmark::State& state) {
   const auto cfg = ebike::harness::configure_for(s, ebike::harness::default_chain_config());
   run_scenario(state, s, [&cfg] {
     return [law = ebike::flt::Sppt{cfg.law_params},
-            limiter = ebike::flt::SafetyLimiter{cfg.limiter_params}](const ebike::sim::SensorFrame& frame) mutable {
+            limiter = ebike::flt::SafetyLimiter{cfg.limiter_params}](
+               const ebike::sim::SensorFrame& frame) mutable {
       const auto in = ebike::sim::to_assist_input(frame);
       return limiter.step(in, law.step(in)).motor_torque_nm;
     };
   });
 }
-BENCHMARK(BM_SimulatorHo30sChainFloat)->Name("BM_SimulatorHo30sChain/float")->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SimulatorHo30sChainFloat)
+    ->Name("BM_SimulatorHo30sChain/float")
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 void BM_SimulatorHo30sChainFixed(benchmark::State& state) {
   const ebike::sim::Scenario s = ebike::sim::ho_30s_30cpm_scenario();
@@ -93,12 +101,16 @@ void BM_SimulatorHo30sChainFixed(benchmark::State& state) {
   run_scenario(state, s, [&law_params, &limiter_params] {
     // The conversions to and from Q formats stand for the sensor ADC and the motor driver.
     return [law = ebike::fixed::Sppt{law_params},
-            limiter = ebike::fixed::SafetyLimiter{limiter_params}](const ebike::sim::SensorFrame& frame) mutable {
+            limiter = ebike::fixed::SafetyLimiter{limiter_params}](
+               const ebike::sim::SensorFrame& frame) mutable {
       const auto in = ebike::fixed::host::to_fixed(ebike::sim::to_assist_input(frame));
       return limiter.step(in, law.step(in)).motor_torque_nm.to_double();
     };
   });
 }
-BENCHMARK(BM_SimulatorHo30sChainFixed)->Name("BM_SimulatorHo30sChain/fixed")->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SimulatorHo30sChainFixed)
+    ->Name("BM_SimulatorHo30sChain/fixed")
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace

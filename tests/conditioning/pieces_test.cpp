@@ -21,16 +21,22 @@ constexpr double kPi = 3.14159265358979323846;
 
 double d(double x) { return x; }
 template <int I, int F>
-double d(fixed::Q<I, F> x) { return x.to_double(); }
+double d(fixed::Q<I, F> x) {
+  return x.to_double();
+}
 
 struct FloatCore {
   using Stage = flt::ConditioningStage;
   static flt::ConditioningParams params(const flt::ConditioningParams& p) { return p; }
-  static law::ConditionedInput<flt::Numerics> out(const law::ConditionedInput<flt::Numerics>& o) { return o; }
+  static law::ConditionedInput<flt::Numerics> out(const law::ConditionedInput<flt::Numerics>& o) {
+    return o;
+  }
 };
 struct FixedCore {
   using Stage = fixed::ConditioningStage;
-  static fixed::ConditioningParams params(const flt::ConditioningParams& p) { return fixed::host::to_fixed(p); }
+  static fixed::ConditioningParams params(const flt::ConditioningParams& p) {
+    return fixed::host::to_fixed(p);
+  }
   static law::ConditionedInput<flt::Numerics> out(const law::ConditionedInput<fixed::Numerics>& o) {
     return fixed::host::to_float(o);
   }
@@ -52,8 +58,11 @@ struct RawStream {
   }
   // Ho's rectified sine of mean `mean_nm` at the current crank angle (a rider's real torque
   // rises and falls twice per turn; a constant torque while pedalling is a stuck sensor).
-  [[nodiscard]] double sine(double mean_nm) const { return mean_nm * kPi / 2.0 * std::fabs(std::sin(crank_rad)); }
-  RawSensorInput next(double torque_nm, double cadence_rpm, double speed_mps, std::uint8_t level = 3) {
+  [[nodiscard]] double sine(double mean_nm) const {
+    return mean_nm * kPi / 2.0 * std::fabs(std::sin(crank_rad));
+  }
+  RawSensorInput next(double torque_nm, double cadence_rpm, double speed_mps,
+                      std::uint8_t level = 3) {
     t_s += 1e-3;
     crank_rad += cadence_rpm * 2.0 * kPi / 60.0 * 1e-3;
     wheel_rad += speed_mps / 0.35 * 1e-3;
@@ -79,7 +88,9 @@ class ConditioningPiecesTest : public ::testing::Test {
  protected:
   using Stage = typename Core::Stage;
   flt::ConditioningParams p_{};
-  law::ConditionedInput<flt::Numerics> run(Stage& s, const RawSensorInput& r) { return Core::out(s.step(r)); }
+  law::ConditionedInput<flt::Numerics> run(Stage& s, const RawSensorInput& r) {
+    return Core::out(s.step(r));
+  }
   // Power-on with no foot, then pedalling at 60 rpm, 20 N·m, 4 m/s for `ms`.
   law::ConditionedInput<flt::Numerics> warm(Stage& s, RawStream& raw, int ms) {
     law::ConditionedInput<flt::Numerics> o;
@@ -131,7 +142,8 @@ TYPED_TEST(ConditioningPiecesTest, ZeroIsTheMinimumOverTheStartupWindow) {
   for (int i = 0; i < 200; ++i) o = this->run(stage, raw.next(30.0, 0, 0));
   EXPECT_FALSE(has(o.faults, FaultCode::kTorqueCalibrating));
   EXPECT_NEAR(o.zero_x256 / 256.0, 0.72 * 819.0, 4.0);
-  EXPECT_NEAR(o.input.pedal_torque_nm, 30.0, 1.0);  // the foot's torque is measured, not learnt away
+  EXPECT_NEAR(o.input.pedal_torque_nm, 30.0,
+              1.0);  // the foot's torque is measured, not learnt away
   EXPECT_EQ(o.faults & law::kZeroAssistMask, 0u);
 }
 

@@ -35,7 +35,8 @@ bool has(std::uint32_t faults, FaultCode c) { return (faults & law::fault_bit(c)
 RawSensorInput to_raw(const sim::SensorFrame& f) {
   RawSensorInput r;
   r.dt_us = static_cast<std::uint32_t>(std::lround(f.dt_s * 1e6));
-  r.torque_adc_counts = static_cast<std::uint16_t>(std::lround(static_cast<double>(f.torque_adc_counts) * 3.3 / 5.0));
+  r.torque_adc_counts =
+      static_cast<std::uint16_t>(std::lround(static_cast<double>(f.torque_adc_counts) * 3.3 / 5.0));
   r.pas_edge_count = static_cast<std::int32_t>(f.pas_edge_count);
   r.hall_sector = static_cast<std::uint8_t>(f.hall_sector);
   r.encoder_count = static_cast<std::int32_t>(f.encoder_count);
@@ -54,8 +55,12 @@ struct FloatCore {
 struct FixedCore {
   using Stage = fixed::ConditioningStage;
   static constexpr harness::NumericKind kind = harness::NumericKind::Fixed;
-  static fixed::ConditioningParams params(const flt::ConditioningParams& p) { return fixed::host::to_fixed(p); }
-  static Conditioned out(const law::ConditionedInput<fixed::Numerics>& o) { return fixed::host::to_float(o); }
+  static fixed::ConditioningParams params(const flt::ConditioningParams& p) {
+    return fixed::host::to_fixed(p);
+  }
+  static Conditioned out(const law::ConditionedInput<fixed::Numerics>& o) {
+    return fixed::host::to_float(o);
+  }
 };
 
 struct Tick {
@@ -94,8 +99,13 @@ std::vector<Tick> ride(const sim::Scenario& scenario, const Inject& inject = {})
 
 // Cruising at about 20 km/h (a hold-speed rider on a geared crank, from 5 m/s).
 sim::Scenario riding(double duration_s = 8.0) {
-  return test::ScenarioBuilder("flat").level(3).duration_s(duration_s).seed(7).initial_speed_mps(5.0)
-      .hold_speed_mps(5.5).build();
+  return test::ScenarioBuilder("flat")
+      .level(3)
+      .duration_s(duration_s)
+      .seed(7)
+      .initial_speed_mps(5.0)
+      .hold_speed_mps(5.5)
+      .build();
 }
 // A standing start: the flat preset's rectified-sine rider from rest.
 sim::Scenario standing_start(double duration_s) {
@@ -126,9 +136,10 @@ class ConditioningStageTest : public ::testing::Test {
   // fault the command never exceeds what the same ride without the fault commands over the
   // same window, + `margin_nm`. Returns the ticks.
   std::vector<Tick> inject(const Inject& f, double duration_s = 9.0, double margin_nm = 0.5) {
-    const std::vector<Tick> ticks = ride<Core>(riding(duration_s), [&](RawSensorInput& r, const sim::Truth& t, double ts) {
-      if (ts >= kFaultAt) f(r, t, ts);
-    });
+    const std::vector<Tick> ticks =
+        ride<Core>(riding(duration_s), [&](RawSensorInput& r, const sim::Truth& t, double ts) {
+          if (ts >= kFaultAt) f(r, t, ts);
+        });
     const std::vector<Tick> clean = ride<Core>(riding(duration_s));
     const double before = max_command(ticks, kFaultAt - 1.0, kFaultAt);
     const double after = max_command(ticks, kFaultAt, duration_s + 1.0);
@@ -138,7 +149,8 @@ class ConditioningStageTest : public ::testing::Test {
     return ticks;
   }
   static double detect_ms(const std::vector<Tick>& ticks, FaultCode c) {
-    const std::size_t i = first_from(ticks, kFaultAt, [c](const Tick& k) { return has(k.c.faults, c); });
+    const std::size_t i =
+        first_from(ticks, kFaultAt, [c](const Tick& k) { return has(k.c.faults, c); });
     return i < ticks.size() ? (ticks[i].t_s - kFaultAt) * 1e3 : 1e9;
   }
   static double zero_ms(const std::vector<Tick>& ticks) {
@@ -166,7 +178,8 @@ TYPED_TEST_SUITE(ConditioningStageTest, Cores, CoreNames);
 TYPED_TEST(ConditioningStageTest, OpenCircuitEndsAtZeroWithinThirtyMs) {
   // GIVEN riding assisted WHEN the torque wire opens (0.06 V) THEN kTorqueOpen within 3 ms
   // and the motor command is zero within 30 ms (3 ms + the limiter's 20 ms ramp), no spike.
-  const auto ticks = this->inject([](RawSensorInput& r, const sim::Truth&, double) { r.torque_adc_counts = 50; });
+  const auto ticks =
+      this->inject([](RawSensorInput& r, const sim::Truth&, double) { r.torque_adc_counts = 50; });
   const double det = this->detect_ms(ticks, FaultCode::kTorqueOpen);
   const double zero = this->zero_ms(ticks);
   this->report("open", det, zero);
@@ -178,7 +191,8 @@ TYPED_TEST(ConditioningStageTest, OpenCircuitEndsAtZeroWithinThirtyMs) {
 TYPED_TEST(ConditioningStageTest, ShortCircuitEndsAtZeroWithinThirtyMs) {
   // GIVEN riding assisted WHEN the signal shorts to 5 V (4095 counts) THEN kTorqueShort within
   // 3 ms, command zero within 30 ms, no spike (the full-scale reading never reaches the law).
-  const auto ticks = this->inject([](RawSensorInput& r, const sim::Truth&, double) { r.torque_adc_counts = 4095; });
+  const auto ticks = this->inject(
+      [](RawSensorInput& r, const sim::Truth&, double) { r.torque_adc_counts = 4095; });
   const double det = this->detect_ms(ticks, FaultCode::kTorqueShort);
   const double zero = this->zero_ms(ticks);
   this->report("short", det, zero);
@@ -190,10 +204,12 @@ TYPED_TEST(ConditioningStageTest, StuckSensorLatchesWithinFiveSeconds) {
   // GIVEN riding WHEN the sensor freezes at its first reading above 15 N·m THEN kTorqueStuck
   // latches within 5 s (3 flat crank turns) and the command ends at zero, no spike.
   std::uint16_t frozen = 0;
-  const auto ticks = this->inject([&frozen](RawSensorInput& r, const sim::Truth& t, double) {
-    if (frozen == 0 && t.pedal_torque_nm > 15.0) frozen = r.torque_adc_counts;
-    if (frozen != 0) r.torque_adc_counts = frozen;
-  }, 11.0);
+  const auto ticks = this->inject(
+      [&frozen](RawSensorInput& r, const sim::Truth& t, double) {
+        if (frozen == 0 && t.pedal_torque_nm > 15.0) frozen = r.torque_adc_counts;
+        if (frozen != 0) r.torque_adc_counts = frozen;
+      },
+      11.0);
   const double det = this->detect_ms(ticks, FaultCode::kTorqueStuck);
   const double zero = this->zero_ms(ticks);
   this->report("stuck", det, zero);
@@ -207,12 +223,15 @@ TYPED_TEST(ConditioningStageTest, NoisySensorKeepsAssistAndTracksTorque) {
   // of the rider's true torque (the filter's lag on the stroke included).
   std::uint32_t state = 99;
   int n = 0;
-  const auto ticks = this->inject([&](RawSensorInput& r, const sim::Truth&, double) {
-    state = state * 1664525u + 1013904223u;
-    int add = static_cast<int>(state >> 25) % 81 - 40;
-    if (++n % 97 == 0) add += 1065;
-    r.torque_adc_counts = static_cast<std::uint16_t>(std::clamp(r.torque_adc_counts + add, 0, 4095));
-  }, 9.0, 2.0);
+  const auto ticks = this->inject(
+      [&](RawSensorInput& r, const sim::Truth&, double) {
+        state = state * 1664525u + 1013904223u;
+        int add = static_cast<int>(state >> 25) % 81 - 40;
+        if (++n % 97 == 0) add += 1065;
+        r.torque_adc_counts =
+            static_cast<std::uint16_t>(std::clamp(r.torque_adc_counts + add, 0, 4095));
+      },
+      9.0, 2.0);
   double se = 0.0;
   int count = 0;
   std::uint32_t faults = 0;
@@ -234,10 +253,12 @@ TYPED_TEST(ConditioningStageTest, SaturatedSensorClampsThenLatchesStuck) {
   // kTorqueSaturated on the first tick with the torque clamped to 80 N·m, AND a reading
   // saturated over whole turns ends as kTorqueStuck (zero), no spike above the pre-fault max
   // (the limiter's rated torque and slew bound the command).
-  const auto ticks = this->inject([](RawSensorInput& r, const sim::Truth&, double) { r.torque_adc_counts = 2825; }, 11.0,
-                                  1e9);  // the reading says > 80 N·m: more assist is right; bounded by the limiter:
+  const auto ticks = this->inject(
+      [](RawSensorInput& r, const sim::Truth&, double) { r.torque_adc_counts = 2825; }, 11.0,
+      1e9);  // the reading says > 80 N·m: more assist is right; bounded by the limiter:
   for (std::size_t i = 1; i < ticks.size(); ++i) {
-    EXPECT_LE(ticks[i].command_nm - ticks[i - 1].command_nm, 50.0 * 1e-3 + 1e-9);  // the limiter's rise rate
+    EXPECT_LE(ticks[i].command_nm - ticks[i - 1].command_nm,
+              50.0 * 1e-3 + 1e-9);  // the limiter's rise rate
   }
   const double det = this->detect_ms(ticks, FaultCode::kTorqueSaturated);
   const double stuck = this->detect_ms(ticks, FaultCode::kTorqueStuck);
@@ -277,8 +298,14 @@ TYPED_TEST(ConditioningStageTest, CadenceLossCutsAssistThenFlagsIt) {
   const double det = this->detect_ms(ticks, FaultCode::kTorqueWithoutCadence);
   const double zero = this->zero_ms(ticks);
   this->report("cadence loss", det, zero);
-  for (std::size_t i = first_from(ticks, this->kFaultAt - 0.01, [](const Tick&) { return true; }), n = 0; n < 400 && i < ticks.size(); i += 10, n += 10) {
-    if (std::getenv("COND_DEBUG")) std::printf("t=%.3f cmd=%.2f cad=%.2f trq=%.2f v=%.2f f=%x\n", ticks[i].t_s, ticks[i].command_nm, ticks[i].c.input.cadence_rad_s, ticks[i].c.input.pedal_torque_nm, ticks[i].c.input.wheel_speed_mps, ticks[i].c.faults);
+  for (std::size_t i = first_from(ticks, this->kFaultAt - 0.01, [](const Tick&) { return true; }),
+                   n = 0;
+       n < 400 && i < ticks.size(); i += 10, n += 10) {
+    if (std::getenv("COND_DEBUG"))
+      std::printf("t=%.3f cmd=%.2f cad=%.2f trq=%.2f v=%.2f f=%x\n", ticks[i].t_s,
+                  ticks[i].command_nm, ticks[i].c.input.cadence_rad_s,
+                  ticks[i].c.input.pedal_torque_nm, ticks[i].c.input.wheel_speed_mps,
+                  ticks[i].c.faults);
   }
   EXPECT_LE(zero, 60.0);
   EXPECT_LE(det, 3100.0);
@@ -321,9 +348,10 @@ TYPED_TEST(ConditioningStageTest, FootOnPedalAtPowerOnIsNotAFault) {
   // stage starts THEN no zero-assist fault after the 200 ms calibration window (the nominal
   // zero is used, deferred), and the zero is learnt during the ride within 6 counts of the
   // true 0.7 V zero.
-  const auto ticks = ride<TypeParam>(standing_start(6.0), [](RawSensorInput& r, const sim::Truth&, double ts) {
-    if (ts < 1.0) r.torque_adc_counts = static_cast<std::uint16_t>(573 + 30 * 26.6);
-  });
+  const auto ticks =
+      ride<TypeParam>(standing_start(6.0), [](RawSensorInput& r, const sim::Truth&, double ts) {
+        if (ts < 1.0) r.torque_adc_counts = static_cast<std::uint16_t>(573 + 30 * 26.6);
+      });
   std::uint32_t faults = 0;
   for (const Tick& k : ticks) {
     if (k.t_s > 0.25) faults |= k.c.faults;
@@ -341,10 +369,13 @@ TYPED_TEST(ConditioningStageTest, AssistStartFromStandstillReportsCrankAngle) {
   const auto ticks = ride<TypeParam>(standing_start(4.0));
   const std::size_t i = first_from(ticks, 0.0, [](const Tick& k) { return k.command_nm > 1.0; });
   ASSERT_LT(i, ticks.size());
-  const double turned_deg = std::fabs(ticks[i].truth.crank_angle_rad - ticks[0].truth.crank_angle_rad) * 180.0 / test::kPi;
-  std::printf("[conditioning] %s start: first assist at %.0f ms, crank turned %.1f deg, %lld PAS edges\n",
-              std::is_same_v<TypeParam, FloatCore> ? "float" : "fixed", ticks[i].t_s * 1e3, turned_deg,
-              static_cast<long long>(ticks[i].c.crank_edges));
+  const double turned_deg =
+      std::fabs(ticks[i].truth.crank_angle_rad - ticks[0].truth.crank_angle_rad) * 180.0 /
+      test::kPi;
+  std::printf(
+      "[conditioning] %s start: first assist at %.0f ms, crank turned %.1f deg, %lld PAS edges\n",
+      std::is_same_v<TypeParam, FloatCore> ? "float" : "fixed", ticks[i].t_s * 1e3, turned_deg,
+      static_cast<long long>(ticks[i].c.crank_edges));
   this->RecordProperty("crank_turned_before_assist_deg", std::to_string(turned_deg));
   EXPECT_GE(ticks[i].t_s, 0.2);
   EXPECT_LT(turned_deg, 30.0);
@@ -366,7 +397,8 @@ class ConditioningLatencyTest : public ::testing::Test {
       wheel += 4.0 / 0.35 * 1e-3;
       RawSensorInput r;
       const double torque = i >= 1000 ? 10.0 : 0.0;  // below the rated-torque clamp of the law
-      r.torque_adc_counts = static_cast<std::uint16_t>(std::lround((0.7 + torque * 2.6 / 80.0) * 819.0));
+      r.torque_adc_counts =
+          static_cast<std::uint16_t>(std::lround((0.7 + torque * 2.6 / 80.0) * 819.0));
       r.pas_edge_count = static_cast<std::int32_t>(std::floor(crank / (2.0 * test::kPi / 96.0)));
       const auto sector = static_cast<std::int64_t>(std::floor(wheel * 20.0 / (test::kPi / 3.0)));
       r.hall_sector = static_cast<std::uint8_t>(sector % 6);
@@ -391,14 +423,20 @@ TEST_F(ConditioningLatencyTest, TorqueStepToNinetyPercentOfCommandWithinTenMs) {
   cfg.limiter_params.rise_rate_nm_s = 1e5;
   auto chain = harness::make_chain("torque", harness::NumericKind::Float, cfg);
   flt::ConditioningStage f(flt::ConditioningParams{});
-  const double cmd_ms = step_latency_ms(f, [&](const Conditioned& c) { return chain->step(c.input).motor_torque_nm; });
+  const double cmd_ms = step_latency_ms(
+      f, [&](const Conditioned& c) { return chain->step(c.input).motor_torque_nm; });
   flt::ConditioningStage f2(flt::ConditioningParams{});
-  const double flt_ms = step_latency_ms(f2, [](const Conditioned& c) { return c.input.pedal_torque_nm; });
+  const double flt_ms =
+      step_latency_ms(f2, [](const Conditioned& c) { return c.input.pedal_torque_nm; });
   fixed::ConditioningStage q(fixed::host::to_fixed(flt::ConditioningParams{}));
-  const double fix_ms = step_latency_ms(
-      q, [](const law::ConditionedInput<fixed::Numerics>& c) { return c.input.pedal_torque_nm.to_double(); });
-  std::printf("[conditioning] latency step→90%%: motor command %.0f ms (float chain), conditioned torque %.0f ms "
-              "float, %.0f ms fixed\n", cmd_ms, flt_ms, fix_ms);
+  const double fix_ms = step_latency_ms(q, [](const law::ConditionedInput<fixed::Numerics>& c) {
+    return c.input.pedal_torque_nm.to_double();
+  });
+  std::printf(
+      "[conditioning] latency step→90%%: motor command %.0f ms (float chain), conditioned torque "
+      "%.0f ms "
+      "float, %.0f ms fixed\n",
+      cmd_ms, flt_ms, fix_ms);
   RecordProperty("latency_command_ms", std::to_string(cmd_ms));
   EXPECT_LE(cmd_ms, 10.0);
   EXPECT_LE(flt_ms, 10.0);
@@ -428,7 +466,8 @@ TEST_F(ConditioningEquivalenceTest, FixedMatchesFloatOnRecordedStreams) {
   std::uint32_t state = 5;
   record(riding(10.0), [&](RawSensorInput& r, const sim::Truth&, double ts) {
     state = state * 1664525u + 1013904223u;
-    r.torque_adc_counts = static_cast<std::uint16_t>(std::clamp(r.torque_adc_counts + static_cast<int>(state >> 27) - 16, 0, 4095));
+    r.torque_adc_counts = static_cast<std::uint16_t>(
+        std::clamp(r.torque_adc_counts + static_cast<int>(state >> 27) - 16, 0, 4095));
     if (ts > 3.0 && ts < 3.1) r.torque_adc_counts = 40;
     if (ts > 6.0) r.hall_sector = 2;
   });
@@ -444,9 +483,12 @@ TEST_F(ConditioningEquivalenceTest, FixedMatchesFloatOnRecordedStreams) {
     for (const RawSensorInput& r : raws) {
       const Conditioned a = f.step(r);
       const Conditioned b = fixed::host::to_float(q.step(r));
-      worst_torque = std::max(worst_torque, std::fabs(a.input.pedal_torque_nm - b.input.pedal_torque_nm));
-      worst_cadence = std::max(worst_cadence, std::fabs(a.input.cadence_rad_s - b.input.cadence_rad_s));
-      worst_speed = std::max(worst_speed, std::fabs(a.input.wheel_speed_mps - b.input.wheel_speed_mps));
+      worst_torque =
+          std::max(worst_torque, std::fabs(a.input.pedal_torque_nm - b.input.pedal_torque_nm));
+      worst_cadence =
+          std::max(worst_cadence, std::fabs(a.input.cadence_rad_s - b.input.cadence_rad_s));
+      worst_speed =
+          std::max(worst_speed, std::fabs(a.input.wheel_speed_mps - b.input.wheel_speed_mps));
       double da = std::fabs(a.input.crank_angle - b.input.crank_angle);
       da = std::min(da, 2.0 * test::kPi - da);
       worst_angle = std::max(worst_angle, da);
@@ -454,9 +496,11 @@ TEST_F(ConditioningEquivalenceTest, FixedMatchesFloatOnRecordedStreams) {
       ++samples;
     }
   }
-  std::printf("[conditioning] equivalence over %zu ticks: torque %.3g N·m, cadence %.3g rad/s, speed %.3g m/s, "
-              "angle %.3g rad, fault/scale mismatches %zu\n",
-              samples, worst_torque, worst_cadence, worst_speed, worst_angle, fault_mismatch);
+  std::printf(
+      "[conditioning] equivalence over %zu ticks: torque %.3g N·m, cadence %.3g rad/s, speed %.3g "
+      "m/s, "
+      "angle %.3g rad, fault/scale mismatches %zu\n",
+      samples, worst_torque, worst_cadence, worst_speed, worst_angle, fault_mismatch);
   EXPECT_LE(worst_torque, kTorqueTolNm);
   EXPECT_LE(worst_cadence, kRateTol);
   EXPECT_LE(worst_speed, kRateTol);

@@ -48,8 +48,12 @@ void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
     return nullptr;
   }
 }
-void* operator new(std::size_t size, std::align_val_t align) { return counted_alloc_aligned(size, align); }
-void* operator new[](std::size_t size, std::align_val_t align) { return counted_alloc_aligned(size, align); }
+void* operator new(std::size_t size, std::align_val_t align) {
+  return counted_alloc_aligned(size, align);
+}
+void* operator new[](std::size_t size, std::align_val_t align) {
+  return counted_alloc_aligned(size, align);
+}
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete[](void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
@@ -66,7 +70,8 @@ class LoopAllocationTest : public ::testing::TestWithParam<Numeric> {};
 
 TEST_P(LoopAllocationTest, TickPathNeverAllocatesThroughSwapsFaultsOverrunsAndLaps) {
   // GIVEN the real daemon (sim backend, built-in plugins) WHEN thousands of ticks run with swaps, a plugin fault, resets, overruns and sim laps THEN the loop thread allocated nothing
-  const auto dir = test::make_plugin_dir("alloc", {"noassist", "proportional", "torque", "power"}, {"misbehave"});
+  const auto dir = test::make_plugin_dir("alloc", {"noassist", "proportional", "torque", "power"},
+                                         {"misbehave"});
   DaemonConfig config;
   config.plugin_dir = dir;
   config.strategy = "proportional";
@@ -82,7 +87,8 @@ TEST_P(LoopAllocationTest, TickPathNeverAllocatesThroughSwapsFaultsOverrunsAndLa
     ASSERT_EQ(g_loop_allocations.load(), 0u);
     const char* laws[] = {"torque", "power", "proportional"};
     for (int i = 0; i < 30; ++i) ASSERT_TRUE(daemon.switch_strategy(laws[i % 3], {}).ok);
-    ASSERT_TRUE(daemon.switch_strategy("test_misbehave", {{"mode", 1.0}, {"after_steps", 100.0}}).ok);
+    ASSERT_TRUE(
+        daemon.switch_strategy("test_misbehave", {{"mode", 1.0}, {"after_steps", 100.0}}).ok);
     ASSERT_TRUE(test::wait_for([&] { return daemon.loop().status().fallback_active; }));
     ASSERT_TRUE(daemon.reset_fault().ok);
     daemon.loop().set_extra_tick_work_ns(400'000);  // > period: overruns and a deadline fault
@@ -91,7 +97,8 @@ TEST_P(LoopAllocationTest, TickPathNeverAllocatesThroughSwapsFaultsOverrunsAndLa
     ASSERT_TRUE(daemon.reset_fault().ok);
     ASSERT_TRUE(daemon.switch_strategy("torque", {}).ok);
     const std::uint64_t until = daemon.loop().cycles() + 3000;
-    ASSERT_TRUE(test::wait_for([&] { return daemon.loop().cycles() >= until; }, std::chrono::seconds(10)));
+    ASSERT_TRUE(
+        test::wait_for([&] { return daemon.loop().cycles() >= until; }, std::chrono::seconds(10)));
     daemon.shutdown();
     EXPECT_EQ(daemon.run(), 0);
     const LoopStatus s = daemon.loop().status();
@@ -105,8 +112,11 @@ TEST_P(LoopAllocationTest, TickPathNeverAllocatesThroughSwapsFaultsOverrunsAndLa
   std::filesystem::remove_all(dir);
 }
 
-INSTANTIATE_TEST_SUITE_P(Numerics, LoopAllocationTest, ::testing::Values(Numeric::kFloat, Numeric::kFixed),
-                         [](const auto& param_info) { return std::string(to_string(param_info.param)); });
+INSTANTIATE_TEST_SUITE_P(Numerics, LoopAllocationTest,
+                         ::testing::Values(Numeric::kFloat, Numeric::kFixed),
+                         [](const auto& param_info) {
+                           return std::string(to_string(param_info.param));
+                         });
 
 TEST(AllocationCounterTest, CountsAllocationsOfAMarkedThread) {
   // GIVEN the counting operator new WHEN a marked thread allocates THEN the counter sees it (the zero above is not vacuous)

@@ -42,9 +42,11 @@ TEST_F(AssistdProgramTest, ShortSimRunWritesTelemetryAndExitsCleanly) {
   const auto dir = test::make_plugin_dir("program", {"noassist", "proportional"}, {});
   const auto csv = dir / "t.csv";
   std::string out;
-  const int rc = run("--plugin-dir " + dir.string() + " --strategy proportional --numeric fixed --backend sim"
-                     " --period-us 500 --duration-s 0.3 --no-realtime --socket " + (dir / "s.sock").string() +
-                     " --telemetry-csv " + csv.string(), out);
+  const int rc = run("--plugin-dir " + dir.string() +
+                         " --strategy proportional --numeric fixed --backend sim"
+                         " --period-us 500 --duration-s 0.3 --no-realtime --socket " +
+                         (dir / "s.sock").string() + " --telemetry-csv " + csv.string(),
+                     out);
   EXPECT_EQ(rc, 0) << out;
   std::ifstream in(csv);
   std::string line;
@@ -57,7 +59,8 @@ TEST_F(AssistdProgramTest, ShortSimRunWritesTelemetryAndExitsCleanly) {
 
 TEST_F(AssistdProgramTest, ConfigErrorExitsTwoNamingTheKey) {
   // GIVEN a config file with an unknown key WHEN run THEN it exits 2 and names the key
-  const auto path = std::filesystem::temp_directory_path() / ("ebike_bad_" + std::to_string(::getpid()) + ".toml");
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("ebike_bad_" + std::to_string(::getpid()) + ".toml");
   std::ofstream(path) << "[loop]\nperiod = 3\n";
   std::string out;
   EXPECT_EQ(run("--config " + path.string(), out), 2);

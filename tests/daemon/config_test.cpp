@@ -108,7 +108,8 @@ TEST_F(ConfigTest, ValidateRejectsAnUnknownBackend) {
 
 TEST_F(ConfigTest, ShippedConfigurationParsesAndSelectsFixed) {
   // GIVEN service/assistd/assistd.toml WHEN loaded and validated THEN it is accepted and production numerics are fixed
-  const ConfigResult r = load_config_file(std::string(EBIKE_SOURCE_DIR) + "/service/assistd/assistd.toml");
+  const ConfigResult r =
+      load_config_file(std::string(EBIKE_SOURCE_DIR) + "/service/assistd/assistd.toml");
   ASSERT_TRUE(std::holds_alternative<DaemonConfig>(r)) << std::get<ConfigError>(r).to_string();
   const DaemonConfig& c = std::get<DaemonConfig>(r);
   EXPECT_EQ(c.loop.numeric, Numeric::kFixed);

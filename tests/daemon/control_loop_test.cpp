@@ -21,9 +21,9 @@ using test::ScriptedStrategy;
 class LoopHarness {
  protected:
   std::unique_ptr<ControlLoop> make(LoopConfig config, std::unique_ptr<Strategy> initial) {
-    return std::make_unique<ControlLoop>(std::move(config), backend_,
-                                         std::move(initial),
-                                         std::make_unique<ScriptedStrategy>("zero", 0.0, config.numeric));
+    return std::make_unique<ControlLoop>(
+        std::move(config), backend_, std::move(initial),
+        std::make_unique<ScriptedStrategy>("zero", 0.0, config.numeric));
   }
   // Runs until the loop has done `cycles` cycles, then stops it and returns every record.
   std::vector<TelemetryRecord> run_until(ControlLoop& loop, std::uint64_t cycles) {
@@ -79,7 +79,8 @@ TEST_F(ControlLoopTest, NewStrategyIsSeededWithTheLastMotorTorque) {
   ASSERT_EQ(loop->offer(std::move(b)), nullptr);
   ASSERT_TRUE(test::wait_for([&] { return !loop->swap_pending(); }));
   const auto records = run_until(*loop, loop->cycles() + 10);
-  const auto first_b = std::find_if(records.begin(), records.end(), [](const auto& r) { return r.strategy_generation == 1; });
+  const auto first_b = std::find_if(records.begin(), records.end(),
+                                    [](const auto& r) { return r.strategy_generation == 1; });
   ASSERT_NE(first_b, records.end());
   ASSERT_NE(first_b, records.begin());
   EXPECT_GT(std::prev(first_b)->motor_torque_nm, 0.0);
@@ -94,7 +95,8 @@ TEST_F(ControlLoopTest, TorqueStepAcrossSwapStaysWithinTheSlewLimit) {
   // late wake-ups in a row would latch the deadline fault, whose immediate zero is a safety cut
   // the slew limit does not apply to (tested on its own below): keep the deadline monitor out.
   config.overrun_limit = 1'000'000;
-  const double max_step_nm = std::max(config.limiter.rise_rate_nm_s, config.limiter.fall_rate_nm_s) * 500e-6;
+  const double max_step_nm =
+      std::max(config.limiter.rise_rate_nm_s, config.limiter.fall_rate_nm_s) * 500e-6;
   auto loop = make(config, std::make_unique<ScriptedStrategy>("high", 40.0));
   loop->start();
   ASSERT_TRUE(test::wait_for([&] { return loop->cycles() > 600; }));
@@ -106,7 +108,8 @@ TEST_F(ControlLoopTest, TorqueStepAcrossSwapStaysWithinTheSlewLimit) {
   const auto records = run_until(*loop, loop->cycles() + 100);
   std::size_t swaps = 0;
   for (std::size_t i = 1; i < records.size(); ++i) {
-    EXPECT_LE(std::abs(records[i].motor_torque_nm - records[i - 1].motor_torque_nm), max_step_nm * (1 + 1e-9) + 1e-9)
+    EXPECT_LE(std::abs(records[i].motor_torque_nm - records[i - 1].motor_torque_nm),
+              max_step_nm * (1 + 1e-9) + 1e-9)
         << "cycle " << records[i].cycle;
     swaps += records[i].strategy_generation != records[i - 1].strategy_generation ? 1u : 0u;
   }
@@ -119,7 +122,8 @@ struct BadCase {
   bool limiter_latches;  // NaN / inf / out of range: the limiter's kBadCommand
 };
 
-class ControlLoopContainmentTest : public ::testing::TestWithParam<BadCase>, protected LoopHarness {};
+class ControlLoopContainmentTest : public ::testing::TestWithParam<BadCase>,
+                                   protected LoopHarness {};
 
 TEST_P(ControlLoopContainmentTest, FaultyStrategyIsZeroedReportedAndReplacedByTheFallback) {
   // GIVEN a strategy that misbehaves after 100 good steps WHEN it does THEN that tick's torque is zero, the fault is in telemetry and status, and the fallback runs from the next cycle
@@ -142,7 +146,8 @@ TEST_P(ControlLoopContainmentTest, FaultyStrategyIsZeroedReportedAndReplacedByTh
     EXPECT_TRUE(std::isfinite(it->motor_torque_nm));
   }
   ASSERT_NE(std::next(fault), records.end());
-  EXPECT_EQ(std::next(fault)->strategy_generation, fault->strategy_generation + 1) << "fallback from the next cycle";
+  EXPECT_EQ(std::next(fault)->strategy_generation, fault->strategy_generation + 1)
+      << "fallback from the next cycle";
   EXPECT_NE(std::next(fault)->fault_bits & to_bits(DaemonFault::kFallbackActive), 0u);
   const LoopStatus s = loop->status();
   EXPECT_EQ(s.strategy_faults, 1u);
@@ -235,14 +240,18 @@ TEST_F(ControlLoopTest, OneOverrunRealignsToTheGridWithoutCatchUpBurst) {
   double skipped_in_trace = 0.0;
   for (std::size_t i = 1; i < records.size(); ++i) {
     const double steps = (deadline_us(records[i]) - grid0) / (kPeriodNs * 1e-3);
-    EXPECT_NEAR(steps, std::round(steps), 0.01) << "cycle " << records[i].cycle << " is off the grid";
-    const double gap = std::round((deadline_us(records[i]) - deadline_us(records[i - 1])) / (kPeriodNs * 1e-3));
+    EXPECT_NEAR(steps, std::round(steps), 0.01)
+        << "cycle " << records[i].cycle << " is off the grid";
+    const double gap =
+        std::round((deadline_us(records[i]) - deadline_us(records[i - 1])) / (kPeriodNs * 1e-3));
     EXPECT_GE(gap, 1.0) << "deadlines never closer than one period (no catch-up burst)";
     skipped_in_trace += gap - 1.0;
   }
   // The slow tick was cycle 100: its work ended ≥ 2.5 periods past its deadline, so cycle
   // 101's deadline is ≥ 3 periods later (grid points +1 and +2 skipped, not run late).
-  EXPECT_GE(std::round((deadline_us(records[101]) - deadline_us(records[100])) / (kPeriodNs * 1e-3)), 3.0);
+  EXPECT_GE(
+      std::round((deadline_us(records[101]) - deadline_us(records[100])) / (kPeriodNs * 1e-3)),
+      3.0);
   // Every grid point without a tick is one the loop counted as skipped.
   EXPECT_DOUBLE_EQ(skipped_in_trace, static_cast<double>(s.skipped_deadlines));
 }

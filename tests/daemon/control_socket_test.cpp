@@ -50,12 +50,13 @@ class FakeHandler final : public ControlHandler {
   ControlReply status() override {
     record("status");
     if (throw_on_status.load()) throw std::runtime_error("boom");
-    return ControlReply::success({{"state", "running"}, {"strategy", "torque"}, {"assist_level", 2}});
+    return ControlReply::success(
+        {{"state", "running"}, {"strategy", "torque"}, {"assist_level", 2}});
   }
   ControlReply list_plugins() override {
     record("list_plugins");
-    return ControlReply::success(json::array(
-        {{{"name", "builtin"}, {"strategies", json::array({"torque", "cadence"})}}}));
+    return ControlReply::success(
+        json::array({{{"name", "builtin"}, {"strategies", json::array({"torque", "cadence"})}}}));
   }
   ControlReply load_plugin(const std::string& file) override {
     record("load", file);
@@ -75,7 +76,8 @@ class FakeHandler final : public ControlHandler {
   ControlReply set_assist_level(int level) override {
     record("set_assist_level", {}, {}, 0.0, level);
     if (level > 5) {
-      return ControlReply::failure("assist level " + std::to_string(level) + " out of range [0, 5]");
+      return ControlReply::failure("assist level " + std::to_string(level) +
+                                   " out of range [0, 5]");
     }
     return ControlReply::success({{"assist_level", level}});
   }
@@ -150,7 +152,9 @@ class ControlSocketTest : public ::testing::Test {
 
   ControlClient connect() const { return ControlClient(path_); }
 
-  static json ask(ControlClient& client, json request) { return client.request(std::move(request), 3s); }
+  static json ask(ControlClient& client, json request) {
+    return client.request(std::move(request), 3s);
+  }
   // Sends one raw line and returns the next line parsed.
   static json raw(ControlClient& client, const std::string& line) {
     client.send_raw(line, true);
@@ -191,7 +195,8 @@ class ControlSocketTest : public ::testing::Test {
 
   ProgramResult assistctl(const std::string& args) const {
     if (!std::filesystem::exists(EBIKE_ASSISTCTL_PATH)) {
-      ADD_FAILURE() << "assistctl is not built at " << EBIKE_ASSISTCTL_PATH << " (build target assistctl)";
+      ADD_FAILURE() << "assistctl is not built at " << EBIKE_ASSISTCTL_PATH
+                    << " (build target assistctl)";
       return {};
     }
     const std::string out = dir_ + "/out.txt";
@@ -275,12 +280,14 @@ TEST_F(ControlSocketTest, SwitchPassesStrategyAndParameterOverrides) {
   // GIVEN a running server WHEN switch is sent with two params and then without params THEN the handler gets the strategy and exactly those params, and an unknown strategy is an error reply
   start();
   ControlClient c = connect();
-  const json ok = ask(c, {{"cmd", "switch"}, {"strategy", "torque"},
+  const json ok = ask(c, {{"cmd", "switch"},
+                          {"strategy", "torque"},
                           {"params", {{"assist_ratio", 1.5}, {"max_torque_nm", 40}}}});
   EXPECT_EQ(ok["ok"], true);
   EXPECT_EQ(ok["result"]["generation"], 2);
   EXPECT_EQ(ask(c, {{"cmd", "switch"}, {"strategy", "cadence"}})["ok"], true);
-  EXPECT_EQ(ask(c, {{"cmd", "switch"}, {"strategy", "bogus"}})["error"], "unknown strategy \"bogus\"");
+  EXPECT_EQ(ask(c, {{"cmd", "switch"}, {"strategy", "bogus"}})["error"],
+            "unknown strategy \"bogus\"");
   const auto calls = handler_.calls();
   ASSERT_EQ(calls.size(), 3u);
   EXPECT_EQ(calls[0].name, "torque");
@@ -360,8 +367,12 @@ TEST_F(ControlSocketTest, PipelinedRequestsAreAnsweredInOrder) {
   // GIVEN one connection WHEN three requests arrive in a single write THEN three replies come back in request order
   start();
   ControlClient c = connect();
-  c.send_raw(R"({"id": 1, "cmd": "status"})" "\n" R"({"id": 2, "cmd": "bad"})" "\n"
-             R"({"id": 3, "cmd": "reset_fault"})" "\n");
+  c.send_raw(R"({"id": 1, "cmd": "status"})"
+             "\n"
+             R"({"id": 2, "cmd": "bad"})"
+             "\n"
+             R"({"id": 3, "cmd": "reset_fault"})"
+             "\n");
   for (int id = 1; id <= 3; ++id) {
     const auto line = c.read_line(3s);
     ASSERT_TRUE(line.has_value());
@@ -390,7 +401,8 @@ TEST_F(ControlSocketTest, MalformedRequestsGetErrorsNamingWhatIsWrong) {
   // GIVEN one connection WHEN each kind of bad request is sent THEN each gets ok:false with an error naming the problem, the handler is never called, and the connection still serves status
   start();
   ControlClient c = connect();
-  const std::string deep = R"({"cmd": "status", "x": )" + std::string(40, '[') + std::string(40, ']') + "}";
+  const std::string deep =
+      R"({"cmd": "status", "x": )" + std::string(40, '[') + std::string(40, ']') + "}";
   const std::vector<std::pair<std::string, std::string>> cases = {
       {R"({"cmd": "status")", "malformed JSON"},
       {R"({"cmd": 'status'})", "malformed JSON"},
@@ -406,16 +418,21 @@ TEST_F(ControlSocketTest, MalformedRequestsGetErrorsNamingWhatIsWrong) {
       {R"({"cmd": "load", "file": 3})", "load: field \"file\" must be a string, got number"},
       {R"({"cmd": "load", "file": ""})", "load: field \"file\" is empty"},
       {R"({"cmd": "switch"})", "switch: missing field \"strategy\""},
-      {R"({"cmd": "switch", "strategy": "torque", "params": [1]})", "field \"params\" must be an object"},
+      {R"({"cmd": "switch", "strategy": "torque", "params": [1]})",
+       "field \"params\" must be an object"},
       {R"({"cmd": "switch", "strategy": "torque", "params": {"k": "x"}})",
        "field \"params.k\" must be a number, got string"},
-      {R"({"cmd": "switch", "strategy": "torque", "param": {}})", "switch: unknown field \"param\""},
+      {R"({"cmd": "switch", "strategy": "torque", "param": {}})",
+       "switch: unknown field \"param\""},
       {R"({"cmd": "set_param", "name": "k"})", "set_param: missing field \"value\""},
-      {R"({"cmd": "set_param", "name": "k", "value": true})", "field \"value\" must be a number, got boolean"},
+      {R"({"cmd": "set_param", "name": "k", "value": true})",
+       "field \"value\" must be a number, got boolean"},
       {R"({"cmd": "set_param", "name": 1, "value": 1})", "field \"name\" must be a string"},
       {R"({"cmd": "set_assist_level"})", "set_assist_level: missing field \"level\""},
-      {R"({"cmd": "set_assist_level", "level": 2.5})", "field \"level\" must be an integer, got number"},
-      {R"({"cmd": "set_assist_level", "level": "3"})", "field \"level\" must be an integer, got string"},
+      {R"({"cmd": "set_assist_level", "level": 2.5})",
+       "field \"level\" must be an integer, got number"},
+      {R"({"cmd": "set_assist_level", "level": "3"})",
+       "field \"level\" must be an integer, got string"},
       {R"({"cmd": "set_assist_level", "level": 99999999999})", "field \"level\" must be"},
       {R"({"cmd": "subscribe", "decimate": 0})", "field \"decimate\" must be in [1, 1000000]"},
       {R"({"cmd": "subscribe", "max_rate_hz": -1})", "field \"max_rate_hz\" must be positive"},
@@ -442,7 +459,8 @@ TEST_F(ControlSocketTest, RandomBytesGetErrorRepliesAndOtherClientsKeepBeingServ
   std::uniform_int_distribution<int> byte(0, 255);
   std::vector<json> replies;
   auto drain = [&] {
-    while (auto line = garbage.read_line(0ms)) replies.push_back(json::parse(*line, nullptr, false));
+    while (auto line = garbage.read_line(0ms))
+      replies.push_back(json::parse(*line, nullptr, false));
   };
   for (int chunk = 0; chunk < 16; ++chunk) {
     std::string bytes(4096, '\0');
@@ -619,7 +637,8 @@ TEST_F(ControlSocketTest, StalledSubscriberDelaysNeitherTheProducerNorOtherClien
       for (int burst = 0; burst < 10; ++burst) {
         const auto t0 = Clock::now();
         (void)ring_.push(make_record(cycle++));
-        const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t0).count();
+        const auto ns =
+            std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t0).count();
         if (ns > max_push_ns.load()) max_push_ns.store(ns);
         pushed.fetch_add(1);
       }
@@ -634,7 +653,8 @@ TEST_F(ControlSocketTest, StalledSubscriberDelaysNeitherTheProducerNorOtherClien
   while (Clock::now() < phase_end) {
     const auto t0 = Clock::now();
     const json reply = ask(other, {{"cmd", "status"}});
-    worst = std::max(worst, std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t0));
+    worst =
+        std::max(worst, std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t0));
     ASSERT_EQ(reply["ok"], true);
     ++round_trips;
     std::this_thread::sleep_for(10ms);
@@ -651,14 +671,15 @@ TEST_F(ControlSocketTest, StalledSubscriberDelaysNeitherTheProducerNorOtherClien
   stop_producer = true;
   producer.join();
 
-  std::printf("[ stalled ] %d round-trips, worst %.3f ms; max push %.3f us; pushed %llu, "
-              "server took %llu, sent %llu, dropped for the stalled client %llu\n",
-              round_trips, static_cast<double>(worst.count()) * 1e-6,
-              static_cast<double>(max_push_ns.load()) * 1e-3,
-              static_cast<unsigned long long>(pushed.load()),
-              static_cast<unsigned long long>(mid.telemetry_records),
-              static_cast<unsigned long long>(mid.telemetry_sent),
-              static_cast<unsigned long long>(mid.telemetry_dropped));
+  std::printf(
+      "[ stalled ] %d round-trips, worst %.3f ms; max push %.3f us; pushed %llu, "
+      "server took %llu, sent %llu, dropped for the stalled client %llu\n",
+      round_trips, static_cast<double>(worst.count()) * 1e-6,
+      static_cast<double>(max_push_ns.load()) * 1e-3,
+      static_cast<unsigned long long>(pushed.load()),
+      static_cast<unsigned long long>(mid.telemetry_records),
+      static_cast<unsigned long long>(mid.telemetry_sent),
+      static_cast<unsigned long long>(mid.telemetry_dropped));
   EXPECT_GT(round_trips, 20);
   // Generous bounds for a loaded 2-core sanitizer build; a server that blocked on the stalled
   // client would never answer at all.
@@ -819,8 +840,8 @@ TEST_F(ControlSocketTest, AssistctlWithoutDaemonSaysSoWithExitStatus3) {
 TEST_F(ControlSocketTest, AssistctlUsageErrorsExitWith2) {
   // GIVEN a running server WHEN assistctl gets a malformed --param, a missing argument or no subcommand THEN it exits 2 without calling the handler
   start();
-  for (const std::string args : {"switch torque --param assist_ratio", "switch torque --param k=abc",
-                                 "level", "level two", ""}) {
+  for (const std::string args : {"switch torque --param assist_ratio",
+                                 "switch torque --param k=abc", "level", "level two", ""}) {
     const ProgramResult r = assistctl(socket_arg() + " " + args);
     EXPECT_EQ(r.exit_code, 2) << args << ": " << r.out << r.err;
   }
@@ -829,8 +850,8 @@ TEST_F(ControlSocketTest, AssistctlUsageErrorsExitWith2) {
 
 TEST_F(ControlSocketTest, AssistctlHelpExistsForEverySubcommand) {
   // GIVEN the assistctl program WHEN `<subcommand> --help` runs for each THEN it exits 0 and the usage names the subcommand
-  for (const std::string sub : {"status", "plugins", "load", "switch", "set", "level", "reset-fault",
-                                "watch", "shutdown"}) {
+  for (const std::string sub : {"status", "plugins", "load", "switch", "set", "level",
+                                "reset-fault", "watch", "shutdown"}) {
     const ProgramResult r = assistctl(sub + " --help");
     EXPECT_EQ(r.exit_code, 0) << sub;
     EXPECT_NE(r.out.find(sub), std::string::npos) << sub << ": " << r.out;

@@ -23,8 +23,9 @@ class DaemonHarness {
   ~DaemonHarness() {
     if (!dir_.empty()) std::filesystem::remove_all(dir_);
   }
-  DaemonConfig config(const std::string& tag, std::vector<std::string> builtins, std::vector<std::string> tests,
-                      std::uint32_t period_us = 500, Numeric numeric = Numeric::kFixed) {
+  DaemonConfig config(const std::string& tag, std::vector<std::string> builtins,
+                      std::vector<std::string> tests, std::uint32_t period_us = 500,
+                      Numeric numeric = Numeric::kFixed) {
     dir_ = test::make_plugin_dir(tag, builtins, tests);
     DaemonConfig c;
     c.plugin_dir = dir_;
@@ -39,7 +40,8 @@ class DaemonTest : public ::testing::Test, protected DaemonHarness {};
 
 TEST_F(DaemonTest, ThousandSwapsEachLandOnOneBoundaryWithinTheSlewLimit) {
   // GIVEN the sim ride and four built-in laws WHEN 1000 swaps are requested back to back THEN every cycle appears once in telemetry, each swap changes the generation by one between two consecutive cycles, and no swap steps the torque beyond the slew rate
-  DaemonConfig c = config("swaps", {"noassist", "proportional", "torque", "power", "cadence"}, {}, 250);
+  DaemonConfig c =
+      config("swaps", {"noassist", "proportional", "torque", "power", "cadence"}, {}, 250);
   c.loop.sched_fifo = true;  // production settings where permitted (warns otherwise)
   c.loop.telemetry_capacity = 1 << 17;
   // The slew check below must not see the deadline fault's immediate zero (a safety cut, tested
@@ -63,29 +65,35 @@ TEST_F(DaemonTest, ThousandSwapsEachLandOnOneBoundaryWithinTheSlewLimit) {
   std::vector<TelemetryRecord> records;
   sub->poll(records);
   const LoopStatus s = daemon.loop().status();
-  std::printf("[ swaps ] %zu records, period 250 us, wake latency p50 %.1f us p99 %.1f us max %.1f us, "
-              "overruns %llu, swap cost last %lld ns max %lld ns\n",
-              records.size(), static_cast<double>(s.wake_latency.p50_ns) * 1e-3,
-              static_cast<double>(s.wake_latency.p99_ns) * 1e-3, static_cast<double>(s.wake_latency.max_ns) * 1e-3,
-              static_cast<unsigned long long>(s.overruns), static_cast<long long>(s.last_swap_cost_ns),
-              static_cast<long long>(s.max_swap_cost_ns));
+  std::printf(
+      "[ swaps ] %zu records, period 250 us, wake latency p50 %.1f us p99 %.1f us max %.1f us, "
+      "overruns %llu, swap cost last %lld ns max %lld ns\n",
+      records.size(), static_cast<double>(s.wake_latency.p50_ns) * 1e-3,
+      static_cast<double>(s.wake_latency.p99_ns) * 1e-3,
+      static_cast<double>(s.wake_latency.max_ns) * 1e-3,
+      static_cast<unsigned long long>(s.overruns), static_cast<long long>(s.last_swap_cost_ns),
+      static_cast<long long>(s.max_swap_cost_ns));
   ASSERT_EQ(sub->dropped(), 0u);
   ASSERT_EQ(daemon.telemetry().stats().ring_dropped, 0u);
   ASSERT_FALSE(records.empty());
   // The subscription starts a few cycles after the loop: contiguous from its first record on.
   const std::uint64_t first = records.front().cycle;
   ASSERT_EQ(records.size(), s.cycles - first);
-  const double max_step_nm = std::max(c.loop.limiter.rise_rate_nm_s, c.loop.limiter.fall_rate_nm_s) * 250e-6;
+  const double max_step_nm =
+      std::max(c.loop.limiter.rise_rate_nm_s, c.loop.limiter.fall_rate_nm_s) * 250e-6;
   std::vector<std::uint64_t> changes;
   for (std::size_t i = 0; i < records.size(); ++i) {
     ASSERT_EQ(records[i].cycle, first + i) << "every cycle exactly once";
     if (i == 0 || records[i].strategy_generation == records[i - 1].strategy_generation) continue;
-    ASSERT_EQ(records[i].strategy_generation, records[i - 1].strategy_generation + 1) << "cycle " << i;
+    ASSERT_EQ(records[i].strategy_generation, records[i - 1].strategy_generation + 1)
+        << "cycle " << i;
     changes.push_back(records[i].cycle);
-    const bool both_assisting = records[i].limiter_state == static_cast<std::uint8_t>(law::LimiterState::kAssist) &&
-                                records[i - 1].limiter_state == static_cast<std::uint8_t>(law::LimiterState::kAssist);
+    const bool both_assisting =
+        records[i].limiter_state == static_cast<std::uint8_t>(law::LimiterState::kAssist) &&
+        records[i - 1].limiter_state == static_cast<std::uint8_t>(law::LimiterState::kAssist);
     if (both_assisting) {
-      EXPECT_LE(std::abs(records[i].motor_torque_nm - records[i - 1].motor_torque_nm), max_step_nm * 1.001 + 1e-6)
+      EXPECT_LE(std::abs(records[i].motor_torque_nm - records[i - 1].motor_torque_nm),
+                max_step_nm * 1.001 + 1e-6)
           << "swap at cycle " << i;
     }
   }
@@ -111,7 +119,8 @@ TEST_F(DaemonTest, SlowPluginCreateCausesNoMissedDeadline) {
   daemon.shutdown();
   daemon.run();
   EXPECT_GE(took, 2s);
-  EXPECT_GE(after.cycles - before.cycles, 3600u) << "the loop ran through the 2 s create (4000 ticks)";
+  EXPECT_GE(after.cycles - before.cycles, 3600u)
+      << "the loop ran through the 2 s create (4000 ticks)";
   // The loop never waited for create(): no tick's own work came near a period (a blocked
   // loop would show a 2 s tick). Overruns are counted and printed: on a shared, non-RT host
   // a late wake-up by the OS can overrun a tick whatever the daemon does, so the strict
@@ -119,16 +128,20 @@ TEST_F(DaemonTest, SlowPluginCreateCausesNoMissedDeadline) {
   EXPECT_LT(after.max_work_ns, 250'000) << "a tick took half a period or more";
   EXPECT_FALSE(after.deadline_fault);
   if (after.wake_latency.max_ns < 250'000) {
-    EXPECT_EQ(after.overruns - before.overruns, 0u) << "missed deadlines while the plugin was created";
+    EXPECT_EQ(after.overruns - before.overruns, 0u)
+        << "missed deadlines while the plugin was created";
   }
   EXPECT_EQ(r.result.at("active").get<std::string>(), "test_slow");
-  std::printf("[ slow create ] overruns during create %llu, max tick work %.1f us, wake latency p50 %.1f us "
-              "p99 %.1f us max %.1f us at 500 us (%s)\n",
-              static_cast<unsigned long long>(after.overruns - before.overruns),
-              static_cast<double>(after.max_work_ns) * 1e-3,
-              static_cast<double>(after.wake_latency.p50_ns) * 1e-3, static_cast<double>(after.wake_latency.p99_ns) * 1e-3,
-              static_cast<double>(after.wake_latency.max_ns) * 1e-3,
-              after.warnings.empty() ? "SCHED_FIFO" : "SCHED_OTHER: real-time refused");
+  std::printf(
+      "[ slow create ] overruns during create %llu, max tick work %.1f us, wake latency p50 %.1f "
+      "us "
+      "p99 %.1f us max %.1f us at 500 us (%s)\n",
+      static_cast<unsigned long long>(after.overruns - before.overruns),
+      static_cast<double>(after.max_work_ns) * 1e-3,
+      static_cast<double>(after.wake_latency.p50_ns) * 1e-3,
+      static_cast<double>(after.wake_latency.p99_ns) * 1e-3,
+      static_cast<double>(after.wake_latency.max_ns) * 1e-3,
+      after.warnings.empty() ? "SCHED_FIFO" : "SCHED_OTHER: real-time refused");
 }
 
 struct PluginFault {
@@ -137,18 +150,25 @@ struct PluginFault {
   bool limiter_latches;
 };
 
-class DaemonContainmentTest : public ::testing::TestWithParam<PluginFault>, protected DaemonHarness {};
+class DaemonContainmentTest : public ::testing::TestWithParam<PluginFault>,
+                              protected DaemonHarness {};
 
 TEST_P(DaemonContainmentTest, MisbehavingPluginIsContainedWithFallback) {
   // GIVEN the daemon on a plugin that turns bad after 200 steps WHEN it does THEN the motor gets zero, status reports the fault, noassist runs, and reset_fault clears the daemon fault
   const PluginFault f = GetParam();
-  DaemonConfig c = config(std::string("contain_") + f.name, {"noassist", "proportional"}, {"misbehave"}, 500);
+  DaemonConfig c =
+      config(std::string("contain_") + f.name, {"noassist", "proportional"}, {"misbehave"}, 500);
   Daemon daemon(c);
   ASSERT_EQ(daemon.start(), "");
   auto sub = daemon.telemetry().subscribe(1 << 16);
-  ASSERT_TRUE(daemon.switch_strategy("test_misbehave", {{"mode", f.mode}, {"after_steps", 200.0}, {"gain", 1.0}}).ok);
+  ASSERT_TRUE(daemon
+                  .switch_strategy("test_misbehave",
+                                   {{"mode", f.mode}, {"after_steps", 200.0}, {"gain", 1.0}})
+                  .ok);
   ASSERT_TRUE(test::wait_for([&] { return daemon.loop().status().fallback_active; }));
-  ASSERT_TRUE(test::wait_for([&] { return daemon.loop().cycles() > daemon.loop().status().last_strategy_fault_cycle + 20; }));
+  ASSERT_TRUE(test::wait_for([&] {
+    return daemon.loop().cycles() > daemon.loop().status().last_strategy_fault_cycle + 20;
+  }));
   const ControlReply st = daemon.status();
   ASSERT_TRUE(st.ok);
   EXPECT_EQ(st.result.at("strategy").at("name"), "noassist");
@@ -166,12 +186,14 @@ TEST_P(DaemonContainmentTest, MisbehavingPluginIsContainedWithFallback) {
   });
   ASSERT_NE(fault, records.end());
   EXPECT_EQ(fault->motor_torque_nm, 0.0);
-  EXPECT_TRUE(std::all_of(fault, records.end(), [](const TelemetryRecord& r) { return r.motor_torque_nm == 0.0; }));
+  EXPECT_TRUE(std::all_of(fault, records.end(),
+                          [](const TelemetryRecord& r) { return r.motor_torque_nm == 0.0; }));
   EXPECT_FALSE(daemon.loop().status().limiter_latched && !f.limiter_latches);
 }
 
 INSTANTIATE_TEST_SUITE_P(Faults, DaemonContainmentTest,
-                         ::testing::Values(PluginFault{"nan", 1.0, true}, PluginFault{"throw", 2.0, false},
+                         ::testing::Values(PluginFault{"nan", 1.0, true},
+                                           PluginFault{"throw", 2.0, false},
                                            PluginFault{"out_of_range", 3.0, true},
                                            PluginFault{"nonzero_return", 4.0, false},
                                            PluginFault{"infinity", 6.0, true}),
@@ -182,7 +204,10 @@ TEST_F(DaemonTest, ConsecutiveOverrunsThroughAPluginLatchTheDeadlineFault) {
   DaemonConfig c = config("overrun", {"noassist", "proportional"}, {"misbehave"}, 500);
   Daemon daemon(c);
   ASSERT_EQ(daemon.start(), "");
-  ASSERT_TRUE(daemon.switch_strategy("test_misbehave", {{"mode", 5.0}, {"after_steps", 100.0}, {"busy_us", 600.0}}).ok);
+  ASSERT_TRUE(daemon
+                  .switch_strategy("test_misbehave",
+                                   {{"mode", 5.0}, {"after_steps", 100.0}, {"busy_us", 600.0}})
+                  .ok);
   ASSERT_TRUE(test::wait_for([&] { return daemon.loop().status().deadline_fault; }));
   const ControlReply st = daemon.status();
   EXPECT_TRUE(st.result.at("faults").at("deadline_fault").get<bool>());
@@ -221,7 +246,8 @@ TEST_F(DaemonTest, StatusAndHandlerCallsReportWhatTheLoopDoes) {
   ASSERT_EQ(daemon.start(), "");
   ASSERT_TRUE(daemon.set_assist_level(5).ok);
   EXPECT_FALSE(daemon.set_assist_level(6).ok);
-  ASSERT_TRUE(test::wait_for([&] { return daemon.loop().status().assist_level == 5 && daemon.loop().cycles() > 50; }));
+  ASSERT_TRUE(test::wait_for(
+      [&] { return daemon.loop().status().assist_level == 5 && daemon.loop().cycles() > 50; }));
   const ControlReply st = daemon.status();
   ASSERT_TRUE(st.ok);
   EXPECT_GT(st.result.at("cycles").get<std::uint64_t>(), 50u);

@@ -43,7 +43,8 @@ class FakeBackend final : public Backend {
   void read(BackendFrame& frame) noexcept override {
     frame.time_us = static_cast<std::uint64_t>(reads_.load() * 1000);
     frame.pedal_torque_nm = 30.0;
-    frame.crank_angle_rad = std::fmod(static_cast<double>(reads_.load()) * 0.006, 6.283185307179586);
+    frame.crank_angle_rad =
+        std::fmod(static_cast<double>(reads_.load()) * 0.006, 6.283185307179586);
     frame.cadence_rad_s = 6.28;
     frame.wheel_speed_mps = 4.2;
     frame.valid = valid_.load();
@@ -86,18 +87,21 @@ class ScriptedStrategy final : public Strategy {
   std::atomic<std::uint64_t> resets{0};
   std::atomic<double> seed_command_nm{-1.0};
 
-  StrategyStatus step_float(const law::AssistInput<flt::Numerics>&, law::AssistCommand<flt::Numerics>& out) noexcept override {
+  StrategyStatus step_float(const law::AssistInput<flt::Numerics>&,
+                            law::AssistCommand<flt::Numerics>& out) noexcept override {
     double t = torque_nm_;
     const StrategyStatus s = apply(t);
     out.motor_torque_nm = t;
     return s;
   }
-  StrategyStatus step_fixed(const law::AssistInput<fixed::Numerics>&, law::AssistCommand<fixed::Numerics>& out) noexcept override {
+  StrategyStatus step_fixed(const law::AssistInput<fixed::Numerics>&,
+                            law::AssistCommand<fixed::Numerics>& out) noexcept override {
     double t = torque_nm_;
     const StrategyStatus s = apply(t);
-    out.motor_torque_nm = std::isfinite(t) ? fixed::Numerics::Torque::from_raw(static_cast<std::int64_t>(std::llround(
-                                                 std::min(t, 255.0) * 8388608.0)))
-                                           : fixed::Numerics::Torque::max();
+    out.motor_torque_nm = std::isfinite(t)
+                              ? fixed::Numerics::Torque::from_raw(static_cast<std::int64_t>(
+                                    std::llround(std::min(t, 255.0) * 8388608.0)))
+                              : fixed::Numerics::Torque::max();
     return s;
   }
   StrategyStatus reset_float(const law::AssistSeed<flt::Numerics>& seed) noexcept override {
@@ -119,10 +123,18 @@ class ScriptedStrategy final : public Strategy {
     const std::uint64_t n = steps.fetch_add(1);
     if (misbehaviour == Misbehaviour::kNone || n < after_steps) return StrategyStatus::kOk;
     switch (misbehaviour) {
-      case Misbehaviour::kNaN: t = std::numeric_limits<double>::quiet_NaN(); break;
-      case Misbehaviour::kInfinity: t = std::numeric_limits<double>::infinity(); break;
-      case Misbehaviour::kOutOfRange: t = 1e6; break;
-      case Misbehaviour::kFault: t = 0.0; return StrategyStatus::kFault;
+      case Misbehaviour::kNaN:
+        t = std::numeric_limits<double>::quiet_NaN();
+        break;
+      case Misbehaviour::kInfinity:
+        t = std::numeric_limits<double>::infinity();
+        break;
+      case Misbehaviour::kOutOfRange:
+        t = 1e6;
+        break;
+      case Misbehaviour::kFault:
+        t = 0.0;
+        return StrategyStatus::kFault;
       case Misbehaviour::kBusyWait:
         if (n - after_steps < busy_steps) {
           const std::int64_t until = now_ns() + busy_ns;
@@ -130,7 +142,8 @@ class ScriptedStrategy final : public Strategy {
           }
         }
         break;
-      case Misbehaviour::kNone: break;
+      case Misbehaviour::kNone:
+        break;
     }
     return StrategyStatus::kOk;
   }
@@ -142,7 +155,8 @@ class ScriptedStrategy final : public Strategy {
 };
 
 // A loop configuration for tests: fast period, no real-time requests (shared machines).
-inline LoopConfig test_loop_config(std::uint32_t period_us = 500, Numeric numeric = Numeric::kFloat) {
+inline LoopConfig test_loop_config(std::uint32_t period_us = 500,
+                                   Numeric numeric = Numeric::kFloat) {
   LoopConfig c;
   c.period_us = period_us;
   c.numeric = numeric;
@@ -172,22 +186,26 @@ bool wait_for(Pred pred, std::chrono::milliseconds timeout = std::chrono::millis
 
 // A plugin directory for one test: the built-in plugins named, plus the test plugins.
 // The plugin host refuses group/other-writable directories: created 0755.
-inline std::filesystem::path make_plugin_dir(const std::string& tag, const std::vector<std::string>& builtins,
+inline std::filesystem::path make_plugin_dir(const std::string& tag,
+                                             const std::vector<std::string>& builtins,
                                              const std::vector<std::string>& test_plugins) {
   namespace fs = std::filesystem;
-  const fs::path dir = fs::temp_directory_path() / ("ebike_daemon_test_" + tag + "_" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("ebike_daemon_test_" + tag + "_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   fs::permissions(dir, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec |
                            fs::perms::others_read | fs::perms::others_exec);
   for (const auto& b : builtins)
-    fs::copy_file(fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / ("libebike_strategy_" + b + ".so"), dir / ("libebike_strategy_" + b + ".so"));
+    fs::copy_file(fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / ("libebike_strategy_" + b + ".so"),
+                  dir / ("libebike_strategy_" + b + ".so"));
   for (const auto& t : test_plugins)
     fs::copy_file(fs::path(EBIKE_DAEMON_TEST_PLUGIN_DIR) / ("libebike_test_strategy_" + t + ".so"),
                   dir / ("libebike_test_strategy_" + t + ".so"));
   for (const auto& entry : fs::directory_iterator(dir))
-    fs::permissions(entry.path(), fs::perms::owner_read | fs::perms::owner_write | fs::perms::owner_exec |
-                                      fs::perms::group_read | fs::perms::group_exec | fs::perms::others_read |
+    fs::permissions(entry.path(), fs::perms::owner_read | fs::perms::owner_write |
+                                      fs::perms::owner_exec | fs::perms::group_read |
+                                      fs::perms::group_exec | fs::perms::others_read |
                                       fs::perms::others_exec);
   return dir;
 }

@@ -37,7 +37,9 @@ class ReplayBackendTest : public ::testing::Test {
 TEST_F(ReplayBackendTest, ParsesNamedColumnsInAnyOrder) {
   // GIVEN a header with the columns reordered WHEN parsed THEN each value lands in its field
   const ReplayParse p = parse_replay_csv(
-      "walk,brake,time_s,wheel_speed_mps,cadence_rad_s,crank_angle_rad,pedal_torque_nm\n1,0,0.5,2.0,3.0,1.5,20\n", "r.csv");
+      "walk,brake,time_s,wheel_speed_mps,cadence_rad_s,crank_angle_rad,pedal_torque_nm\n1,0,0.5,2."
+      "0,3.0,1.5,20\n",
+      "r.csv");
   ASSERT_EQ(p.error, "");
   ASSERT_EQ(p.samples.size(), 1u);
   EXPECT_TRUE(p.samples[0].walk);
@@ -59,16 +61,24 @@ TEST_F(ReplayBackendTest, BadNumberNamesLineColumnAndName) {
 
 TEST_F(ReplayBackendTest, HeaderErrorsNameTheColumn) {
   // GIVEN an unknown column and a missing one WHEN parsed THEN the errors name them
-  EXPECT_NE(parse_replay_csv("time_s,speed\n", "r.csv").error.find("r.csv:1:2 (speed): unknown column"), std::string::npos);
-  EXPECT_NE(parse_replay_csv("time_s,pedal_torque_nm\n0,1\n", "r.csv").error.find("crank_angle_rad"), std::string::npos);
+  EXPECT_NE(
+      parse_replay_csv("time_s,speed\n", "r.csv").error.find("r.csv:1:2 (speed): unknown column"),
+      std::string::npos);
+  EXPECT_NE(
+      parse_replay_csv("time_s,pedal_torque_nm\n0,1\n", "r.csv").error.find("crank_angle_rad"),
+      std::string::npos);
 }
 
 TEST_F(ReplayBackendTest, RowShapeBooleansAndTimeAreChecked) {
   // GIVEN a short row, brake = 2 and time going back WHEN parsed THEN each error names its line
-  const std::string header = "time_s,pedal_torque_nm,crank_angle_rad,cadence_rad_s,wheel_speed_mps,brake,walk\n";
-  EXPECT_NE(parse_replay_csv(header + "0,1,0,1\n", "r.csv").error.find("r.csv:2:"), std::string::npos);
-  EXPECT_NE(parse_replay_csv(header + "0,1,0,1,1,2,0\n", "r.csv").error.find("r.csv:2:6 (brake)"), std::string::npos);
-  EXPECT_NE(parse_replay_csv(header + "1,1,0,1,1,0,0\n0.5,1,0,1,1,0,0\n", "r.csv").error.find("r.csv:3:1 (time_s)"),
+  const std::string header =
+      "time_s,pedal_torque_nm,crank_angle_rad,cadence_rad_s,wheel_speed_mps,brake,walk\n";
+  EXPECT_NE(parse_replay_csv(header + "0,1,0,1\n", "r.csv").error.find("r.csv:2:"),
+            std::string::npos);
+  EXPECT_NE(parse_replay_csv(header + "0,1,0,1,1,2,0\n", "r.csv").error.find("r.csv:2:6 (brake)"),
+            std::string::npos);
+  EXPECT_NE(parse_replay_csv(header + "1,1,0,1,1,0,0\n0.5,1,0,1,1,0,0\n", "r.csv")
+                .error.find("r.csv:3:1 (time_s)"),
             std::string::npos);
 }
 
@@ -123,7 +133,8 @@ class ReplayBackendRealtimeTest : public ::testing::Test {
   // The row whose time has come after elapsed_s of playback (the backend's rule).
   static std::size_t row_due(const std::vector<ReplaySample>& samples, double elapsed_s) {
     std::size_t i = 0;
-    while (i + 1 < samples.size() && samples[i + 1].time_s - samples.front().time_s <= elapsed_s) ++i;
+    while (i + 1 < samples.size() && samples[i + 1].time_s - samples.front().time_s <= elapsed_s)
+      ++i;
     return i;
   }
   static double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
@@ -143,7 +154,8 @@ class ReplayBackendRealtimeTest : public ::testing::Test {
   }
   // A read once at_s has passed since the first read.
   Read read_at(ReplayBackend& b, double at_s) {
-    std::this_thread::sleep_until(first_before_ + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(at_s)));
+    std::this_thread::sleep_until(first_before_ + std::chrono::duration_cast<Clock::duration>(
+                                                      std::chrono::duration<double>(at_s)));
     Read r;
     const auto before = Clock::now();
     b.read(r.frame);
@@ -170,12 +182,13 @@ TEST_F(ReplayBackendRealtimeTest, TheSampleIsTheLatestRowWhoseElapsedTimeHasCome
     const std::size_t lo = row_due(samples, r.elapsed_lo_s);
     const std::size_t hi = row_due(samples, r.elapsed_hi_s);
     const auto row = static_cast<std::size_t>(std::lround(r.frame.pedal_torque_nm - 1.0));
-    std::printf("[replay] read at %.0f ms (elapsed %.1f..%.1f ms): row %zu, rows %zu..%zu due\n", at_s * 1e3,
-                r.elapsed_lo_s * 1e3, r.elapsed_hi_s * 1e3, row, lo, hi);
+    std::printf("[replay] read at %.0f ms (elapsed %.1f..%.1f ms): row %zu, rows %zu..%zu due\n",
+                at_s * 1e3, r.elapsed_lo_s * 1e3, r.elapsed_hi_s * 1e3, row, lo, hi);
     ASSERT_TRUE(r.frame.valid) << "at " << at_s << " s";
     EXPECT_GE(row, lo) << "at " << at_s << " s: an older row than elapsed time allows";
     EXPECT_LE(row, hi) << "at " << at_s << " s: a row whose time had not come";
-    EXPECT_EQ(r.frame.time_us, static_cast<std::uint64_t>(samples[row].time_s * 1e6)) << "time_us is the row's time";
+    EXPECT_EQ(r.frame.time_us, static_cast<std::uint64_t>(samples[row].time_s * 1e6))
+        << "time_us is the row's time";
   }
   EXPECT_FALSE(b.status().finished);
 }
@@ -187,10 +200,12 @@ TEST_F(ReplayBackendRealtimeTest, EndOfANonLoopingReplayIsInvalidAndFinished) {
   EXPECT_TRUE(read_first(b).frame.valid);
   const Read middle = read_at(b, 0.300);
   EXPECT_TRUE(middle.frame.valid);
-  EXPECT_FALSE(b.status().finished) << "finished before the end (elapsed " << middle.elapsed_hi_s << " s)";
+  EXPECT_FALSE(b.status().finished)
+      << "finished before the end (elapsed " << middle.elapsed_hi_s << " s)";
   // After the last row's time (0.4 s) the recording is over.
   const Read end = read_at(b, 0.600);
-  EXPECT_TRUE(b.status().finished) << "not finished " << end.elapsed_lo_s << " s into a 0.4 s recording";
+  EXPECT_TRUE(b.status().finished)
+      << "not finished " << end.elapsed_lo_s << " s into a 0.4 s recording";
   for (int i = 0; i < 5; ++i) {
     BackendFrame f;
     b.read(f);
@@ -203,36 +218,47 @@ TEST_F(ReplayBackendRealtimeTest, EndOfANonLoopingReplayIsInvalidAndFinished) {
 TEST_F(ReplayBackendRealtimeTest, ControlLoopWritesZeroTorqueOnceARealtimeReplayHasEnded) {
   // GIVEN a control loop at 500 µs on a 150 ms real-time replay (loop = false) with a strategy asking 10 N·m WHEN the replay ends THEN the records flip once from valid data to backend_invalid, every record from then on has zero torque, and the backend reports finished
   ReplayBackend backend(ride(16, 0.0, 0.010), /*realtime=*/true, /*loop=*/false, "ride");
-  ControlLoop loop(test::test_loop_config(500), backend, std::make_unique<test::ScriptedStrategy>("a", 10.0),
+  ControlLoop loop(test::test_loop_config(500), backend,
+                   std::make_unique<test::ScriptedStrategy>("a", 10.0),
                    std::make_unique<test::ScriptedStrategy>("zero", 0.0));
   std::vector<TelemetryRecord> records;
   loop.start();
   std::uint64_t finished_at = 0;
-  ASSERT_TRUE(test::wait_for([&] {
-    test::drain(loop.telemetry(), records);
-    if (finished_at == 0 && backend.status().finished) finished_at = loop.cycles();
-    return finished_at != 0 && loop.cycles() >= finished_at + 100;
-  }, std::chrono::milliseconds(5000))) << "the 150 ms replay did not finish within 5 s";
+  ASSERT_TRUE(test::wait_for(
+      [&] {
+        test::drain(loop.telemetry(), records);
+        if (finished_at == 0 && backend.status().finished) finished_at = loop.cycles();
+        return finished_at != 0 && loop.cycles() >= finished_at + 100;
+      },
+      std::chrono::milliseconds(5000)))
+      << "the 150 ms replay did not finish within 5 s";
   loop.stop();
   test::drain(loop.telemetry(), records);
   ASSERT_GT(records.size(), 100u);
 
-  const auto invalid = [](const TelemetryRecord& r) { return (r.fault_bits & to_bits(DaemonFault::kBackendInvalid)) != 0u; };
+  const auto invalid = [](const TelemetryRecord& r) {
+    return (r.fault_bits & to_bits(DaemonFault::kBackendInvalid)) != 0u;
+  };
   const auto first_invalid = std::find_if(records.begin(), records.end(), invalid);
-  ASSERT_NE(first_invalid, records.end()) << "no backend_invalid record after the end of the replay";
+  ASSERT_NE(first_invalid, records.end())
+      << "no backend_invalid record after the end of the replay";
   ASSERT_NE(first_invalid, records.begin()) << "the replay gave no valid frame at all";
-  EXPECT_TRUE(std::all_of(first_invalid, records.end(), invalid)) << "valid data again after the end";
-  EXPECT_TRUE(std::all_of(first_invalid, records.end(), [](const TelemetryRecord& r) { return r.motor_torque_nm == 0.0; }))
-      << "torque after the end of the replay";
+  EXPECT_TRUE(std::all_of(first_invalid, records.end(), invalid))
+      << "valid data again after the end";
+  EXPECT_TRUE(std::all_of(first_invalid, records.end(), [](const TelemetryRecord& r) {
+    return r.motor_torque_nm == 0.0;
+  })) << "torque after the end of the replay";
   EXPECT_TRUE(std::none_of(records.begin(), first_invalid, invalid));
   // The valid part lasted about the recording (150 ms = 300 periods); generous for a loaded machine.
-  const double valid_s = static_cast<double>(first_invalid->time_us - records.front().time_us) * 1e-6;
-  std::printf("[replay] loop: %zu records, valid for %.1f ms, then %td invalid\n", records.size(), valid_s * 1e3,
-              records.end() - first_invalid);
+  const double valid_s =
+      static_cast<double>(first_invalid->time_us - records.front().time_us) * 1e-6;
+  std::printf("[replay] loop: %zu records, valid for %.1f ms, then %td invalid\n", records.size(),
+              valid_s * 1e3, records.end() - first_invalid);
   EXPECT_GE(valid_s, 0.150 - 0.002);
   EXPECT_LT(valid_s, 1.0);
   double max_nm = 0.0;
-  for (auto it = records.begin(); it != first_invalid; ++it) max_nm = std::max(max_nm, it->motor_torque_nm);
+  for (auto it = records.begin(); it != first_invalid; ++it)
+    max_nm = std::max(max_nm, it->motor_torque_nm);
   EXPECT_GT(max_nm, 0.0) << "no assist while the replay ran";
   EXPECT_TRUE(backend.status().finished);
 }

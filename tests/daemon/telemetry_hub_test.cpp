@@ -84,7 +84,8 @@ TEST_F(TelemetryHubTest, UnsubscribeStopsDeliveryAndClosesTheHandle) {
 
 TEST_F(TelemetryHubTest, CsvLogHasTheHeaderAndOneRowPerRecord) {
   // GIVEN a CSV path WHEN 20 records pass THEN the file has the header and 20 rows
-  const std::string path = std::filesystem::temp_directory_path() / ("ebike_hub_" + std::to_string(::getpid()) + ".csv");
+  const std::string path =
+      std::filesystem::temp_directory_path() / ("ebike_hub_" + std::to_string(::getpid()) + ".csv");
   {
     TelemetryHub hub(ring_, path);
     push(20);

@@ -35,7 +35,8 @@ const ebike_param_desc kParams[] = {
 #else
 constexpr const char* kName = "test_misbehave";
 const ebike_param_desc kParams[] = {
-    {"mode", "0 good, 1 NaN, 2 throw, 3 out of range, 4 non-zero return, 5 busy-wait, 6 inf", 0.0, 6.0, 0.0},
+    {"mode", "0 good, 1 NaN, 2 throw, 3 out of range, 4 non-zero return, 5 busy-wait, 6 inf", 0.0,
+     6.0, 0.0},
     {"after_steps", "good steps before misbehaving", 0.0, 1e9, 0.0},
     {"busy_us", "busy-wait per step in mode 5, µs", 0.0, 1e6, 0.0},
     {"gain", "motor torque per N·m of pedal torque", 0.0, 2.0, 0.5},
@@ -43,7 +44,8 @@ const ebike_param_desc kParams[] = {
 #endif
 constexpr std::uint32_t kParamCount = sizeof kParams / sizeof kParams[0];
 
-void* create(std::uint32_t numeric, const double* values, std::uint32_t count, char* error, size_t error_size) {
+void* create(std::uint32_t numeric, const double* values, std::uint32_t count, char* error,
+             size_t error_size) {
   if (count != kParamCount) {
     if (error_size > 0) error[0] = '\0';
     return nullptr;
@@ -69,18 +71,29 @@ void destroy(void* p) { delete static_cast<Instance*>(p); }
 bool misbehave(Instance& inst, double& torque_nm, int& rc) {
   if (inst.mode == 0 || static_cast<double>(inst.steps) < inst.after_steps) return false;
   switch (inst.mode) {
-    case 1: torque_nm = std::numeric_limits<double>::quiet_NaN(); return true;
-    case 2: throw std::runtime_error("test_misbehave: thrown from step");
-    case 3: torque_nm = 1e6; return true;
-    case 4: rc = 7; return true;
+    case 1:
+      torque_nm = std::numeric_limits<double>::quiet_NaN();
+      return true;
+    case 2:
+      throw std::runtime_error("test_misbehave: thrown from step");
+    case 3:
+      torque_nm = 1e6;
+      return true;
+    case 4:
+      rc = 7;
+      return true;
     case 5: {
-      const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double, std::micro>(inst.busy_us);
+      const auto until = std::chrono::steady_clock::now() +
+                         std::chrono::duration<double, std::micro>(inst.busy_us);
       while (std::chrono::steady_clock::now() < until) {
       }
       return false;
     }
-    case 6: torque_nm = std::numeric_limits<double>::infinity(); return true;
-    default: return false;
+    case 6:
+      torque_nm = std::numeric_limits<double>::infinity();
+      return true;
+    default:
+      return false;
   }
 }
 
@@ -130,4 +143,6 @@ const ebike_plugin_descriptor kDescriptor = {
 
 }  // namespace
 
-extern "C" EBIKE_PLUGIN_EXPORT const ebike_plugin_descriptor* ebike_plugin_entry(void) { return &kDescriptor; }
+extern "C" EBIKE_PLUGIN_EXPORT const ebike_plugin_descriptor* ebike_plugin_entry(void) {
+  return &kDescriptor;
+}

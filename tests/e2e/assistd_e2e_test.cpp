@@ -69,14 +69,14 @@ using namespace std::chrono_literals;
 
 // --- Constants the assertions depend on (also written into every test's config file) ---------
 
-constexpr double kRiseRateNmPerS = 50.0;      // limiter.rise_rate_nm_s
-constexpr double kFallRateNmPerS = 100.0;     // limiter.fall_rate_nm_s
-constexpr double kMaxTorqueNm = 50.0;         // limiter.max_torque_nm
-constexpr double kCutoffRampS = 0.020;        // limiter.cutoff_ramp_s
+constexpr double kRiseRateNmPerS = 50.0;   // limiter.rise_rate_nm_s
+constexpr double kFallRateNmPerS = 100.0;  // limiter.fall_rate_nm_s
+constexpr double kMaxTorqueNm = 50.0;      // limiter.max_torque_nm
+constexpr double kCutoffRampS = 0.020;     // limiter.cutoff_ramp_s
 // The CSV prints torques with 6 decimals (±0.5e-6 each, so ±1e-6 on a difference) and the fixed
 // core's slew step is rate × dt rounded to a Q8_23 LSB (1.2e-7): 2e-6 covers both.
 constexpr double kCsvToleranceNm = 2e-6;
-constexpr double kBackstopDurationS = 40.0;   // --duration-s: a hung test still ends the daemon
+constexpr double kBackstopDurationS = 40.0;  // --duration-s: a hung test still ends the daemon
 
 // law::SafetyFault bits (docs/safety.md) and DaemonFault bits (telemetry.hpp), as the CSV has them.
 constexpr std::uint32_t kBrakeBit = 1u << 0;
@@ -117,7 +117,8 @@ std::int64_t monotonic_us() {
 }
 
 template <class Pred>
-bool wait_until(Pred pred, std::chrono::milliseconds timeout, std::chrono::milliseconds poll = 10ms) {
+bool wait_until(Pred pred, std::chrono::milliseconds timeout,
+                std::chrono::milliseconds poll = 10ms) {
   const auto until = std::chrono::steady_clock::now() + timeout;
   while (!pred()) {
     if (std::chrono::steady_clock::now() >= until) return pred();
@@ -139,7 +140,8 @@ class TempDir {
  public:
   TempDir() {
     std::string pattern = (fs::temp_directory_path() / "ebike_e2e_XXXXXX").string();
-    if (::mkdtemp(pattern.data()) == nullptr) throw std::runtime_error(std::string("mkdtemp: ") + std::strerror(errno));
+    if (::mkdtemp(pattern.data()) == nullptr)
+      throw std::runtime_error(std::string("mkdtemp: ") + std::strerror(errno));
     path_ = pattern;
     fs::permissions(path_, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec |
                                fs::perms::others_read | fs::perms::others_exec);
@@ -170,7 +172,8 @@ fs::path make_plugin_dir(const fs::path& parent, const std::vector<std::string>&
   fs::create_directory(dir);
   fs::permissions(dir, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec |
                            fs::perms::others_read | fs::perms::others_exec);
-  for (const auto& b : builtins) install_plugin(fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / ("libebike_strategy_" + b + ".so"), dir);
+  for (const auto& b : builtins)
+    install_plugin(fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / ("libebike_strategy_" + b + ".so"), dir);
   for (const auto& o : others) install_plugin(o, dir);
   return dir;
 }
@@ -267,11 +270,12 @@ std::vector<CsvRow> read_csv(const fs::path& path) {
     const std::string line = text.substr(pos, nl - pos);
     pos = nl + 1;
     CsvRow r;
-    const int n = std::sscanf(line.c_str(),
-                              "%" SCNu64 ",%" SCNu64 ",%" SCNd64 ",%lf,%lf,%lf,%lf,%lf,%" SCNx32 ",%" SCNu32 ",%u,%u",
-                              &r.cycle, &r.time_us, &r.wake_latency_ns, &r.pedal_torque_nm, &r.cadence_rad_s,
-                              &r.wheel_speed_mps, &r.strategy_torque_nm, &r.motor_torque_nm, &r.fault_bits,
-                              &r.generation, &r.limiter_state, &r.assist_level);
+    const int n = std::sscanf(
+        line.c_str(),
+        "%" SCNu64 ",%" SCNu64 ",%" SCNd64 ",%lf,%lf,%lf,%lf,%lf,%" SCNx32 ",%" SCNu32 ",%u,%u",
+        &r.cycle, &r.time_us, &r.wake_latency_ns, &r.pedal_torque_nm, &r.cadence_rad_s,
+        &r.wheel_speed_mps, &r.strategy_torque_nm, &r.motor_torque_nm, &r.fault_bits, &r.generation,
+        &r.limiter_state, &r.assist_level);
     if (n != 12) throw std::runtime_error("bad telemetry CSV line: " + line);
     rows.push_back(r);
   }
@@ -290,10 +294,14 @@ CycleCheck check_cycles(const std::vector<CsvRow>& rows) {
   for (const CsvRow& r : rows) {
     if (r.cycle > expected) {
       c.missed += r.cycle - expected;
-      if (c.first_problem.empty()) c.first_problem = "cycle " + std::to_string(r.cycle) + " after " + std::to_string(expected - 1);
+      if (c.first_problem.empty())
+        c.first_problem =
+            "cycle " + std::to_string(r.cycle) + " after " + std::to_string(expected - 1);
     } else if (r.cycle < expected) {
       ++c.doubled_or_backwards;
-      if (c.first_problem.empty()) c.first_problem = "cycle " + std::to_string(r.cycle) + " again after " + std::to_string(expected - 1);
+      if (c.first_problem.empty())
+        c.first_problem =
+            "cycle " + std::to_string(r.cycle) + " again after " + std::to_string(expected - 1);
     }
     expected = std::max(expected, r.cycle + 1);
   }
@@ -310,7 +318,7 @@ std::optional<std::size_t> row_of(const std::vector<CsvRow>& rows, std::uint64_t
 
 struct DaemonSetup {
   std::string strategy = "torque";
-  std::string numeric = "fixed";   // production numerics
+  std::string numeric = "fixed";  // production numerics
   std::uint32_t period_us = 500;
   std::uint32_t overrun_limit = realtime_permitted() ? 3 : 1000;  // see the top of the file
   int assist_level = 2;
@@ -321,7 +329,10 @@ struct DaemonSetup {
 class Assistd {
  public:
   Assistd(const fs::path& dir, const DaemonSetup& setup)
-      : dir_(dir), socket_(dir / "assistd.sock"), csv_(dir / "telemetry.csv"), log_(dir / "assistd.log"),
+      : dir_(dir),
+        socket_(dir / "assistd.sock"),
+        csv_(dir / "telemetry.csv"),
+        log_(dir / "assistd.log"),
         period_us_(setup.period_us) {
     const fs::path config = dir / "assistd.toml";
     std::ofstream(config) << "[daemon]\n"
@@ -345,14 +356,16 @@ class Assistd {
                           << "rise_rate_nm_s = " << kRiseRateNmPerS << "\n"
                           << "fall_rate_nm_s = " << kFallRateNmPerS << "\n"
                           << "cutoff_ramp_s = " << kCutoffRampS << "\n";
-    process_ = std::make_unique<ChildProcess>(std::vector<std::string>{EBIKE_ASSISTD_PATH, "--config", config.string()}, log_);
+    process_ = std::make_unique<ChildProcess>(
+        std::vector<std::string>{EBIKE_ASSISTD_PATH, "--config", config.string()}, log_);
   }
 
   // Waits until the socket accepts a connection (the daemon is up) or the child exits.
   ::testing::AssertionResult wait_ready(std::chrono::milliseconds timeout = 15s) {
     const auto until = std::chrono::steady_clock::now() + timeout;
     while (std::chrono::steady_clock::now() < until) {
-      if (process_->exited()) return ::testing::AssertionFailure() << "assistd exited at start-up:\n" << log();
+      if (process_->exited())
+        return ::testing::AssertionFailure() << "assistd exited at start-up:\n" << log();
       try {
         client_ = std::make_unique<ControlClient>(socket_.string());
         // SCHED_FIFO granted? Refusals are listed in the status warnings.
@@ -365,11 +378,14 @@ class Assistd {
         std::this_thread::sleep_for(20ms);
       }
     }
-    return ::testing::AssertionFailure() << "assistd did not open " << socket_ << " in time:\n" << log();
+    return ::testing::AssertionFailure() << "assistd did not open " << socket_ << " in time:\n"
+                                         << log();
   }
 
   // One request on the daemon's main client; the whole reply ({id, ok, result|error}).
-  Json request(const Json& request, std::chrono::milliseconds timeout = 5s) { return client_->request(request, timeout); }
+  Json request(const Json& request, std::chrono::milliseconds timeout = 5s) {
+    return client_->request(request, timeout);
+  }
   // A request that must succeed: its result (a failed test and null otherwise).
   Json ok(const Json& req, std::chrono::milliseconds timeout = 5s) {
     const Json reply = request(req, timeout);
@@ -383,20 +399,24 @@ class Assistd {
   std::uint64_t cycles() { return status().value("cycles", std::uint64_t{0}); }
 
   // Waits until status satisfies pred; false on timeout.
-  bool wait_status(const std::function<bool(const Json&)>& pred, std::chrono::milliseconds timeout = 5s) {
+  bool wait_status(const std::function<bool(const Json&)>& pred,
+                   std::chrono::milliseconds timeout = 5s) {
     return wait_until([&] { return pred(status()); }, timeout, 5ms);
   }
   bool wait_torque(std::chrono::milliseconds timeout = 5s) {
-    return wait_status([](const Json& s) { return s.value("motor_torque_nm", 0.0) > 0.5; }, timeout);
+    return wait_status([](const Json& s) { return s.value("motor_torque_nm", 0.0) > 0.5; },
+                       timeout);
   }
   // Without SCHED_FIFO machine load may latch the deadline fault at any time (see the top):
   // clears it until torque flows. With SCHED_FIFO it is wait_torque().
   bool wait_torque_clearing_load_faults(std::chrono::milliseconds timeout = 5s) {
     if (realtime_) return wait_torque(timeout);
-    return wait_status([&](const Json& s) {
-      if (s["faults"]["deadline_fault"].get<bool>()) ok({{"cmd", "reset_fault"}});
-      return s.value("motor_torque_nm", 0.0) > 0.5;
-    }, timeout);
+    return wait_status(
+        [&](const Json& s) {
+          if (s["faults"]["deadline_fault"].get<bool>()) ok({{"cmd", "reset_fault"}});
+          return s.value("motor_torque_nm", 0.0) > 0.5;
+        },
+        timeout);
   }
 
   // `shutdown` over the socket; the exit code (128 + signal, or -1 if it did not exit in time).
@@ -435,7 +455,10 @@ void expect_no_deadline_fault(bool realtime, bool deadline_fault, const char* wh
   if (realtime) {
     EXPECT_FALSE(deadline_fault) << where;
   } else if (deadline_fault) {
-    std::printf("[e2e] note: %s: deadline fault while running without SCHED_FIFO (machine load), not asserted\n", where);
+    std::printf(
+        "[e2e] note: %s: deadline fault while running without SCHED_FIFO (machine load), not "
+        "asserted\n",
+        where);
   }
 }
 
@@ -446,7 +469,8 @@ constexpr std::uint32_t kFaultMask = (kDaemonMask & ~kOverrunBit) | kHazardousMa
 class AssistdE2eTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (!fs::exists(EBIKE_ASSISTD_PATH)) GTEST_SKIP() << "assistd not built: " << EBIKE_ASSISTD_PATH;
+    if (!fs::exists(EBIKE_ASSISTD_PATH))
+      GTEST_SKIP() << "assistd not built: " << EBIKE_ASSISTD_PATH;
     if (!fs::exists(fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / "libebike_strategy_noassist.so"))
       GTEST_SKIP() << "built-in plugins not built in " << EBIKE_BUILTIN_PLUGIN_DIR;
   }
@@ -479,7 +503,8 @@ TEST_F(AssistdE2eTest, ThousandSwapsThroughTheSocketAreEachOnOneCycleBoundaryAnd
   ASSERT_TRUE(start(DaemonSetup{}));
   ASSERT_TRUE(daemon_->wait_torque()) << "no assist before the swaps:\n" << daemon_->log();
 
-  const std::vector<std::string> laws = {"sppt", "dppt", "proportional", "power", "cadence", "torque"};
+  const std::vector<std::string> laws = {"sppt",  "dppt",    "proportional",
+                                         "power", "cadence", "torque"};
   constexpr int kSwaps = 1000;
   std::vector<SwapReply> swaps;
   swaps.reserve(kSwaps);
@@ -491,11 +516,14 @@ TEST_F(AssistdE2eTest, ThousandSwapsThroughTheSocketAreEachOnOneCycleBoundaryAnd
     const std::string& law = laws[static_cast<std::size_t>(i) % laws.size()];
     const auto t0 = std::chrono::steady_clock::now();
     const Json r = daemon_->ok({{"cmd", "switch"}, {"strategy", law}});
-    reply_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    reply_ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     ASSERT_TRUE(r.is_object()) << "swap " << i;
     ASSERT_EQ(r.value("active", ""), law) << "swap " << i << ": " << r.dump();
-    SwapReply s{r.at("swap_cycle").get<std::uint64_t>(), r.at("generation").get<std::uint32_t>(), law};
-    ASSERT_EQ(s.generation, last_generation + 1) << "swap " << i << ": one generation per swap, no fallback";
+    SwapReply s{r.at("swap_cycle").get<std::uint64_t>(), r.at("generation").get<std::uint32_t>(),
+                law};
+    ASSERT_EQ(s.generation, last_generation + 1)
+        << "swap " << i << ": one generation per swap, no fallback";
     if (!swaps.empty()) {
       ASSERT_GT(s.cycle, swaps.back().cycle) << "swap " << i << ": two swaps on one boundary";
     }
@@ -503,13 +531,16 @@ TEST_F(AssistdE2eTest, ThousandSwapsThroughTheSocketAreEachOnOneCycleBoundaryAnd
     max_cost_ns = std::max(max_cost_ns, r.value("swap_cost_ns", std::int64_t{0}));
     swaps.push_back(s);
   }
-  const double swaps_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  const double swaps_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   const Json status = daemon_->status();
   EXPECT_EQ(status["swaps"]["count"].get<std::uint64_t>(), static_cast<std::uint64_t>(kSwaps));
   EXPECT_EQ(status["strategy"]["name"], laws[(kSwaps - 1) % laws.size()]);
   EXPECT_EQ(status["faults"]["strategy_faults"].get<std::uint64_t>(), 0u);
-  expect_no_deadline_fault(daemon_->realtime(), status["faults"]["deadline_fault"].get<bool>(), "1000 swaps");
-  EXPECT_EQ(status["telemetry"]["ring_dropped"].get<std::uint64_t>(), 0u) << "the CSV could not be complete";
+  expect_no_deadline_fault(daemon_->realtime(), status["faults"]["deadline_fault"].get<bool>(),
+                           "1000 swaps");
+  EXPECT_EQ(status["telemetry"]["ring_dropped"].get<std::uint64_t>(), 0u)
+      << "the CSV could not be complete";
   ASSERT_EQ(daemon_->shutdown(), 0) << daemon_->log();
 
   const std::vector<CsvRow> rows = read_csv(daemon_->csv());
@@ -526,11 +557,13 @@ TEST_F(AssistdE2eTest, ThousandSwapsThroughTheSocketAreEachOnOneCycleBoundaryAnd
   std::uint64_t generation_errors = 0;
   std::string first_generation_error;
   for (const CsvRow& r : rows) {
-    if (next_swap < swaps.size() && swaps[next_swap].cycle == r.cycle) expected_generation = swaps[next_swap++].generation;
+    if (next_swap < swaps.size() && swaps[next_swap].cycle == r.cycle)
+      expected_generation = swaps[next_swap++].generation;
     if (r.generation != expected_generation) {
       if (generation_errors++ == 0)
-        first_generation_error = "cycle " + std::to_string(r.cycle) + ": generation " + std::to_string(r.generation) +
-                                 ", expected " + std::to_string(expected_generation);
+        first_generation_error = "cycle " + std::to_string(r.cycle) + ": generation " +
+                                 std::to_string(r.generation) + ", expected " +
+                                 std::to_string(expected_generation);
     }
   }
   EXPECT_EQ(next_swap, swaps.size()) << "a reported swap cycle is not in the log";
@@ -546,8 +579,9 @@ TEST_F(AssistdE2eTest, ThousandSwapsThroughTheSocketAreEachOnOneCycleBoundaryAnd
   const double rise_nm = kRiseRateNmPerS * dt_s + kCsvToleranceNm;
   const double fall_nm = kFallRateNmPerS * dt_s + kCsvToleranceNm;
   const double cutoff_fall_nm = kMaxTorqueNm / kCutoffRampS * dt_s + kCsvToleranceNm;
-  constexpr std::uint32_t kImmediate = kBrakeBit | kCutoffDistanceBit | kSpeedFadeBit | kOverSpeedBit | kWalkBit |
-                                       kTorqueLimitedBit | kPowerLimitedBit | kHazardousMask | kDaemonMask;
+  constexpr std::uint32_t kImmediate = kBrakeBit | kCutoffDistanceBit | kSpeedFadeBit |
+                                       kOverSpeedBit | kWalkBit | kTorqueLimitedBit |
+                                       kPowerLimitedBit | kHazardousMask | kDaemonMask;
   constexpr std::uint32_t kCutoff = kNotPedallingBit | kAssistOffBit;
   std::uint64_t slew_violations = 0;
   std::string first_violation;
@@ -557,13 +591,15 @@ TEST_F(AssistdE2eTest, ThousandSwapsThroughTheSocketAreEachOnOneCycleBoundaryAnd
     const double step = rows[i].motor_torque_nm - rows[i - 1].motor_torque_nm;
     const std::uint32_t bits = rows[i].fault_bits;
     const bool ok = step >= 0.0 ? step <= rise_nm
-                                : ((bits & kImmediate) != 0u || -step <= ((bits & kCutoff) != 0u ? cutoff_fall_nm : fall_nm));
+                                : ((bits & kImmediate) != 0u ||
+                                   -step <= ((bits & kCutoff) != 0u ? cutoff_fall_nm : fall_nm));
     if (step > 0.0) max_rise_nm = std::max(max_rise_nm, step);
-    if (step < 0.0 && (bits & (kImmediate | kCutoff)) == 0u) max_voluntary_fall_nm = std::max(max_voluntary_fall_nm, -step);
+    if (step < 0.0 && (bits & (kImmediate | kCutoff)) == 0u)
+      max_voluntary_fall_nm = std::max(max_voluntary_fall_nm, -step);
     if (!ok && slew_violations++ == 0) {
       char text[200];
-      std::snprintf(text, sizeof text, "cycle %" PRIu64 ": %.6f -> %.6f N·m, bits 0x%08" PRIx32, rows[i].cycle,
-                    rows[i - 1].motor_torque_nm, rows[i].motor_torque_nm, bits);
+      std::snprintf(text, sizeof text, "cycle %" PRIu64 ": %.6f -> %.6f N·m, bits 0x%08" PRIx32,
+                    rows[i].cycle, rows[i - 1].motor_torque_nm, rows[i].motor_torque_nm, bits);
       first_violation = text;
     }
   }
@@ -583,30 +619,40 @@ TEST_F(AssistdE2eTest, ThousandSwapsThroughTheSocketAreEachOnOneCycleBoundaryAnd
     ASSERT_TRUE(k && *k > 0) << "swap cycle " << s.cycle;
     const CsvRow& before = rows[*k - 1];
     const CsvRow& at = rows[*k];
-    ASSERT_NE(before.generation, at.generation) << "swap at cycle " << s.cycle << " is not on a boundary";
+    ASSERT_NE(before.generation, at.generation)
+        << "swap at cycle " << s.cycle << " is not on a boundary";
     const double step = at.motor_torque_nm - before.motor_torque_nm;
     max_swap_rise_nm = std::max(max_swap_rise_nm, step);
     max_swap_fall_nm = std::max(max_swap_fall_nm, -step);
     if (before.motor_torque_nm > 0.5) ++swaps_with_torque;
-    if (std::fabs(at.strategy_torque_nm - before.motor_torque_nm) > (at.strategy_torque_nm > before.motor_torque_nm ? rise_nm : fall_nm))
+    if (std::fabs(at.strategy_torque_nm - before.motor_torque_nm) >
+        (at.strategy_torque_nm > before.motor_torque_nm ? rise_nm : fall_nm))
       ++swaps_bounded_by_limiter;
     if ((at.fault_bits & (kImmediate | kCutoff)) != 0u) ++swaps_exempt;
   }
-  EXPECT_GT(max_motor_nm, 5.0) << "the ride gave (almost) no assist: the slew check would be vacuous";
-  EXPECT_GT(swaps_with_torque, static_cast<std::uint64_t>(kSwaps / 2)) << "most swaps must happen while torque flows";
+  EXPECT_GT(max_motor_nm, 5.0)
+      << "the ride gave (almost) no assist: the slew check would be vacuous";
+  EXPECT_GT(swaps_with_torque, static_cast<std::uint64_t>(kSwaps / 2))
+      << "most swaps must happen while torque flows";
   std::sort(reply_ms.begin(), reply_ms.end());
-  std::printf("[e2e] 1000 swaps in %.2f s (reply p50 %.2f ms, p99 %.2f ms, max %.2f ms), max loop swap cost %.1f us; "
-              "%zu cycles, missed %" PRIu64 ", doubled %" PRIu64 ", generation errors %" PRIu64 "\n",
-              swaps_s, reply_ms[reply_ms.size() / 2], reply_ms[reply_ms.size() * 99 / 100], reply_ms.back(),
-              static_cast<double>(max_cost_ns) * 1e-3, rows.size(), cycles.missed, cycles.doubled_or_backwards,
-              generation_errors);
-  std::printf("[e2e] slew: bound rise %.6f / fall %.6f N·m per tick; max rise %.6f, max voluntary fall %.6f over the "
-              "ride; at the swaps max rise %.6f, max fall %.6f; %" PRIu64 " swaps with torque > 0.5 N·m, %" PRIu64
-              " where the new law asked for more than one slew step, %" PRIu64 " during a safety cut/envelope; "
-              "max motor %.3f N·m\n",
-              rise_nm - kCsvToleranceNm, fall_nm - kCsvToleranceNm, max_rise_nm, max_voluntary_fall_nm,
-              max_swap_rise_nm, max_swap_fall_nm, swaps_with_torque, swaps_bounded_by_limiter, swaps_exempt,
-              max_motor_nm);
+  std::printf(
+      "[e2e] 1000 swaps in %.2f s (reply p50 %.2f ms, p99 %.2f ms, max %.2f ms), max loop swap "
+      "cost %.1f us; "
+      "%zu cycles, missed %" PRIu64 ", doubled %" PRIu64 ", generation errors %" PRIu64 "\n",
+      swaps_s, reply_ms[reply_ms.size() / 2], reply_ms[reply_ms.size() * 99 / 100], reply_ms.back(),
+      static_cast<double>(max_cost_ns) * 1e-3, rows.size(), cycles.missed,
+      cycles.doubled_or_backwards, generation_errors);
+  std::printf(
+      "[e2e] slew: bound rise %.6f / fall %.6f N·m per tick; max rise %.6f, max voluntary fall "
+      "%.6f over the "
+      "ride; at the swaps max rise %.6f, max fall %.6f; %" PRIu64
+      " swaps with torque > 0.5 N·m, %" PRIu64
+      " where the new law asked for more than one slew step, %" PRIu64
+      " during a safety cut/envelope; "
+      "max motor %.3f N·m\n",
+      rise_nm - kCsvToleranceNm, fall_nm - kCsvToleranceNm, max_rise_nm, max_voluntary_fall_nm,
+      max_swap_rise_nm, max_swap_fall_nm, swaps_with_torque, swaps_bounded_by_limiter, swaps_exempt,
+      max_motor_nm);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -615,7 +661,8 @@ TEST_F(AssistdE2eTest, ThousandSwapsThroughTheSocketAreEachOnOneCycleBoundaryAnd
 TEST_F(AssistdE2eTest, BadPluginsAreRefusedByLoadNamingExpectedAndActualWhileTheStrategyRides) {
   // GIVEN assistd riding on torque and five broken plugin files dropped into its plugin directory WHEN each is loaded over the socket THEN each load fails naming expected vs actual, the cycle counter advances, torque stays active with generation 0 and no fault bit, and a good plugin then loads
   const fs::path bad_dir = EBIKE_BAD_PLUGIN_DIR;
-  if (!fs::exists(bad_dir / "libabi_major2.so")) GTEST_SKIP() << "bad test plugins not built in " << bad_dir;
+  if (!fs::exists(bad_dir / "libabi_major2.so"))
+    GTEST_SKIP() << "bad test plugins not built in " << bad_dir;
   const fs::path plugin_dir = make_plugin_dir(dir_.path(), {"torque", "noassist"}, {});
   DaemonSetup setup;
   setup.plugin_dir = plugin_dir;
@@ -628,9 +675,11 @@ TEST_F(AssistdE2eTest, BadPluginsAreRefusedByLoadNamingExpectedAndActualWhileThe
   };
   const std::vector<Case> cases = {
       {"libabi_major2.so", {"ABI major 2, expected 1"}},
-      {"liboversized.so", {"descriptor struct_size 8192 bytes, expected at least", "and at most 4096"}},
+      {"liboversized.so",
+       {"descriptor struct_size 8192 bytes, expected at least", "and at most 4096"}},
       {"libundersized.so", {"descriptor struct_size 40 bytes, expected at least"}},
-      {"libmissing_symbol.so", {"missing entry symbol 'ebike_plugin_entry', expected an exported C function"}},
+      {"libmissing_symbol.so",
+       {"missing entry symbol 'ebike_plugin_entry', expected an exported C function"}},
       {"libno_step_q.so", {"declares fixed numerics but step_q is NULL"}},
   };
   // Dropped in while the daemon runs: the `load` request is the first time the host sees them.
@@ -642,21 +691,25 @@ TEST_F(AssistdE2eTest, BadPluginsAreRefusedByLoadNamingExpectedAndActualWhileThe
     const Json reply = daemon_->request({{"cmd", "load"}, {"file", c.file}});
     EXPECT_FALSE(reply.value("ok", true)) << c.file << ": " << reply.dump();
     const std::string error = reply.value("error", "");
-    for (const auto& piece : c.expected_text) EXPECT_NE(error.find(piece), std::string::npos) << c.file << ": " << error;
+    for (const auto& piece : c.expected_text)
+      EXPECT_NE(error.find(piece), std::string::npos) << c.file << ": " << error;
     EXPECT_NE(error.find(c.file), std::string::npos) << "the error names the file: " << error;
     // The active strategy is undisturbed.
     std::this_thread::sleep_for(20ms);
     const Json after = daemon_->status();
-    EXPECT_GT(after["cycles"].get<std::uint64_t>(), before["cycles"].get<std::uint64_t>()) << c.file;
+    EXPECT_GT(after["cycles"].get<std::uint64_t>(), before["cycles"].get<std::uint64_t>())
+        << c.file;
     EXPECT_EQ(after["strategy"]["name"], "torque") << c.file;
     EXPECT_EQ(after["strategy"]["generation"].get<std::uint32_t>(), 0u) << c.file;
-    EXPECT_EQ(after["faults"]["daemon_bits"].get<std::uint32_t>() & kFaultMask, 0u) << c.file << ": " << after["faults"].dump();
+    EXPECT_EQ(after["faults"]["daemon_bits"].get<std::uint32_t>() & kFaultMask, 0u)
+        << c.file << ": " << after["faults"].dump();
     EXPECT_EQ(after["faults"]["strategy_faults"].get<std::uint64_t>(), 0u) << c.file;
     EXPECT_FALSE(after["limiter"]["latched"].get<bool>()) << c.file;
     std::printf("[e2e] load %s refused: %s\n", c.file, error.c_str());
   }
   const Json plugins = daemon_->ok({{"cmd", "list_plugins"}});
-  for (const Json& p : plugins) EXPECT_NE(p.value("name", ""), "ratio_half") << "a refused plugin was registered";
+  for (const Json& p : plugins)
+    EXPECT_NE(p.value("name", ""), "ratio_half") << "a refused plugin was registered";
   // Control: the same path accepts a good plugin and can ride it.
   const Json loaded = daemon_->ok({{"cmd", "load"}, {"file", "libgood_ratio.so"}});
   EXPECT_EQ(loaded.value("name", ""), "ratio_half");
@@ -670,8 +723,10 @@ TEST_F(AssistdE2eTest, BadPluginsAreRefusedByLoadNamingExpectedAndActualWhileThe
   const std::uint64_t swap_cycle = swapped.value("swap_cycle", std::uint64_t{0});
   std::uint64_t faulty_rows = 0;
   for (const CsvRow& r : rows)
-    if (r.cycle < swap_cycle && ((r.fault_bits & kFaultMask) != 0u || r.generation != 0u)) ++faulty_rows;
-  EXPECT_EQ(faulty_rows, 0u) << "rows before the good swap with a daemon/hazard bit or another generation";
+    if (r.cycle < swap_cycle && ((r.fault_bits & kFaultMask) != 0u || r.generation != 0u))
+      ++faulty_rows;
+  EXPECT_EQ(faulty_rows, 0u)
+      << "rows before the good swap with a daemon/hazard bit or another generation";
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -680,9 +735,11 @@ TEST_F(AssistdE2eTest, BadPluginsAreRefusedByLoadNamingExpectedAndActualWhileThe
 TEST_F(AssistdE2eTest, MisbehavingPluginFaultsAreContainedByTheFallbackAndReported) {
   // GIVEN assistd riding on torque WHEN test_misbehave is switched in and after 200 good steps returns NaN / throws / asks 1e6 N·m / inf / a non-zero code THEN that tick's torque is zero, noassist runs from the next cycle, status reports the fault and its cycle, the daemon keeps running, and reset_fault + switch restores assist
   const fs::path test_dir = EBIKE_DAEMON_TEST_PLUGIN_DIR;
-  if (!fs::exists(test_dir / "libebike_test_strategy_misbehave.so")) GTEST_SKIP() << "test plugins not built in " << test_dir;
+  if (!fs::exists(test_dir / "libebike_test_strategy_misbehave.so"))
+    GTEST_SKIP() << "test plugins not built in " << test_dir;
   DaemonSetup setup;
-  setup.plugin_dir = make_plugin_dir(dir_.path(), {"torque", "noassist"}, {test_dir / "libebike_test_strategy_misbehave.so"});
+  setup.plugin_dir = make_plugin_dir(dir_.path(), {"torque", "noassist"},
+                                     {test_dir / "libebike_test_strategy_misbehave.so"});
   ASSERT_TRUE(start(setup));
   ASSERT_TRUE(daemon_->wait_torque());
 
@@ -691,8 +748,11 @@ TEST_F(AssistdE2eTest, MisbehavingPluginFaultsAreContainedByTheFallbackAndReport
     const char* what;
     bool latches_limiter;  // NaN, inf and out-of-range latch the limiter's bad_command
   };
-  const std::vector<Mode> modes = {{1, "NaN", true}, {2, "throw", false}, {3, "out of range (1e6 N·m)", true},
-                                   {6, "inf", true}, {4, "non-zero return", false}};
+  const std::vector<Mode> modes = {{1, "NaN", true},
+                                   {2, "throw", false},
+                                   {3, "out of range (1e6 N·m)", true},
+                                   {6, "inf", true},
+                                   {4, "non-zero return", false}};
   constexpr std::uint64_t kGoodSteps = 200;
   struct Observed {
     std::uint64_t swap_cycle = 0;
@@ -703,28 +763,37 @@ TEST_F(AssistdE2eTest, MisbehavingPluginFaultsAreContainedByTheFallbackAndReport
   std::uint64_t faults_before = 0;
   for (const Mode& m : modes) {
     SCOPED_TRACE(m.what);
-    const Json swapped = daemon_->ok({{"cmd", "switch"},
-                                      {"strategy", "test_misbehave"},
-                                      {"params", {{"mode", m.mode}, {"after_steps", kGoodSteps}, {"gain", 0.5}}}});
+    const Json swapped =
+        daemon_->ok({{"cmd", "switch"},
+                     {"strategy", "test_misbehave"},
+                     {"params", {{"mode", m.mode}, {"after_steps", kGoodSteps}, {"gain", 0.5}}}});
     ASSERT_TRUE(swapped.is_object());
     Observed o;
     o.swap_cycle = swapped.at("swap_cycle").get<std::uint64_t>();
-    ASSERT_TRUE(daemon_->wait_status([](const Json& s) { return s["strategy"]["name"] == "noassist"; }))
-        << daemon_->status().dump();
+    ASSERT_TRUE(daemon_->wait_status([](const Json& s) {
+      return s["strategy"]["name"] == "noassist";
+    })) << daemon_->status().dump();
     const Json s = daemon_->status();
     EXPECT_TRUE(s["running"].get<bool>());
     EXPECT_TRUE(s["strategy"]["fallback_active"].get<bool>());
-    EXPECT_EQ(s["faults"]["strategy_faults"].get<std::uint64_t>(), faults_before + 1) << "one faulty tick, then the fallback";
+    EXPECT_EQ(s["faults"]["strategy_faults"].get<std::uint64_t>(), faults_before + 1)
+        << "one faulty tick, then the fallback";
     o.fault_cycle = s["faults"]["last_strategy_fault_cycle"].get<std::uint64_t>();
     EXPECT_EQ(o.fault_cycle, o.swap_cycle + kGoodSteps) << "the first bad step is the fault";
     const auto& daemon_faults = s["faults"]["daemon"];
-    EXPECT_NE(std::find(daemon_faults.begin(), daemon_faults.end(), "strategy_fault"), daemon_faults.end()) << daemon_faults.dump();
-    EXPECT_NE(std::find(daemon_faults.begin(), daemon_faults.end(), "fallback_active"), daemon_faults.end()) << daemon_faults.dump();
+    EXPECT_NE(std::find(daemon_faults.begin(), daemon_faults.end(), "strategy_fault"),
+              daemon_faults.end())
+        << daemon_faults.dump();
+    EXPECT_NE(std::find(daemon_faults.begin(), daemon_faults.end(), "fallback_active"),
+              daemon_faults.end())
+        << daemon_faults.dump();
     EXPECT_EQ(s["limiter"]["latched"].get<bool>(), m.latches_limiter) << s["limiter"].dump();
     bool fallback_event = false;
     for (const Json& e : s["swaps"]["recent"])
-      fallback_event = fallback_event || (e["reason"] == "fallback" && e["cycle"].get<std::uint64_t>() == o.fault_cycle + 1);
-    EXPECT_TRUE(fallback_event) << "fallback swap at the cycle after the fault: " << s["swaps"].dump();
+      fallback_event = fallback_event || (e["reason"] == "fallback" &&
+                                          e["cycle"].get<std::uint64_t>() == o.fault_cycle + 1);
+    EXPECT_TRUE(fallback_event) << "fallback swap at the cycle after the fault: "
+                                << s["swaps"].dump();
     const std::uint64_t c0 = s["cycles"].get<std::uint64_t>();
     std::this_thread::sleep_for(30ms);
     EXPECT_GT(daemon_->cycles(), c0) << "the loop keeps running on the fallback";
@@ -751,27 +820,33 @@ TEST_F(AssistdE2eTest, MisbehavingPluginFaultsAreContainedByTheFallbackAndReport
     const auto f = row_of(rows, o.fault_cycle);
     ASSERT_TRUE(f.has_value());
     double good_max_nm = 0.0;
-    for (std::uint64_t c = o.swap_cycle; c < o.fault_cycle; ++c) good_max_nm = std::max(good_max_nm, rows[c].motor_torque_nm);
+    for (std::uint64_t c = o.swap_cycle; c < o.fault_cycle; ++c)
+      good_max_nm = std::max(good_max_nm, rows[c].motor_torque_nm);
     EXPECT_GT(good_max_nm, 0.1) << "torque flowed from the plugin before it misbehaved";
     EXPECT_EQ(rows[*f].motor_torque_nm, 0.0) << "zero torque on the faulty tick";
     EXPECT_NE(rows[*f].fault_bits & kStrategyFaultBit, 0u);
     // From the fault to the reset nothing reaches the motor (noassist, and latched for NaN/inf/range).
     double after_max_nm = 0.0;
-    for (std::uint64_t c = o.fault_cycle; c < std::min<std::uint64_t>(o.reset_cycle, rows.size()); ++c)
+    for (std::uint64_t c = o.fault_cycle; c < std::min<std::uint64_t>(o.reset_cycle, rows.size());
+         ++c)
       after_max_nm = std::max(after_max_nm, rows[c].motor_torque_nm);
     EXPECT_EQ(after_max_nm, 0.0);
-    std::printf("[e2e] %s: swap at %" PRIu64 ", fault at %" PRIu64 " (swap + %" PRIu64 "), torque before %.3f N·m, "
+    std::printf("[e2e] %s: swap at %" PRIu64 ", fault at %" PRIu64 " (swap + %" PRIu64
+                "), torque before %.3f N·m, "
                 "zero until the reset at %" PRIu64 "\n",
-                modes[i].what, o.swap_cycle, o.fault_cycle, o.fault_cycle - o.swap_cycle, good_max_nm, o.reset_cycle);
+                modes[i].what, o.swap_cycle, o.fault_cycle, o.fault_cycle - o.swap_cycle,
+                good_max_nm, o.reset_cycle);
   }
 }
 
 TEST_F(AssistdE2eTest, SlowPluginCreateDoesNotStallTheLoop) {
   // GIVEN assistd riding on torque at 500 µs WHEN a switch to test_slow (create() sleeps 2 s) is requested THEN the cycle counter keeps advancing during the create (telemetry CSV grows, cycles contiguous), no deadline fault occurs, and the swap completes onto test_slow
   const fs::path test_dir = EBIKE_DAEMON_TEST_PLUGIN_DIR;
-  if (!fs::exists(test_dir / "libebike_test_strategy_slow.so")) GTEST_SKIP() << "test plugins not built in " << test_dir;
+  if (!fs::exists(test_dir / "libebike_test_strategy_slow.so"))
+    GTEST_SKIP() << "test plugins not built in " << test_dir;
   DaemonSetup setup;
-  setup.plugin_dir = make_plugin_dir(dir_.path(), {"torque", "noassist"}, {test_dir / "libebike_test_strategy_slow.so"});
+  setup.plugin_dir = make_plugin_dir(dir_.path(), {"torque", "noassist"},
+                                     {test_dir / "libebike_test_strategy_slow.so"});
   ASSERT_TRUE(start(setup));
   ASSERT_TRUE(daemon_->wait_torque());
 
@@ -786,7 +861,8 @@ TEST_F(AssistdE2eTest, SlowPluginCreateDoesNotStallTheLoop) {
     try {
       ControlClient client(daemon_->socket().string());
       sent_us = monotonic_us();
-      swap_reply = client.request({{"cmd", "switch"}, {"strategy", "test_slow"},
+      swap_reply = client.request({{"cmd", "switch"},
+                                   {"strategy", "test_slow"},
                                    {"params", {{"create_delay_s", kCreateS}, {"gain", 0.5}}}},
                                   10s);
       replied_us = monotonic_us();
@@ -808,7 +884,9 @@ TEST_F(AssistdE2eTest, SlowPluginCreateDoesNotStallTheLoop) {
   try {
     ControlClient second(daemon_->socket().string());
     const Json s = second.request({{"cmd", "status"}}, 10s);
-    status_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - status_t0).count();
+    status_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - status_t0)
+            .count();
     EXPECT_TRUE(s.value("ok", false)) << s.dump();
   } catch (const std::exception& e) {
     ADD_FAILURE() << "status during a slow create: " << e.what();
@@ -817,18 +895,22 @@ TEST_F(AssistdE2eTest, SlowPluginCreateDoesNotStallTheLoop) {
   ASSERT_TRUE(swap_error.empty()) << swap_error;
   ASSERT_TRUE(swap_reply.value("ok", false)) << swap_reply.dump();
   EXPECT_EQ(swap_reply["result"].value("active", ""), "test_slow");
-  EXPECT_TRUE(still_creating) << "the create returned in under 1.3 s: the test did not observe the loop during it";
+  EXPECT_TRUE(still_creating)
+      << "the create returned in under 1.3 s: the test did not observe the loop during it";
   EXPECT_GE(swap_reply["result"].value("swap_cycle", std::uint64_t{0}), rows_late.back().cycle)
       << "the swap happened before the create ended";
   ASSERT_FALSE(rows_early.empty());
   ASSERT_FALSE(rows_late.empty());
-  EXPECT_GT(rows_late.back().cycle, rows_early.back().cycle + 100) << "the loop did not advance during create()";
+  EXPECT_GT(rows_late.back().cycle, rows_early.back().cycle + 100)
+      << "the loop did not advance during create()";
   const Json after = daemon_->status();
-  expect_no_deadline_fault(daemon_->realtime(), after["faults"]["deadline_fault"].get<bool>(), "slow create (status)");
+  expect_no_deadline_fault(daemon_->realtime(), after["faults"]["deadline_fault"].get<bool>(),
+                           "slow create (status)");
   EXPECT_EQ(after["strategy"]["name"], "test_slow");
   const std::uint64_t skipped_during = after["deadline"]["skipped_deadlines"].get<std::uint64_t>() -
                                        before["deadline"]["skipped_deadlines"].get<std::uint64_t>();
-  const std::uint64_t overruns_during = after["deadline"]["overruns"].get<std::uint64_t>() - before["deadline"]["overruns"].get<std::uint64_t>();
+  const std::uint64_t overruns_during = after["deadline"]["overruns"].get<std::uint64_t>() -
+                                        before["deadline"]["overruns"].get<std::uint64_t>();
   ASSERT_EQ(daemon_->shutdown(), 0) << daemon_->log();
 
   const std::vector<CsvRow> rows = read_csv(daemon_->csv());
@@ -839,23 +921,29 @@ TEST_F(AssistdE2eTest, SlowPluginCreateDoesNotStallTheLoop) {
   std::uint64_t deadline_rows = 0;
   for (const CsvRow& r : rows) {
     if ((r.fault_bits & kDeadlineFaultBit) != 0u) ++deadline_rows;
-    if (static_cast<std::int64_t>(r.time_us) < sent_us || static_cast<std::int64_t>(r.time_us) > replied_us) continue;
+    if (static_cast<std::int64_t>(r.time_us) < sent_us ||
+        static_cast<std::int64_t>(r.time_us) > replied_us)
+      continue;
     ++window_rows;
     if ((r.fault_bits & kOverrunBit) != 0u) ++window_overrun_bits;
   }
   expect_no_deadline_fault(daemon_->realtime(), deadline_rows != 0, "slow create (CSV)");
   const double window_s = static_cast<double>(replied_us - sent_us) * 1e-6;
   // A loop blocked by the create would skip every grid point of it: one overrun, ~4000 skipped.
-  EXPECT_LT(static_cast<double>(skipped_during), 0.5 * window_s / daemon_->period_s()) << "the loop skipped the create's periods";
+  EXPECT_LT(static_cast<double>(skipped_during), 0.5 * window_s / daemon_->period_s())
+      << "the loop skipped the create's periods";
   EXPECT_GE(window_s, kCreateS * 0.95) << "the create took its 2 s";
   EXPECT_GT(window_rows, 100u) << "cycles during the create";
-  std::printf("[e2e] slow create: switch reply after %.3f s; %" PRIu64 " cycles ran meanwhile (%.0f expected at %.0f us), "
-              "overruns during it %" PRIu64 " (status) / %" PRIu64 " ticks flagged (CSV), %" PRIu64 " grid points skipped, "
-              "deadline fault %s, SCHED_FIFO %s; status from a second client sent 1.3 s into the create answered after "
+  std::printf("[e2e] slow create: switch reply after %.3f s; %" PRIu64
+              " cycles ran meanwhile (%.0f expected at %.0f us), "
+              "overruns during it %" PRIu64 " (status) / %" PRIu64 " ticks flagged (CSV), %" PRIu64
+              " grid points skipped, "
+              "deadline fault %s, SCHED_FIFO %s; status from a second client sent 1.3 s into the "
+              "create answered after "
               "%.1f ms\n",
-              window_s, window_rows, window_s / daemon_->period_s(), daemon_->period_s() * 1e6, overruns_during,
-              window_overrun_bits, skipped_during, deadline_rows != 0 ? "yes" : "no", daemon_->realtime() ? "yes" : "no",
-              status_ms);
+              window_s, window_rows, window_s / daemon_->period_s(), daemon_->period_s() * 1e6,
+              overruns_during, window_overrun_bits, skipped_during,
+              deadline_rows != 0 ? "yes" : "no", daemon_->realtime() ? "yes" : "no", status_ms);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -874,7 +962,8 @@ TEST_F(AssistdE2eTest, GarbageOnTheSocketGetsErrorRepliesAndLeavesTheLoopUndistu
     if (!line) return nullptr;
     return Json::parse(*line);
   };
-  auto expect_error = [&](const std::string& what, const std::string& line, const std::string& text) {
+  auto expect_error = [&](const std::string& what, const std::string& line,
+                          const std::string& text) {
     garbage.send_raw(line, true);
     const Json r = reply();
     ASSERT_TRUE(r.is_object()) << what << ": no reply";
@@ -898,11 +987,15 @@ TEST_F(AssistdE2eTest, GarbageOnTheSocketGetsErrorRepliesAndLeavesTheLoopUndistu
   expect_error("no cmd", R"({"id": 1})", "missing field \"cmd\"");
   expect_error("cmd not a string", R"({"cmd": 42})", "field \"cmd\" must be a string");
   expect_error("unknown command", R"({"cmd": "fly"})", "unknown cmd \"fly\"");
-  expect_error("unknown argument", R"({"cmd": "status", "verbose": true})", "unknown field \"verbose\"");
-  expect_error("level not an integer", R"({"cmd": "set_assist_level", "level": 2.5})", "must be an integer");
-  expect_error("level as a string", R"({"cmd": "set_assist_level", "level": "5"})", "must be an integer");
+  expect_error("unknown argument", R"({"cmd": "status", "verbose": true})",
+               "unknown field \"verbose\"");
+  expect_error("level not an integer", R"({"cmd": "set_assist_level", "level": 2.5})",
+               "must be an integer");
+  expect_error("level as a string", R"({"cmd": "set_assist_level", "level": "5"})",
+               "must be an integer");
   expect_error("strategy not a string", R"({"cmd": "switch", "strategy": 5})", "must be a string");
-  expect_error("param not a number", R"({"cmd": "switch", "strategy": "torque", "params": {"assist_ratio": "high"}})",
+  expect_error("param not a number",
+               R"({"cmd": "switch", "strategy": "torque", "params": {"assist_ratio": "high"}})",
                "must be a number");
   expect_error("unknown strategy", R"({"cmd": "switch", "strategy": "warp_drive"})", "warp_drive");
   expect_error("load a path", R"({"cmd": "load", "file": "../evil.so"})", "not a path");
@@ -924,7 +1017,8 @@ TEST_F(AssistdE2eTest, GarbageOnTheSocketGetsErrorRepliesAndLeavesTheLoopUndistu
   garbage.send_raw(std::string(70'000, 'x'));
   const Json huge = reply();
   ASSERT_TRUE(huge.is_object()) << "no reply to the huge line";
-  EXPECT_NE(huge.value("error", "").find("longer than 65536 bytes"), std::string::npos) << huge.dump();
+  EXPECT_NE(huge.value("error", "").find("longer than 65536 bytes"), std::string::npos)
+      << huge.dump();
   bool closed = false;
   try {
     static_cast<void>(garbage.read_line(2s));
@@ -944,12 +1038,16 @@ TEST_F(AssistdE2eTest, GarbageOnTheSocketGetsErrorRepliesAndLeavesTheLoopUndistu
   EXPECT_EQ(after["strategy"]["name"], "torque");
   EXPECT_EQ(after["strategy"]["generation"], before["strategy"]["generation"]);
   EXPECT_EQ(after["assist_level"], before["assist_level"]);
-  EXPECT_EQ(after["faults"]["daemon_bits"].get<std::uint32_t>() & kFaultMask & ~kDeadlineFaultBit, 0u) << after["faults"].dump();
-  expect_no_deadline_fault(daemon_->realtime(), after["faults"]["deadline_fault"].get<bool>(), "garbage");
+  EXPECT_EQ(after["faults"]["daemon_bits"].get<std::uint32_t>() & kFaultMask & ~kDeadlineFaultBit,
+            0u)
+      << after["faults"].dump();
+  expect_no_deadline_fault(daemon_->realtime(), after["faults"]["deadline_fault"].get<bool>(),
+                           "garbage");
   if (daemon_->realtime()) {
     EXPECT_GT(after["motor_torque_nm"].get<double>(), 0.0) << "assist still flows";
   }
-  const std::uint64_t overruns = after["deadline"]["overruns"].get<std::uint64_t>() - before["deadline"]["overruns"].get<std::uint64_t>();
+  const std::uint64_t overruns = after["deadline"]["overruns"].get<std::uint64_t>() -
+                                 before["deadline"]["overruns"].get<std::uint64_t>();
   ASSERT_EQ(daemon_->shutdown(), 0) << daemon_->log();
   const std::vector<CsvRow> rows = read_csv(daemon_->csv());
   const CycleCheck cycles = check_cycles(rows);
@@ -957,8 +1055,10 @@ TEST_F(AssistdE2eTest, GarbageOnTheSocketGetsErrorRepliesAndLeavesTheLoopUndistu
   std::uint64_t generations = 0;
   for (const CsvRow& row : rows) generations = std::max<std::uint64_t>(generations, row.generation);
   EXPECT_EQ(generations, 0u) << "garbage caused a swap";
-  std::printf("[e2e] garbage: %zu cycles logged, none missed; overruns while the garbage was handled: %" PRIu64 "\n",
-              rows.size(), overruns);
+  std::printf(
+      "[e2e] garbage: %zu cycles logged, none missed; overruns while the garbage was handled: "
+      "%" PRIu64 "\n",
+      rows.size(), overruns);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -969,28 +1069,34 @@ TEST_F(AssistdE2eTest, ConsecutiveOverrunsZeroTheMotorAndLatchTheDeadlineFaultUn
   // ControlLoop::set_extra_tick_work_ns is not reachable from the program (no key, no
   // command), so a plugin that busy-waits makes the ticks slow.
   const fs::path test_dir = EBIKE_DAEMON_TEST_PLUGIN_DIR;
-  if (!fs::exists(test_dir / "libebike_test_strategy_misbehave.so")) GTEST_SKIP() << "test plugins not built in " << test_dir;
+  if (!fs::exists(test_dir / "libebike_test_strategy_misbehave.so"))
+    GTEST_SKIP() << "test plugins not built in " << test_dir;
   DaemonSetup setup;
   setup.period_us = 1000;
   setup.overrun_limit = 3;
-  setup.plugin_dir = make_plugin_dir(dir_.path(), {"torque", "noassist"}, {test_dir / "libebike_test_strategy_misbehave.so"});
+  setup.plugin_dir = make_plugin_dir(dir_.path(), {"torque", "noassist"},
+                                     {test_dir / "libebike_test_strategy_misbehave.so"});
   ASSERT_TRUE(start(setup));
   ASSERT_TRUE(daemon_->wait_torque_clearing_load_faults());
 
   constexpr double kBusyUs = 2500.0;
-  const Json swapped = daemon_->ok({{"cmd", "switch"},
-                                    {"strategy", "test_misbehave"},
-                                    {"params", {{"mode", 5}, {"busy_us", kBusyUs}, {"gain", 0.5}}}});
+  const Json swapped =
+      daemon_->ok({{"cmd", "switch"},
+                   {"strategy", "test_misbehave"},
+                   {"params", {{"mode", 5}, {"busy_us", kBusyUs}, {"gain", 0.5}}}});
   ASSERT_TRUE(swapped.is_object());
   const std::uint64_t slow_from = swapped.at("swap_cycle").get<std::uint64_t>();
-  ASSERT_TRUE(daemon_->wait_status([](const Json& s) { return s["faults"]["deadline_fault"].get<bool>(); }))
-      << daemon_->status().dump();
+  ASSERT_TRUE(daemon_->wait_status([](const Json& s) {
+    return s["faults"]["deadline_fault"].get<bool>();
+  })) << daemon_->status().dump();
   Json s = daemon_->status();
   EXPECT_EQ(s["motor_torque_nm"].get<double>(), 0.0);
   EXPECT_GE(s["deadline"]["overruns"].get<std::uint64_t>(), 3u);
   const std::uint64_t fault_cycle = s["faults"]["deadline_fault_cycle"].get<std::uint64_t>();
   const auto& daemon_faults = s["faults"]["daemon"];
-  EXPECT_NE(std::find(daemon_faults.begin(), daemon_faults.end(), "deadline_fault"), daemon_faults.end()) << daemon_faults.dump();
+  EXPECT_NE(std::find(daemon_faults.begin(), daemon_faults.end(), "deadline_fault"),
+            daemon_faults.end())
+      << daemon_faults.dump();
   // Latched: switching to a well-behaved strategy does not clear it.
   daemon_->ok({{"cmd", "switch"}, {"strategy", "torque"}});
   std::this_thread::sleep_for(100ms);
@@ -998,7 +1104,8 @@ TEST_F(AssistdE2eTest, ConsecutiveOverrunsZeroTheMotorAndLatchTheDeadlineFaultUn
   EXPECT_TRUE(s["faults"]["deadline_fault"].get<bool>()) << "the deadline fault is latched";
   EXPECT_EQ(s["motor_torque_nm"].get<double>(), 0.0);
   const std::uint64_t latched_seen_at = s["cycles"].get<std::uint64_t>();
-  const std::uint64_t reset_cycle = daemon_->ok({{"cmd", "reset_fault"}}).value("cycle", std::uint64_t{0});
+  const std::uint64_t reset_cycle =
+      daemon_->ok({{"cmd", "reset_fault"}}).value("cycle", std::uint64_t{0});
   s = daemon_->status();
   EXPECT_FALSE(s["faults"]["deadline_fault"].get<bool>());
   // Assist returns, unless (without SCHED_FIFO) machine load has latched the fault again.
@@ -1024,12 +1131,15 @@ TEST_F(AssistdE2eTest, ConsecutiveOverrunsZeroTheMotorAndLatchTheDeadlineFaultUn
   EXPECT_EQ(rows[first].cycle, fault_cycle + 1);
   EXPECT_LE(rows[first].cycle, slow_from + 3) << "the latch comes by the third slow tick";
   // kOverrun in record k reports tick k−1: records first−2..first say ticks first−3..first−1 overran.
-  for (std::size_t i = first - 2; i <= first; ++i) EXPECT_NE(rows[i].fault_bits & kOverrunBit, 0u) << "cycle " << rows[i].cycle;
-  EXPECT_GT(rows[first - 1].motor_torque_nm, 0.0) << "torque was flowing up to the fault (else the zero proves nothing)";
+  for (std::size_t i = first - 2; i <= first; ++i)
+    EXPECT_NE(rows[i].fault_bits & kOverrunBit, 0u) << "cycle " << rows[i].cycle;
+  EXPECT_GT(rows[first - 1].motor_torque_nm, 0.0)
+      << "torque was flowing up to the fault (else the zero proves nothing)";
   EXPECT_EQ(rows[first].motor_torque_nm, 0.0) << "zero on the first tick after the latch";
   std::uint64_t nonzero_while_latched = 0;
   std::size_t last_latched = first;
-  for (std::size_t i = first; i < rows.size() && (rows[i].fault_bits & kDeadlineFaultBit) != 0u; ++i) {
+  for (std::size_t i = first; i < rows.size() && (rows[i].fault_bits & kDeadlineFaultBit) != 0u;
+       ++i) {
     last_latched = i;
     if (rows[i].motor_torque_nm != 0.0) ++nonzero_while_latched;
   }
@@ -1042,18 +1152,22 @@ TEST_F(AssistdE2eTest, ConsecutiveOverrunsZeroTheMotorAndLatchTheDeadlineFaultUn
   // record after it wakes at the next grid point after that: the gap is the tick's busy work
   // plus at most one period plus the wake-up latency (reported, not asserted: load-dependent).
   const double gap_ms = static_cast<double>(rows[first].time_us - rows[first - 1].time_us) * 1e-3;
-  std::printf("[e2e] overruns: slow from cycle %" PRIu64 ", latch after cycle %" PRIu64 " (%" PRIu64 " slow ticks), "
-              "torque %.3f → 0 N·m; wake-to-wake gap across the latch %.3f ms (busy %.1f ms + ≤ 1 period + latency "
+  std::printf("[e2e] overruns: slow from cycle %" PRIu64 ", latch after cycle %" PRIu64 " (%" PRIu64
+              " slow ticks), "
+              "torque %.3f → 0 N·m; wake-to-wake gap across the latch %.3f ms (busy %.1f ms + ≤ 1 "
+              "period + latency "
               "%.3f ms); zero for %zu records until the reset at cycle %" PRIu64 "\n",
-              slow_from, fault_cycle, fault_cycle + 1 - slow_from, rows[first - 1].motor_torque_nm, gap_ms, kBusyUs * 1e-3,
-              static_cast<double>(rows[first].wake_latency_ns) * 1e-6, last_latched - first + 1, reset_cycle);
+              slow_from, fault_cycle, fault_cycle + 1 - slow_from, rows[first - 1].motor_torque_nm,
+              gap_ms, kBusyUs * 1e-3, static_cast<double>(rows[first].wake_latency_ns) * 1e-6,
+              last_latched - first + 1, reset_cycle);
 }
 
 // ---------------------------------------------------------------------------------------------
 // f. SIGSTOP against the motor-controller link
 
 std::string link_backend_toml(const fs::path& socket) {
-  return "[backend]\nkind = \"link\"\n[backend.link]\ntransport = \"unix\"\nsocket = \"" + socket.string() + "\"\n";
+  return "[backend]\nkind = \"link\"\n[backend.link]\ntransport = \"unix\"\nsocket = \"" +
+         socket.string() + "\"\n";
 }
 
 TEST_F(AssistdE2eTest, SigstoppedDaemonIsCutByTheLinkPeerWithinItsDeadlineAndResumes) {
@@ -1067,8 +1181,10 @@ TEST_F(AssistdE2eTest, SigstoppedDaemonIsCutByTheLinkPeerWithinItsDeadlineAndRes
   setup.period_us = 1000;  // the link's rate: 15 interrupts per frame
   setup.backend_toml = link_backend_toml(link_socket);
   ASSERT_TRUE(start(setup));
-  ASSERT_TRUE(peer_->wait_until([](const link::PeerSnapshot& s) { return s.applied_torque_nm > 0.5; }, 10.0))
-      << "no torque at the peer:\n" << daemon_->log();
+  ASSERT_TRUE(peer_->wait_until(
+      [](const link::PeerSnapshot& s) { return s.applied_torque_nm > 0.5; }, 10.0))
+      << "no torque at the peer:\n"
+      << daemon_->log();
 
   const link::StopProbeResult probe = link::probe_master_stop(*peer_, daemon_->pid(), 3.0);
   ASSERT_TRUE(probe.cut) << "the peer did not zero the torque while the daemon was stopped";
@@ -1080,8 +1196,11 @@ TEST_F(AssistdE2eTest, SigstoppedDaemonIsCutByTheLinkPeerWithinItsDeadlineAndRes
   // notices a missing master by some coarse timeout (e.g. a 1 s status poll).
   constexpr double kSchedulingSlackS = 0.050;
   EXPECT_LE(probe.cut_after_last_frame_s, deadline_s + kSchedulingSlackS);
-  EXPECT_GE(probe.cut_after_last_frame_s, deadline_s) << "cut before the deadline: the check is wrong";
-  EXPECT_TRUE(peer_->wait_until([](const link::PeerSnapshot& s) { return !s.torque_zeroed && s.applied_torque_nm > 0.5; }, 5.0))
+  EXPECT_GE(probe.cut_after_last_frame_s, deadline_s)
+      << "cut before the deadline: the check is wrong";
+  EXPECT_TRUE(peer_->wait_until(
+      [](const link::PeerSnapshot& s) { return !s.torque_zeroed && s.applied_torque_nm > 0.5; },
+      5.0))
       << "no torque at the peer after SIGCONT";
   const Json s = daemon_->status();
   EXPECT_TRUE(s["running"].get<bool>());
@@ -1090,13 +1209,18 @@ TEST_F(AssistdE2eTest, SigstoppedDaemonIsCutByTheLinkPeerWithinItsDeadlineAndRes
   // daemon by more than 2 ms now and then, and the peer rightly cuts then too.
   const auto snap = peer_->snapshot();
   EXPECT_GE(snap.deadline_cuts, 1u);
-  std::printf("[e2e] SIGSTOP: %" PRIu64 " cut(s); cut %.3f ms after the last valid frame (deadline %.3f ms), %.3f ms after SIGSTOP; applying "
-              "again %.3f ms after SIGCONT; daemon after: %" PRIu64 " overruns, deadline fault %s, backend errors %" PRIu64
-              "; peer %" PRIu64 " frames, %" PRIu64 " rejected, max %u interrupts between frames\n",
-              snap.deadline_cuts, probe.cut_after_last_frame_s * 1e3, deadline_s * 1e3, probe.cut_after_stop_s * 1e3,
-              probe.resume_after_cont_s * 1e3, s["deadline"]["overruns"].get<std::uint64_t>(),
-              s["faults"]["deadline_fault"].get<bool>() ? "yes" : "no", s["backend"]["errors"].get<std::uint64_t>(),
-              snap.frames_accepted, snap.frames_rejected, snap.max_interrupts_between_frames);
+  std::printf("[e2e] SIGSTOP: %" PRIu64
+              " cut(s); cut %.3f ms after the last valid frame (deadline %.3f ms), %.3f ms after "
+              "SIGSTOP; applying "
+              "again %.3f ms after SIGCONT; daemon after: %" PRIu64
+              " overruns, deadline fault %s, backend errors %" PRIu64 "; peer %" PRIu64
+              " frames, %" PRIu64 " rejected, max %u interrupts between frames\n",
+              snap.deadline_cuts, probe.cut_after_last_frame_s * 1e3, deadline_s * 1e3,
+              probe.cut_after_stop_s * 1e3, probe.resume_after_cont_s * 1e3,
+              s["deadline"]["overruns"].get<std::uint64_t>(),
+              s["faults"]["deadline_fault"].get<bool>() ? "yes" : "no",
+              s["backend"]["errors"].get<std::uint64_t>(), snap.frames_accepted,
+              snap.frames_rejected, snap.max_interrupts_between_frames);
   ASSERT_EQ(daemon_->shutdown(), 0) << daemon_->log();
 }
 
@@ -1106,7 +1230,8 @@ TEST_F(AssistdE2eTest, LinkPeerProgramCutsAStoppedDaemonAndReportsTheResume) {
   if (!fs::exists(EBIKE_LINK_PEER_PATH)) GTEST_SKIP() << "ebike-link-peer not built";
   const fs::path link_socket = dir_.path() / "link.sock";
   const fs::path peer_log = dir_.path() / "peer.log";
-  peer_process_ = std::make_unique<ChildProcess>(std::vector<std::string>{EBIKE_LINK_PEER_PATH, link_socket.string()}, peer_log);
+  peer_process_ = std::make_unique<ChildProcess>(
+      std::vector<std::string>{EBIKE_LINK_PEER_PATH, link_socket.string()}, peer_log);
   ASSERT_TRUE(wait_until([&] { return fs::exists(link_socket); }, 10s)) << read_text(peer_log);
   DaemonSetup setup;
   setup.period_us = 1000;
@@ -1125,13 +1250,15 @@ TEST_F(AssistdE2eTest, LinkPeerProgramCutsAStoppedDaemonAndReportsTheResume) {
     const std::size_t end = text.rfind('\n');
     if (end == std::string::npos) return std::nullopt;
     const std::size_t begin = text.rfind('\n', end - 1);
-    const std::string line = text.substr(begin == std::string::npos ? 0 : begin + 1, end - (begin == std::string::npos ? 0 : begin + 1));
+    const std::string line = text.substr(begin == std::string::npos ? 0 : begin + 1,
+                                         end - (begin == std::string::npos ? 0 : begin + 1));
     PeerLine p;
     const char* applied = std::strstr(line.c_str(), "applied=");
     const char* cuts = std::strstr(line.c_str(), "cuts=");
     const char* resumes = std::strstr(line.c_str(), "resumes=");
     const char* after = std::strstr(line.c_str(), "last_cut_after_frame=");
-    if (applied == nullptr || cuts == nullptr || resumes == nullptr || after == nullptr) return std::nullopt;
+    if (applied == nullptr || cuts == nullptr || resumes == nullptr || after == nullptr)
+      return std::nullopt;
     p.applied_nm = std::strtod(applied + 8, nullptr);
     p.cuts = std::strtoull(cuts + 5, nullptr, 10);
     p.resumes = std::strtoull(resumes + 8, nullptr, 10);
@@ -1139,8 +1266,14 @@ TEST_F(AssistdE2eTest, LinkPeerProgramCutsAStoppedDaemonAndReportsTheResume) {
     p.zeroed = line.find("ZEROED") != std::string::npos;
     return p;
   };
-  ASSERT_TRUE(wait_until([&] { const auto p = last_line(); return p && p->applied_nm > 0.5; }, 10s))
-      << "no torque at the peer:\n" << read_text(peer_log) << daemon_->log();
+  ASSERT_TRUE(wait_until(
+      [&] {
+        const auto p = last_line();
+        return p && p->applied_nm > 0.5;
+      },
+      10s))
+      << "no torque at the peer:\n"
+      << read_text(peer_log) << daemon_->log();
   // Cuts before the stop (start-up, or the daemon delayed > 2 ms by a loaded machine) are legal.
   const unsigned long long cuts_before = last_line()->cuts;
   const unsigned long long resumes_before = last_line()->resumes;
@@ -1148,19 +1281,24 @@ TEST_F(AssistdE2eTest, LinkPeerProgramCutsAStoppedDaemonAndReportsTheResume) {
   std::this_thread::sleep_for(100ms);
   daemon_->process().signal(SIGCONT);
   // The peer reports once a second: wait for a report showing the cut, the resume and torque.
-  const bool reported = wait_until([&] {
-    const auto p = last_line();
-    return p && p->cuts > cuts_before && p->resumes > resumes_before && !p->zeroed && p->applied_nm > 0.5;
-  }, 6s, 50ms);
+  const bool reported = wait_until(
+      [&] {
+        const auto p = last_line();
+        return p && p->cuts > cuts_before && p->resumes > resumes_before && !p->zeroed &&
+               p->applied_nm > 0.5;
+      },
+      6s, 50ms);
   const auto p = last_line();
   ASSERT_TRUE(reported && p) << read_text(peer_log);
   // The reported latency is the last cut's (the SIGSTOP's, or a later one from machine load, see
   // above). Same deadline and slack as above (2 ms + 50 ms, justified there).
   EXPECT_GE(p->last_cut_after_frame_ms, 2.0);
   EXPECT_LE(p->last_cut_after_frame_ms, 52.0);
-  std::printf("[e2e] ebike-link-peer: %llu cut(s) before the stop, %llu after, the last %.3f ms after the master's last frame, %llu resume(s), "
-              "applied %.3f N·m afterwards\n",
-              cuts_before, p->cuts, p->last_cut_after_frame_ms, p->resumes, p->applied_nm);
+  std::printf(
+      "[e2e] ebike-link-peer: %llu cut(s) before the stop, %llu after, the last %.3f ms after the "
+      "master's last frame, %llu resume(s), "
+      "applied %.3f N·m afterwards\n",
+      cuts_before, p->cuts, p->last_cut_after_frame_ms, p->resumes, p->applied_nm);
   ASSERT_EQ(daemon_->shutdown(), 0) << daemon_->log();
 }
 #endif

@@ -85,7 +85,8 @@ std::string read_text(const fs::path& path) {
 }
 
 template <class Pred>
-bool wait_until(Pred pred, std::chrono::milliseconds timeout, std::chrono::milliseconds poll = 5ms) {
+bool wait_until(Pred pred, std::chrono::milliseconds timeout,
+                std::chrono::milliseconds poll = 5ms) {
   const auto until = Clock::now() + timeout;
   while (!pred()) {
     if (Clock::now() >= until) return pred();
@@ -105,7 +106,8 @@ class TempDir {
  public:
   TempDir() {
     std::string pattern = (fs::temp_directory_path() / "ebike_sd_XXXXXX").string();
-    if (::mkdtemp(pattern.data()) == nullptr) throw std::runtime_error(std::string("mkdtemp: ") + std::strerror(errno));
+    if (::mkdtemp(pattern.data()) == nullptr)
+      throw std::runtime_error(std::string("mkdtemp: ") + std::strerror(errno));
     path_ = pattern;
     make_world_readable_dir(path_);
   }
@@ -163,7 +165,8 @@ class NotifySocket {
     sockaddr_un addr{};
     addr.sun_family = AF_UNIX;
     const std::string p = path_.string();
-    if (p.size() >= sizeof addr.sun_path) throw std::runtime_error("notify socket path too long: " + p);
+    if (p.size() >= sizeof addr.sun_path)
+      throw std::runtime_error("notify socket path too long: " + p);
     std::memcpy(addr.sun_path, p.c_str(), p.size() + 1);
     if (::bind(fd_, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) {
       const int e = errno;
@@ -189,14 +192,16 @@ class NotifySocket {
   std::optional<Datagram> wait_for(const std::string& assignment, std::chrono::milliseconds timeout,
                                    Clock::time_point after = Clock::time_point::min()) const {
     std::optional<Datagram> found;
-    wait_until([&] {
-      for (const Datagram& d : received())
-        if (d.at > after && d.has(assignment)) {
-          found = d;
-          return true;
-        }
-      return false;
-    }, timeout, 1ms);
+    wait_until(
+        [&] {
+          for (const Datagram& d : received())
+            if (d.at > after && d.has(assignment)) {
+              found = d;
+              return true;
+            }
+          return false;
+        },
+        timeout, 1ms);
     return found;
   }
 
@@ -299,7 +304,8 @@ std::vector<std::pair<std::uint64_t, std::int64_t>> read_cycle_times(const fs::p
   while (std::getline(in, line)) {
     std::uint64_t cycle = 0;
     std::int64_t time_us = 0;
-    if (std::sscanf(line.c_str(), "%" SCNu64 ",%" SCNd64 ",", &cycle, &time_us) == 2) rows.emplace_back(cycle, time_us);
+    if (std::sscanf(line.c_str(), "%" SCNu64 ",%" SCNd64 ",", &cycle, &time_us) == 2)
+      rows.emplace_back(cycle, time_us);
   }
   return rows;
 }
@@ -333,14 +339,17 @@ PingGaps ping_gaps(const std::vector<Datagram>& all, Clock::time_point from, Clo
 class AssistdSystemdTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (!fs::exists(EBIKE_ASSISTD_PATH)) GTEST_SKIP() << "assistd not built: " << EBIKE_ASSISTD_PATH;
+    if (!fs::exists(EBIKE_ASSISTD_PATH))
+      GTEST_SKIP() << "assistd not built: " << EBIKE_ASSISTD_PATH;
     // The program links the same ebike_assistd_core as this test: its notify layer is a no-op
     // when that was built without libsystemd.
     if (!notify::available())
-      GTEST_SKIP() << "assistd built without libsystemd (EBIKE_HAVE_SYSTEMD unset): sd_notify is a no-op, nothing to test";
-    for (const fs::path& p : {fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / "libebike_strategy_torque.so",
-                             fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / "libebike_strategy_noassist.so",
-                             fs::path(EBIKE_DAEMON_TEST_PLUGIN_DIR) / "libebike_test_strategy_misbehave.so"}) {
+      GTEST_SKIP() << "assistd built without libsystemd (EBIKE_HAVE_SYSTEMD unset): sd_notify is a "
+                      "no-op, nothing to test";
+    for (const fs::path& p :
+         {fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / "libebike_strategy_torque.so",
+          fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / "libebike_strategy_noassist.so",
+          fs::path(EBIKE_DAEMON_TEST_PLUGIN_DIR) / "libebike_test_strategy_misbehave.so"}) {
       if (!fs::exists(p)) GTEST_SKIP() << "plugin not built: " << p;
     }
   }
@@ -349,28 +358,31 @@ class AssistdSystemdTest : public ::testing::Test {
   void start() {
     notify_ = std::make_unique<NotifySocket>(dir_.path() / "notify.sock");
     const fs::path plugins = make_plugin_dir(
-        dir_.path(), {fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / "libebike_strategy_torque.so",
-                      fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / "libebike_strategy_noassist.so",
-                      fs::path(EBIKE_DAEMON_TEST_PLUGIN_DIR) / "libebike_test_strategy_misbehave.so"});
+        dir_.path(),
+        {fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / "libebike_strategy_torque.so",
+         fs::path(EBIKE_BUILTIN_PLUGIN_DIR) / "libebike_strategy_noassist.so",
+         fs::path(EBIKE_DAEMON_TEST_PLUGIN_DIR) / "libebike_test_strategy_misbehave.so"});
     const fs::path config = dir_.path() / "assistd.toml";
     // overrun_limit 1000: the stall below must not end in a deadline-fault latch (a latched loop
     // stops stepping the strategy and ticks on); the test ends it by switching back.
-    std::ofstream(config) << "[daemon]\n"
-                          << "plugin_dir = \"" << plugins.string() << "\"\n"
-                          << "socket = \"" << socket_.string() << "\"\n"
-                          << "duration_s = " << kBackstopDurationS << "\n"
-                          << "[strategy]\nname = \"torque\"\nnumeric = \"fixed\"\nfallback = \"noassist\"\n"
-                          << "[loop]\nperiod_us = 1000\noverrun_limit = 1000\n"
-                          << "sched_fifo = true\nrt_priority = 50\nlock_memory = false\n"
-                          << "[backend]\nkind = \"sim\"\n"
-                          << "[telemetry]\nring_capacity = 65536\ncsv = \"" << csv_.string() << "\"\n";
+    std::ofstream(config)
+        << "[daemon]\n"
+        << "plugin_dir = \"" << plugins.string() << "\"\n"
+        << "socket = \"" << socket_.string() << "\"\n"
+        << "duration_s = " << kBackstopDurationS << "\n"
+        << "[strategy]\nname = \"torque\"\nnumeric = \"fixed\"\nfallback = \"noassist\"\n"
+        << "[loop]\nperiod_us = 1000\noverrun_limit = 1000\n"
+        << "sched_fifo = true\nrt_priority = 50\nlock_memory = false\n"
+        << "[backend]\nkind = \"sim\"\n"
+        << "[telemetry]\nring_capacity = 65536\ncsv = \"" << csv_.string() << "\"\n";
     const auto usec = std::chrono::duration_cast<std::chrono::microseconds>(kWatchdog).count();
     started_at_ = Clock::now();
     process_ = std::make_unique<ChildProcess>(
         std::vector<std::string>{EBIKE_ASSISTD_PATH, "--config", config.string()},
         std::map<std::string, std::string>{{"NOTIFY_SOCKET", notify_->path().string()},
                                            {"WATCHDOG_USEC", std::to_string(usec)}},
-        std::vector<std::string>{"WATCHDOG_PID", "LISTEN_FDS", "LISTEN_PID", "LISTEN_FDNAMES"}, log_);
+        std::vector<std::string>{"WATCHDOG_PID", "LISTEN_FDS", "LISTEN_PID", "LISTEN_FDNAMES"},
+        log_);
   }
 
   Json ok(ControlClient& client, const Json& req, std::chrono::milliseconds timeout = 5s) {
@@ -406,9 +418,11 @@ TEST_F(AssistdSystemdTest, NotifyProtocolReadyStatusWatchdogOnlyWhileTheLoopAdva
   } catch (const ControlClientError& e) {
     FAIL() << "READY=1 came before the control socket accepted: " << e.what() << "\n" << log();
   }
-  EXPECT_TRUE(ready->value("STATUS").has_value()) << "READY=1 carries the first STATUS=: " << ready->text;
+  EXPECT_TRUE(ready->value("STATUS").has_value())
+      << "READY=1 carries the first STATUS=: " << ready->text;
   EXPECT_NE(ready->value("STATUS").value_or("").find("torque"), std::string::npos) << ready->text;
-  std::printf("[systemd] READY=1 %.0f ms after exec: %s\n", ms(ready->at - started_at_), ready->text.c_str());
+  std::printf("[systemd] READY=1 %.0f ms after exec: %s\n", ms(ready->at - started_at_),
+              ready->text.c_str());
   for (const Datagram& d : notify_->received()) {
     if (d.at < ready->at) {
       EXPECT_FALSE(d.has("WATCHDOG=1")) << "a watchdog ping before READY=1";
@@ -422,17 +436,21 @@ TEST_F(AssistdSystemdTest, NotifyProtocolReadyStatusWatchdogOnlyWhileTheLoopAdva
   std::this_thread::sleep_for(1500ms);
   const auto normal_to = Clock::now();
   const PingGaps normal = ping_gaps(notify_->received(), ready->at, normal_to);
-  std::printf("[systemd] running: %zu pings, gaps min %.1f / mean %.1f / max %.1f ms (WATCHDOG_USEC/2 = %.0f ms)\n",
-              normal.pings, ms(normal.min), normal.mean_ms, ms(normal.max), ms(kWatchdog / 2));
+  std::printf(
+      "[systemd] running: %zu pings, gaps min %.1f / mean %.1f / max %.1f ms (WATCHDOG_USEC/2 = "
+      "%.0f ms)\n",
+      normal.pings, ms(normal.min), normal.mean_ms, ms(normal.max), ms(kWatchdog / 2));
   ASSERT_GE(normal.pings, 10u) << "1.5 s at one ping per ~100 ms:\n" << log();
   EXPECT_GE(normal.min, kWatchdog / 2 - kPingSlack) << "pings no faster than WATCHDOG_USEC / 2";
-  EXPECT_LT(normal.max, kWatchdog) << "a gap over WATCHDOG_USEC: systemd would have killed a healthy daemon";
+  EXPECT_LT(normal.max, kWatchdog)
+      << "a gap over WATCHDOG_USEC: systemd would have killed a healthy daemon";
   EXPECT_LE(normal.mean_ms, ms(kWatchdog / 2 + kPingSlack));
 
   // 2. Stall the loop: every step of test_misbehave (mode 5) busy-waits 1 s.
-  const Json stalled = ok(*client, {{"cmd", "switch"},
-                                    {"strategy", "test_misbehave"},
-                                    {"params", {{"mode", 5}, {"after_steps", 0}, {"busy_us", kStallStepUs}}}});
+  const Json stalled =
+      ok(*client, {{"cmd", "switch"},
+                   {"strategy", "test_misbehave"},
+                   {"params", {{"mode", 5}, {"after_steps", 0}, {"busy_us", kStallStepUs}}}});
   ASSERT_TRUE(stalled.is_object());
   const auto stall_from = Clock::now();
   const std::uint64_t stall_cycle = stalled.at("swap_cycle").get<std::uint64_t>();
@@ -450,7 +468,8 @@ TEST_F(AssistdSystemdTest, NotifyProtocolReadyStatusWatchdogOnlyWhileTheLoopAdva
   std::this_thread::sleep_for(1000ms);
   const Json after = ok(*client, {{"cmd", "status"}});
   ASSERT_TRUE(after.is_object());
-  EXPECT_GT(after["cycles"].get<std::uint64_t>(), resume_cycle + 500) << "the loop runs at 1 kHz again";
+  EXPECT_GT(after["cycles"].get<std::uint64_t>(), resume_cycle + 500)
+      << "the loop runs at 1 kHz again";
 
   // 4. STATUS= lines besides the one with READY=1 (every 5 s).
   const auto periodic_status = [&] {
@@ -472,7 +491,8 @@ TEST_F(AssistdSystemdTest, NotifyProtocolReadyStatusWatchdogOnlyWhileTheLoopAdva
   // --- The ping record against the loop's own timeline ---------------------------------------
   const std::vector<Datagram> all = notify_->received();
   for (const Datagram& d : all) {
-    if (const auto status = d.value("STATUS")) std::printf("[systemd] %6.0f ms  STATUS=%s\n", ms(d.at - started_at_), status->c_str());
+    if (const auto status = d.value("STATUS"))
+      std::printf("[systemd] %6.0f ms  STATUS=%s\n", ms(d.at - started_at_), status->c_str());
   }
   const auto cycles = read_cycle_times(csv_);
   ASSERT_FALSE(cycles.empty()) << "no telemetry CSV";
@@ -494,25 +514,31 @@ TEST_F(AssistdSystemdTest, NotifyProtocolReadyStatusWatchdogOnlyWhileTheLoopAdva
     // (≤ one period + wake latency). Until then the count is where it was: after the one ping
     // the management thread may still owe for the cycles before the stuck one (≤ WATCHDOG_USEC/2
     // + slack after its wake), no ping.
-    const std::int64_t quiet_from = s.wake_us + std::chrono::duration_cast<std::chrono::microseconds>(kWatchdog / 2 + kPingSlack).count();
+    const std::int64_t quiet_from =
+        s.wake_us +
+        std::chrono::duration_cast<std::chrono::microseconds>(kWatchdog / 2 + kPingSlack).count();
     const std::int64_t quiet_to = s.next_wake_us - 5'000;
     std::size_t pings_in_quiet = 0;
     for (const Datagram& d : all)
-      if (d.has("WATCHDOG=1") && to_us(d.at) > quiet_from && to_us(d.at) < quiet_to) ++pings_in_quiet;
-    std::printf("[systemd] cycle %" PRIu64 " stuck %.0f ms: %zu pings in its %.0f ms quiet window\n", s.cycle,
-                static_cast<double>(s.next_wake_us - s.wake_us) * 1e-3, pings_in_quiet,
+      if (d.has("WATCHDOG=1") && to_us(d.at) > quiet_from && to_us(d.at) < quiet_to)
+        ++pings_in_quiet;
+    std::printf("[systemd] cycle %" PRIu64
+                " stuck %.0f ms: %zu pings in its %.0f ms quiet window\n",
+                s.cycle, static_cast<double>(s.next_wake_us - s.wake_us) * 1e-3, pings_in_quiet,
                 static_cast<double>(quiet_to - quiet_from) * 1e-3);
     EXPECT_EQ(pings_in_quiet, 0u) << "WATCHDOG=1 while cycle " << s.cycle << " was stuck";
   }
   const PingGaps stall = ping_gaps(all, stall_from - kWatchdog, resumed_at + kWatchdog);
-  std::printf("[systemd] stall: %zu pings, longest gap %.0f ms (WATCHDOG_USEC %.0f ms: systemd would kill)\n",
-              stall.pings, ms(stall.max), ms(kWatchdog));
+  std::printf(
+      "[systemd] stall: %zu pings, longest gap %.0f ms (WATCHDOG_USEC %.0f ms: systemd would "
+      "kill)\n",
+      stall.pings, ms(stall.max), ms(kWatchdog));
   EXPECT_GT(stall.max, kWatchdog * 3) << "a 1 s cycle must leave a gap systemd kills for";
 
   // Pings resume once the loop runs again: from 200 ms after the resume to the shutdown.
   const PingGaps again = ping_gaps(all, resumed_at + kWatchdog, stop_requested);
-  std::printf("[systemd] resumed: %zu pings, gaps min %.1f / mean %.1f / max %.1f ms\n", again.pings, ms(again.min),
-              again.mean_ms, ms(again.max));
+  std::printf("[systemd] resumed: %zu pings, gaps min %.1f / mean %.1f / max %.1f ms\n",
+              again.pings, ms(again.min), again.mean_ms, ms(again.max));
   EXPECT_GE(again.pings, 5u) << "pings did not resume after the stall";
   EXPECT_LT(again.max, kWatchdog);
   if (stopping) {
@@ -526,7 +552,8 @@ TEST_F(AssistdSystemdTest, NotifyProtocolReadyStatusWatchdogOnlyWhileTheLoopAdva
 // --- The unit file -----------------------------------------------------------------------------
 
 // Assignments of one section of a unit file (repeated keys keep every value in order).
-std::multimap<std::string, std::string> unit_section(const std::string& text, const std::string& section) {
+std::multimap<std::string, std::string> unit_section(const std::string& text,
+                                                     const std::string& section) {
   std::multimap<std::string, std::string> out;
   std::istringstream lines(text);
   std::string current;
@@ -597,7 +624,8 @@ TEST_F(AssistdUnitFileTest, ServiceHasTheDeviceAllowListAndHardeningDocumentedIn
   EXPECT_NE(value("RestrictRealtime"), "yes");
   bool sched_allowed = false;
   for (const std::string& f : values("SystemCallFilter"))
-    if (f.rfind('~', 0) != 0 && f.find("sched_setscheduler") != std::string::npos && f.find("mlockall") != std::string::npos)
+    if (f.rfind('~', 0) != 0 && f.find("sched_setscheduler") != std::string::npos &&
+        f.find("mlockall") != std::string::npos)
       sched_allowed = true;
   EXPECT_TRUE(sched_allowed) << "sched_setscheduler and mlockall re-allowed after the deny list";
 }

@@ -31,16 +31,17 @@ constexpr double kLimiterToleranceNm = 1e-4;
 
 double law_tolerance_nm(std::string_view law) {
   static const std::map<std::string_view, double, std::less<>> table{
-      {"nmt", 1.5e-5},     {"ct", 1.5e-5},      {"walk", 1.5e-5},  {"cadence", 1e-6},
-      {"torque", 1e-6},    {"proportional", 1e-6}, {"emtb", 1e-5}, {"sppt", 1e-5},
-      {"dppt", 1e-5},      {"cgpt", 1e-5},      {"power", 5e-5},   {"hybrid", 5e-5}};
+      {"nmt", 1.5e-5},  {"ct", 1.5e-5},         {"walk", 1.5e-5}, {"cadence", 1e-6},
+      {"torque", 1e-6}, {"proportional", 1e-6}, {"emtb", 1e-5},   {"sppt", 1e-5},
+      {"dppt", 1e-5},   {"cgpt", 1e-5},         {"power", 5e-5},  {"hybrid", 5e-5}};
   const auto it = table.find(law);
   return it == table.end() ? -1.0 : it->second;
 }
 
 std::vector<std::filesystem::path> scenario_files() {
   std::vector<std::filesystem::path> files;
-  for (const auto& entry : std::filesystem::directory_iterator(EBIKE_SOURCE_DIR "/core_float/scenarios")) {
+  for (const auto& entry :
+       std::filesystem::directory_iterator(EBIKE_SOURCE_DIR "/core_float/scenarios")) {
     if (entry.path().extension() == ".toml") files.push_back(entry.path());
   }
   std::sort(files.begin(), files.end());
@@ -85,7 +86,8 @@ TEST_P(EquivalenceTest, FixedMatchesFloatOnEverySample) {
       << report.law_error.float_at_worst_nm << " vs fixed " << report.law_error.fixed_at_worst_nm;
   EXPECT_LE(report.motor_error.max_abs_nm, tolerance.motor_torque_nm)
       << "motor output, worst at tick " << report.motor_error.worst_tick << ": float "
-      << report.motor_error.float_at_worst_nm << " vs fixed " << report.motor_error.fixed_at_worst_nm;
+      << report.motor_error.float_at_worst_nm << " vs fixed "
+      << report.motor_error.fixed_at_worst_nm;
   EXPECT_EQ(report.state_mismatches, 0u);
   RecordProperty("law_max_abs_nm", ::testing::PrintToString(report.law_error.max_abs_nm));
   RecordProperty("motor_max_abs_nm", ::testing::PrintToString(report.motor_error.max_abs_nm));
@@ -93,7 +95,8 @@ TEST_P(EquivalenceTest, FixedMatchesFloatOnEverySample) {
 
 INSTANTIATE_TEST_SUITE_P(AllScenariosAllLaws, EquivalenceTest, ::testing::ValuesIn(all_cases()),
                          [](const ::testing::TestParamInfo<Case>& param_info) {
-                           return param_info.param.file.stem().string() + "_" + param_info.param.law;
+                           return param_info.param.file.stem().string() + "_" +
+                                  param_info.param.law;
                          });
 
 // GIVEN the shipped scenarios WHEN counted THEN the harness really has something to compare

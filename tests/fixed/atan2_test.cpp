@@ -34,8 +34,8 @@ class Atan2Test : public ::testing::Test {
     worst_ = std::max(worst_, e);
     worst_rad_ = std::max(worst_rad_, er);
     if ((e > kBound || er > kBoundRad) && ++reported_ <= 10) {  // worst_ catches the rest
-      ADD_FAILURE() << "y=" << y << " x=" << x << " err " << static_cast<double>(e) << " rad-out err "
-                    << static_cast<double>(er);
+      ADD_FAILURE() << "y=" << y << " x=" << x << " err " << static_cast<double>(e)
+                    << " rad-out err " << static_cast<double>(er);
     }
   }
   // Required 1e-6 rad; the design reaches half a count (7.3e-10 rad) plus < 1e-11.
@@ -53,7 +53,8 @@ TEST_F(Atan2Test, AllRadiiAllOctants) {
   for (int bits = 0; bits <= 31; ++bits) {
     const long double radius = std::ldexp(1.0L, bits) * (bits == 31 ? 0.99999L : 1.0L);
     for (int i = 0; i < 6000; ++i) {
-      const long double r = radius * (1.0L + 0.999L * static_cast<long double>(engine() % 1000) / 1000.0L);
+      const long double r =
+          radius * (1.0L + 0.999L * static_cast<long double>(engine() % 1000) / 1000.0L);
       const long double t = angle(engine);
       const auto clampi = [](long double v) {
         return static_cast<std::int32_t>(std::clamp(std::llround(v), -2147483647LL, 2147483647LL));
@@ -136,7 +137,9 @@ TEST_F(Atan2Test, MirrorSymmetryIsExact) {
 TEST_F(Atan2Test, TableMatchesArctangent) {
   for (std::size_t i = 0; i < detail::kAtanTable.size(); ++i) {
     const long double want = std::atan(std::ldexp(1.0L, -static_cast<int>(i)));
-    EXPECT_LE(std::fabs(std::ldexp(static_cast<long double>(detail::kAtanTable[i]), -62) - want), 1e-18L) << i;
+    EXPECT_LE(std::fabs(std::ldexp(static_cast<long double>(detail::kAtanTable[i]), -62) - want),
+              1e-18L)
+        << i;
   }
 }
 

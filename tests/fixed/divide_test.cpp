@@ -23,8 +23,14 @@ class DivideTest : public ::testing::Test {
     const int s = FB - FA + Out::frac_bits;
     Int128 num = a.raw();
     Int128 den = b.raw();
-    if (s >= 0) num *= test::pow2(s); else den *= test::pow2(-s);
-    if (den < 0) { num = -num; den = -den; }
+    if (s >= 0)
+      num *= test::pow2(s);
+    else
+      den *= test::pow2(-s);
+    if (den < 0) {
+      num = -num;
+      den = -den;
+    }
     return test::saturate(test::round_div(num, den));
   }
 
@@ -44,7 +50,8 @@ class DivideTest : public ::testing::Test {
       }
     };
     const auto edges = test::edge_raws();
-    for (auto ra : edges) for (auto rb : edges) one(ra, rb);
+    for (auto ra : edges)
+      for (auto rb : edges) one(ra, rb);
     test::RawSampler sample(seed);
     for (int i = 0; i < random_pairs; ++i) one(sample(), sample());
     return max_err;
@@ -57,9 +64,9 @@ TEST_F(DivideTest, MatchesExactRoundedQuotientAcrossFormats) {
   worst = std::max(worst, check<Q8_23, Q8_23, Q8_23>(60000, 1));
   worst = std::max(worst, check<Q1_30, Q8_23, Q8_23>(30000, 2));
   worst = std::max(worst, check<Q16_15, Q1_30, Q0_31>(30000, 3));
-  worst = std::max(worst, check<Q0_31, Q<31, 0>, Q<31, 0>>(30000, 4));   // shift 31
-  worst = std::max(worst, check<Q0_31, Q<31, 0>, Q0_31>(30000, 5));      // shift 62: two-step path
-  worst = std::max(worst, check<Q<31, 0>, Q0_31, Q<31, 0>>(30000, 6));   // shift -31
+  worst = std::max(worst, check<Q0_31, Q<31, 0>, Q<31, 0>>(30000, 4));  // shift 31
+  worst = std::max(worst, check<Q0_31, Q<31, 0>, Q0_31>(30000, 5));     // shift 62: two-step path
+  worst = std::max(worst, check<Q<31, 0>, Q0_31, Q<31, 0>>(30000, 6));  // shift -31
   worst = std::max(worst, check<Q2_29, Q16_15, Q8_23>(30000, 7));
   EXPECT_LE(worst, 0.5L + 1e-6L);
   RecordProperty("max_error_lsb", test::sci(worst));
@@ -69,13 +76,13 @@ TEST_F(DivideTest, MatchesExactRoundedQuotientAcrossFormats) {
 TEST_F(DivideTest, TiesRoundAwayFromZero) {
   const Q<31, 0> three = Q<31, 0>::from_int(3);
   const Q<31, 0> two = Q<31, 0>::from_int(2);
-  EXPECT_EQ((div<Q<31, 0>>(three, two)).raw(), 2);   // 1.5 -> 2
+  EXPECT_EQ((div<Q<31, 0>>(three, two)).raw(), 2);  // 1.5 -> 2
   EXPECT_EQ((div<Q<31, 0>>(-three, two)).raw(), -2);
   EXPECT_EQ((div<Q<31, 0>>(three, -two)).raw(), -2);
   EXPECT_EQ((div<Q<31, 0>>(-three, -two)).raw(), 2);
-  EXPECT_EQ((Q8_23::from_raw(3) / Q8_23{2.0L}).raw(), 2);   // 1.5 LSB -> 2 LSB
+  EXPECT_EQ((Q8_23::from_raw(3) / Q8_23{2.0L}).raw(), 2);  // 1.5 LSB -> 2 LSB
   EXPECT_EQ((Q8_23::from_raw(-3) / Q8_23{2.0L}).raw(), -2);
-  EXPECT_EQ((Q8_23::from_raw(5) / Q8_23{4.0L}).raw(), 1);   // 1.25 LSB -> 1 LSB
+  EXPECT_EQ((Q8_23::from_raw(5) / Q8_23{4.0L}).raw(), 1);                // 1.25 LSB -> 1 LSB
   static_assert(div<Q8_23>(Q8_23{1.0L}, Q8_23{3.0L}).raw() == 2796203);  // 8388608/3 = 2796202.67
 }
 
@@ -128,7 +135,10 @@ TEST_F(DivideTest, ReciprocalIsCorrectlyRounded) {
     if (x.raw() != 0) {
       Int128 den = x.raw();
       Int128 num = test::pow2(In::frac_bits + Out::frac_bits);
-      if (den < 0) { num = -num; den = -den; }
+      if (den < 0) {
+        num = -num;
+        den = -den;
+      }
       want = test::saturate(test::round_div(num, den));
     }
     ASSERT_EQ(got.raw(), want) << x.raw();

@@ -20,7 +20,9 @@ template <int I, int F>
 void PrintTo(Q<I, F> x, std::ostream* os) {
   *os << "Q" << I << "_" << F << "{raw=" << x.raw() << ", " << x.to_double() << "}";
 }
-inline void PrintTo(BinaryAngle a, std::ostream* os) { *os << "BinaryAngle{raw=" << a.raw() << "}"; }
+inline void PrintTo(BinaryAngle a, std::ostream* os) {
+  *os << "BinaryAngle{raw=" << a.raw() << "}";
+}
 }  // namespace ebike::fixed
 
 namespace ebike::fixed::test {
@@ -48,7 +50,8 @@ inline Int128 pow2(int e) { return Int128{1} << e; }
 
 // Raw words that exercise edges: 0, ±1, ±2, powers of two and their neighbours, ±max.
 inline std::vector<std::int32_t> edge_raws() {
-  std::vector<std::int32_t> v{0, 1, -1, 2, -2, 3, -3, kRawMax, -kRawMax, kRawMax - 1, -(kRawMax - 1)};
+  std::vector<std::int32_t> v{
+      0, 1, -1, 2, -2, 3, -3, kRawMax, -kRawMax, kRawMax - 1, -(kRawMax - 1)};
   for (int b = 2; b < 31; ++b) {
     const std::int32_t p = std::int32_t{1} << b;
     for (std::int32_t d : {-1, 0, 1}) {

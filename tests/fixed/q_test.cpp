@@ -32,13 +32,15 @@ class QTest : public ::testing::Test {
       const B b = B::from_raw(rb);
       const Out got = mul<Out>(a, b);
       const std::int32_t want = mul_reference<Out>(a, b);
-      if (got.raw() != want) ADD_FAILURE() << "a=" << ra << " b=" << rb << " got " << got.raw() << " want " << want;
+      if (got.raw() != want)
+        ADD_FAILURE() << "a=" << ra << " b=" << rb << " got " << got.raw() << " want " << want;
       if (std::abs(want) != test::kRawMax) {
         worst = std::max(worst, test::lsb_error(got, test::to_ld(a) * test::to_ld(b)));
       }
     };
     const auto edges = test::edge_raws();
-    for (auto ra : edges) for (auto rb : edges) one(ra, rb);
+    for (auto ra : edges)
+      for (auto rb : edges) one(ra, rb);
     test::RawSampler sample(seed);
     for (int i = 0; i < random_pairs; ++i) one(sample(), sample());
     return worst;
@@ -52,9 +54,9 @@ TEST_F(QTest, MultiplyWithinHalfLsbAcrossFormats) {
   worst = std::max(worst, check_mul<Q1_30, Q1_30, Q1_30>(40000, 2));
   worst = std::max(worst, check_mul<Q8_23, Q8_23, Q1_30>(40000, 3));
   worst = std::max(worst, check_mul<Q16_15, Q0_31, Q8_23>(40000, 4));
-  worst = std::max(worst, check_mul<Q0_31, Q0_31, Q0_31>(40000, 5));   // shift 31
+  worst = std::max(worst, check_mul<Q0_31, Q0_31, Q0_31>(40000, 5));        // shift 31
   worst = std::max(worst, check_mul<Q0_31, Q<31, 0>, Q<31, 0>>(20000, 6));  // left shift 31
-  worst = std::max(worst, check_mul<Q<31, 0>, Q0_31, Q0_31>(20000, 7));    // shift 62
+  worst = std::max(worst, check_mul<Q<31, 0>, Q0_31, Q0_31>(20000, 7));     // shift 62
   EXPECT_LE(worst, 0.5L);
   RecordProperty("max_error_lsb", test::sci(worst));
   // The same-format operator* is mul<Q>.
@@ -77,7 +79,7 @@ TEST_F(QTest, MultiplySignSymmetricIncludingTies) {
     if (i % 2 == 0) {
       // a = 2^j * odd, b = 2^(22-j) * odd: the product is odd * 2^22, exactly half an LSB.
       const int j = static_cast<int>(engine() % 23);
-      const auto oa = static_cast<std::int32_t>((engine() % (std::uint64_t{1} << (30 - j))) | 1U) ;
+      const auto oa = static_cast<std::int32_t>((engine() % (std::uint64_t{1} << (30 - j))) | 1U);
       const auto ob = static_cast<std::int32_t>((engine() % (std::uint64_t{1} << (8 + j))) | 1U);
       a = Q8_23::from_raw(std::int64_t{oa} << j);
       b = Q8_23::from_raw(std::int64_t{ob} << (22 - j));
@@ -174,7 +176,8 @@ TEST_F(QTest, LiteralsRoundToNearestAtCompileTime) {
                                        {Q8_23{0.5L * lsb}, 0.5L * lsb},
                                        {Q8_23{-7.5L * lsb}, -7.5L * lsb}}};
   for (const auto& c : cases) {
-    EXPECT_EQ(c.q.raw(), std::llround(std::ldexp(c.v, 23))) << static_cast<double>(c.v);  // llround: ties away
+    EXPECT_EQ(c.q.raw(), std::llround(std::ldexp(c.v, 23)))
+        << static_cast<double>(c.v);  // llround: ties away
     EXPECT_LE(test::lsb_error(c.q, c.v), 0.5L);
   }
 }
@@ -182,7 +185,8 @@ TEST_F(QTest, LiteralsRoundToNearestAtCompileTime) {
 // GIVEN edge and random values WHEN converting with q_cast THEN the result is rounded to nearest (ties away) and saturated
 TEST_F(QTest, QCastRoundsToNearest) {
   auto ref = [](std::int32_t raw, int shift) {  // raw / 2^shift (shift may be negative)
-    return test::saturate(shift >= 0 ? test::round_div(raw, test::pow2(shift)) : Int128{raw} * test::pow2(-shift));
+    return test::saturate(shift >= 0 ? test::round_div(raw, test::pow2(shift))
+                                     : Int128{raw} * test::pow2(-shift));
   };
   test::RawSampler sample(15);
   auto one = [&](std::int32_t r) {

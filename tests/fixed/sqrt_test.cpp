@@ -18,10 +18,11 @@ class SqrtTest : public ::testing::Test {
   // Exact reference: the largest m >= 0 with (m - 1/2)^2 <= raw * 2^e (ties up), saturated.
   static std::int32_t reference(std::int32_t raw, int e) {
     if (raw <= 0) return 0;
-    const Int128 lhs_scale = e < 0 ? test::pow2(-e) : 1;       // multiplies (2m - 1)^2
+    const Int128 lhs_scale = e < 0 ? test::pow2(-e) : 1;  // multiplies (2m - 1)^2
     const Int128 rhs = 4 * Int128{raw} * (e > 0 ? test::pow2(e) : 1);
     auto ok = [&](Int128 m) { return (2 * m - 1) * (2 * m - 1) * lhs_scale <= rhs; };
-    auto m = static_cast<Int128>(std::llround(std::sqrt(std::ldexp(static_cast<long double>(raw), e))));
+    auto m =
+        static_cast<Int128>(std::llround(std::sqrt(std::ldexp(static_cast<long double>(raw), e))));
     while (m > 0 && !ok(m)) --m;
     while (ok(m + 1)) ++m;
     return test::saturate(m);
@@ -31,12 +32,15 @@ class SqrtTest : public ::testing::Test {
     const Out got = sqrt<Out>(x);
     const std::int32_t want = reference(x.raw(), 2 * Out::frac_bits - F);
     if (got.raw() != want) {
-      if (++reported_ <= 10) ADD_FAILURE() << "raw " << x.raw() << " -> " << got.raw() << " want " << want;
+      if (++reported_ <= 10)
+        ADD_FAILURE() << "raw " << x.raw() << " -> " << got.raw() << " want " << want;
     } else if (x.raw() > 0 && want != test::kRawMax) {
       worst_ = std::max(worst_, test::lsb_error(got, std::sqrt(test::to_ld(x))));
     }
   }
-  void TearDown() override { EXPECT_EQ(reported_, 0) << "results differing from the exact rounded root"; }
+  void TearDown() override {
+    EXPECT_EQ(reported_, 0) << "results differing from the exact rounded root";
+  }
   long double worst_ = 0.0L;
   int reported_ = 0;
 };
@@ -59,10 +63,10 @@ TEST_F(SqrtTest, RandomAcrossFormats) {
     check<Q8_23>(Q8_23::from_raw(r));
     check<Q1_30>(Q1_30::from_raw(r));
     check<Q0_31>(Q0_31::from_raw(r));
-    check<Q16_15>(Q0_31::from_raw(r));    // e = -1
-    check<Q<31, 0>>(Q0_31::from_raw(r));  // e = -31
-    check<Q<31, 0>>(Q16_15::from_raw(r)); // e = -15: ties possible
-    check<Q0_31>(Q<31, 0>::from_raw(r));  // e = 62: saturates above 1
+    check<Q16_15>(Q0_31::from_raw(r));     // e = -1
+    check<Q<31, 0>>(Q0_31::from_raw(r));   // e = -31
+    check<Q<31, 0>>(Q16_15::from_raw(r));  // e = -15: ties possible
+    check<Q0_31>(Q<31, 0>::from_raw(r));   // e = 62: saturates above 1
     check<Q2_29>(Q8_23::from_raw(r));
   }
   EXPECT_LE(worst_, 0.5L);

@@ -17,7 +17,8 @@ namespace {
 class TrigTest : public ::testing::Test {
  protected:
   static long double radians(std::uint32_t counts) {
-    return static_cast<long double>(counts) * (2.0L * std::numbers::pi_v<long double>) / 4294967296.0L;
+    return static_cast<long double>(counts) * (2.0L * std::numbers::pi_v<long double>) /
+           4294967296.0L;
   }
   // Max |error| in LSB of Q1_30 of sin and cos at one angle, folded into worst_.
   void check(std::uint32_t counts) {
@@ -40,7 +41,8 @@ class TrigTest : public ::testing::Test {
 
 // GIVEN every 2^12-th angle of the turn WHEN taking sin and cos THEN each is within 0.5 LSB of long double
 TEST_F(TrigTest, DenseSweepWithinHalfLsb) {
-  for (std::uint64_t c = 0; c < (std::uint64_t{1} << 32); c += 1U << 12) check(static_cast<std::uint32_t>(c));
+  for (std::uint64_t c = 0; c < (std::uint64_t{1} << 32); c += 1U << 12)
+    check(static_cast<std::uint32_t>(c));
   RecordProperty("max_error_lsb", test::sci(worst_));
   EXPECT_LE(worst_, kBoundLsb);
 }
@@ -108,13 +110,19 @@ TEST_F(TrigTest, CoefficientsMatchTaylorSeries) {
   for (std::size_t k = 0; k < detail::kSinCoefficients.size(); ++k) {
     fact *= (k == 0 ? 1.0L : static_cast<long double>((2 * k) * (2 * k + 1)));
     const long double want = std::pow(p, static_cast<long double>(2 * k + 1)) / fact;
-    EXPECT_LE(std::fabs(std::ldexp(static_cast<long double>(detail::kSinCoefficients[k]), -63) - want), 1e-17L) << k;
+    EXPECT_LE(
+        std::fabs(std::ldexp(static_cast<long double>(detail::kSinCoefficients[k]), -63) - want),
+        1e-17L)
+        << k;
   }
   fact = 1.0L;
   for (std::size_t k = 0; k < detail::kCosCoefficients.size(); ++k) {
     fact *= (k == 0 ? 1.0L : static_cast<long double>((2 * k - 1) * (2 * k)));
     const long double want = std::pow(p, static_cast<long double>(2 * k)) / fact;
-    EXPECT_LE(std::fabs(std::ldexp(static_cast<long double>(detail::kCosCoefficients[k]), -63) - want), 1e-17L) << k;
+    EXPECT_LE(
+        std::fabs(std::ldexp(static_cast<long double>(detail::kCosCoefficients[k]), -63) - want),
+        1e-17L)
+        << k;
   }
 }
 

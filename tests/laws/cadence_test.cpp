@@ -15,7 +15,8 @@ class CadenceAssistTest : public ::testing::Test {
 // GIVEN cadence above 1 rad/s and no pedal torque WHEN at each level THEN fraction × 45 N·m
 TEST_F(CadenceAssistTest, LevelTorqueAboveThreshold) {
   for (std::uint8_t level = 1; level <= 5; ++level) {
-    EXPECT_NEAR(law_.step(input(0.0, 1.0, 4.0, 5.0, level)).motor_torque_nm, params_.cadence_torque_fraction[level] * 45.0, 1e-12);
+    EXPECT_NEAR(law_.step(input(0.0, 1.0, 4.0, 5.0, level)).motor_torque_nm,
+                params_.cadence_torque_fraction[level] * 45.0, 1e-12);
   }
 }
 
@@ -28,7 +29,9 @@ TEST_F(CadenceAssistTest, ZeroBelowThreshold) {
 
 // GIVEN the fixed twin WHEN run on the same ride THEN it agrees within 1e-5 N·m (fraction rounding × 45)
 TEST_F(CadenceAssistTest, FixedTwinSpotCheck) {
-  EXPECT_LE((max_twin_difference<Pair<flt::CadenceAssist, fixed::CadenceAssist>>(round_trip(params_), params_, make_mixed_ride())), 1e-5);
+  EXPECT_LE((max_twin_difference<Pair<flt::CadenceAssist, fixed::CadenceAssist>>(
+                round_trip(params_), params_, make_mixed_ride())),
+            1e-5);
 }
 
 }  // namespace

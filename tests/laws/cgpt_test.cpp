@@ -49,7 +49,9 @@ TEST_F(CgptTest, ClampedToRated) {
 
 // GIVEN the fixed twin WHEN run on the same ride THEN it agrees within 1e-5 N·m
 TEST_F(CgptTest, FixedTwinSpotCheck) {
-  EXPECT_LE((max_twin_difference<Pair<flt::Cgpt, fixed::Cgpt>>(round_trip(params_), params_, make_mixed_ride())), 1e-5);
+  EXPECT_LE((max_twin_difference<Pair<flt::Cgpt, fixed::Cgpt>>(round_trip(params_), params_,
+                                                               make_mixed_ride())),
+            1e-5);
 }
 
 }  // namespace

@@ -14,7 +14,8 @@ class CtTest : public ::testing::Test {
 
 // GIVEN pedalling forward above the threshold WHEN the pedal torque varies THEN the output is 45 N·m
 TEST_F(CtTest, ConstantWhilePedalling) {
-  for (double t : {0.0, 10.0, 47.0}) EXPECT_EQ(law_.step(input(t, 1.0, 3.14)).motor_torque_nm, 45.0);
+  for (double t : {0.0, 10.0, 47.0})
+    EXPECT_EQ(law_.step(input(t, 1.0, 3.14)).motor_torque_nm, 45.0);
 }
 
 // GIVEN cadence at or below 1 rad/s, or backwards WHEN stepped THEN no assist
@@ -33,7 +34,9 @@ TEST_F(CtTest, ClampedToRated) {
 
 // GIVEN the fixed twin WHEN run on the same ride THEN it agrees exactly (45 is exact in Q8_23)
 TEST_F(CtTest, FixedTwinSpotCheck) {
-  EXPECT_EQ((max_twin_difference<Pair<flt::Ct, fixed::Ct>>(round_trip(params_), params_, make_mixed_ride())), 0.0);
+  EXPECT_EQ((max_twin_difference<Pair<flt::Ct, fixed::Ct>>(round_trip(params_), params_,
+                                                           make_mixed_ride())),
+            0.0);
 }
 
 }  // namespace

@@ -54,7 +54,8 @@ TEST_F(DpptTest, DelayIsByCrankAngleNotTime) {
     const double a = 6.0e-3 * k;
     fast_out = law_.step(input(torque(a), std::fmod(a, kTwoPi), 6.0, 5.0, 3, 1e-3)).motor_torque_nm;
     if (k % 5 == 0) {
-      slow_out = slow.step(input(torque(a), std::fmod(a, kTwoPi), 6.0, 5.0, 3, 5e-3)).motor_torque_nm;
+      slow_out =
+          slow.step(input(torque(a), std::fmod(a, kTwoPi), 6.0, 5.0, 3, 5e-3)).motor_torque_nm;
       // The bin a quarter turn back holds its last sample: at most one bin of angle apart.
       EXPECT_NEAR(fast_out, slow_out, 45.0 / 15.0 * 47.0 * kBinRad * 1.01 / 3.0 + 1e-9) << k;
     }
@@ -65,7 +66,8 @@ TEST_F(DpptTest, DelayIsByCrankAngleNotTime) {
 // GIVEN pedalling WHEN the crank turns backwards THEN no assist, and a new quarter turn is needed after
 TEST_F(DpptTest, BackwardPedallingRestartsTheHistory) {
   double angle = 0.0;
-  for (int k = 0; k < 2000; ++k, angle += 6e-3) law_.step(input(30.0, std::fmod(angle, kTwoPi), 6.0));
+  for (int k = 0; k < 2000; ++k, angle += 6e-3)
+    law_.step(input(30.0, std::fmod(angle, kTwoPi), 6.0));
   for (int k = 0; k < 200; ++k, angle -= 3e-3) {
     EXPECT_EQ(law_.step(input(30.0, std::fmod(angle, kTwoPi), -3.0)).motor_torque_nm, 0.0);
   }
@@ -73,14 +75,16 @@ TEST_F(DpptTest, BackwardPedallingRestartsTheHistory) {
   for (int k = 0; k < 200; ++k, angle += 6e-3) {  // 1.2 rad < a quarter turn
     EXPECT_EQ(law_.step(input(30.0, std::fmod(angle, kTwoPi), 6.0)).motor_torque_nm, 0.0);
   }
-  for (int k = 0; k < 200; ++k, angle += 6e-3) law_.step(input(30.0, std::fmod(angle, kTwoPi), 6.0));
+  for (int k = 0; k < 200; ++k, angle += 6e-3)
+    law_.step(input(30.0, std::fmod(angle, kTwoPi), 6.0));
   EXPECT_GT(law_.step(input(30.0, std::fmod(angle, kTwoPi), 6.0)).motor_torque_nm, 0.0);
 }
 
 // GIVEN pedalling WHEN the crank stands still shorter / longer than 0.5 s THEN assist continues / a new start is needed
 TEST_F(DpptTest, StandstillTimeoutRestarts) {
   double angle = 0.0;
-  for (int k = 0; k < 2000; ++k, angle += 6e-3) law_.step(input(30.0, std::fmod(angle, kTwoPi), 6.0));
+  for (int k = 0; k < 2000; ++k, angle += 6e-3)
+    law_.step(input(30.0, std::fmod(angle, kTwoPi), 6.0));
   const double a = std::fmod(angle, kTwoPi);
   for (int k = 0; k < 400; ++k) law_.step(input(30.0, a, 0.0));
   EXPECT_GT(law_.step(input(30.0, a, 0.0)).motor_torque_nm, 0.0);  // 0.4 s: a pause
@@ -91,7 +95,8 @@ TEST_F(DpptTest, StandstillTimeoutRestarts) {
 // GIVEN pedalling WHEN the angle jumps by 120° in one tick THEN the history restarts (no assist)
 TEST_F(DpptTest, AngleJumpRestarts) {
   double angle = 0.0;
-  for (int k = 0; k < 2000; ++k, angle += 6e-3) law_.step(input(30.0, std::fmod(angle, kTwoPi), 6.0));
+  for (int k = 0; k < 2000; ++k, angle += 6e-3)
+    law_.step(input(30.0, std::fmod(angle, kTwoPi), 6.0));
   angle += 2.0 * kPi / 3.0;
   EXPECT_EQ(law_.step(input(30.0, std::fmod(angle, kTwoPi), 6.0)).motor_torque_nm, 0.0);
   EXPECT_EQ(law_.delay_line().travelled_bins(), 0U);
@@ -104,13 +109,16 @@ TEST_F(DpptTest, ResetWhilePedallingKeepsAssist) {
   seed.last_input = input(30.0, 1.0, 6.0);
   law_.reset(seed);
   double out = 0.0;
-  for (int k = 0; k < 300; ++k) out = law_.step(input(30.0, 1.0 + 6e-3 * (k + 1), 6.0)).motor_torque_nm;
+  for (int k = 0; k < 300; ++k)
+    out = law_.step(input(30.0, 1.0 + 6e-3 * (k + 1), 6.0)).motor_torque_nm;
   EXPECT_NEAR(out, 45.0 * 30.0 / 30.0, 1e-9);  // the delay line was filled with the seed torque
 }
 
 // GIVEN the fixed twin WHEN run on the same ride (same bins) THEN it agrees within 1e-5 N·m
 TEST_F(DpptTest, FixedTwinSpotCheck) {
-  EXPECT_LE((max_twin_difference<Pair<flt::Dppt, fixed::Dppt>>(round_trip(params_), params_, make_mixed_ride())), 1e-5);
+  EXPECT_LE((max_twin_difference<Pair<flt::Dppt, fixed::Dppt>>(round_trip(params_), params_,
+                                                               make_mixed_ride())),
+            1e-5);
 }
 
 }  // namespace

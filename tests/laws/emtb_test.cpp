@@ -40,7 +40,9 @@ TEST_F(EmtbAssistTest, GainBounded) {
 
 // GIVEN the fixed twin WHEN run on the same ride THEN it agrees within 1e-5 N·m
 TEST_F(EmtbAssistTest, FixedTwinSpotCheck) {
-  EXPECT_LE((max_twin_difference<Pair<flt::EmtbAssist, fixed::EmtbAssist>>(round_trip(params_), params_, make_mixed_ride())), 1e-5);
+  EXPECT_LE((max_twin_difference<Pair<flt::EmtbAssist, fixed::EmtbAssist>>(
+                round_trip(params_), params_, make_mixed_ride())),
+            1e-5);
 }
 
 }  // namespace

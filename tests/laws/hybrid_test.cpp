@@ -35,7 +35,9 @@ TEST_F(HybridAssistTest, LargerOfPowerAndTorque) {
 // GIVEN the fixed twin on the read-back params WHEN run on the same ride THEN within 5e-5 N·m
 TEST_F(HybridAssistTest, FixedTwinSpotCheck) {
   const auto rt = fixed::host::to_double(fixed::host::to_fixed(params_));
-  EXPECT_LE((max_twin_difference<Pair<flt::HybridAssist, fixed::HybridAssist>>(rt, params_, make_mixed_ride())), 5e-5);
+  EXPECT_LE((max_twin_difference<Pair<flt::HybridAssist, fixed::HybridAssist>>(rt, params_,
+                                                                               make_mixed_ride())),
+            5e-5);
 }
 
 }  // namespace

@@ -22,8 +22,8 @@ inline constexpr double kPi = 3.14159265358979323846;
 inline constexpr double kTwoPi = 2.0 * kPi;
 inline constexpr double kBinRad = kTwoPi / 128.0;
 
-inline FInput input(double torque_nm, double angle_rad, double cadence_rad_s, double speed_mps = 5.0,
-                    std::uint8_t level = 3, double dt_s = 1e-3) {
+inline FInput input(double torque_nm, double angle_rad, double cadence_rad_s,
+                    double speed_mps = 5.0, std::uint8_t level = 3, double dt_s = 1e-3) {
   FInput in{};
   in.pedal_torque_nm = torque_nm;
   in.crank_angle = angle_rad;
@@ -50,8 +50,10 @@ inline std::vector<FInput> make_scenario(const Scenario& s) {
   std::vector<FInput> out;
   out.reserve(s.steps);
   for (std::size_t k = 0; k < s.steps; ++k) {
-    const double angle = std::fmod(s.start_angle_rad + s.cadence_rad_s * s.dt_s * static_cast<double>(k), kTwoPi);
-    out.push_back(input(s.peak_nm * std::abs(std::sin(angle)), angle, s.cadence_rad_s, s.speed_mps, s.level, s.dt_s));
+    const double angle =
+        std::fmod(s.start_angle_rad + s.cadence_rad_s * s.dt_s * static_cast<double>(k), kTwoPi);
+    out.push_back(input(s.peak_nm * std::abs(std::sin(angle)), angle, s.cadence_rad_s, s.speed_mps,
+                        s.level, s.dt_s));
   }
   return out;
 }
@@ -63,7 +65,8 @@ inline std::vector<FInput> make_mixed_ride() {
   Scenario s;
   for (auto& in : make_scenario(s)) out.push_back(in);
   double angle = out.back().crank_angle;
-  for (int k = 0; k < 700; ++k) out.push_back(input(5.0, angle, 0.0, 3.0, 3));  // stop, foot on pedal
+  for (int k = 0; k < 700; ++k)
+    out.push_back(input(5.0, angle, 0.0, 3.0, 3));  // stop, foot on pedal
   for (int k = 0; k < 300; ++k) {
     angle -= 3.0e-3;
     out.push_back(input(2.0, angle, -3.0, 2.0, 3));  // backwards

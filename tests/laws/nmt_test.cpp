@@ -29,7 +29,9 @@ TEST_F(NmtTest, HandOverRampsDown) {
 
 // GIVEN the fixed twin WHEN run on the same ride THEN it is exactly zero too
 TEST_F(NmtTest, FixedTwinSpotCheck) {
-  EXPECT_EQ((max_twin_difference<Pair<flt::Nmt, fixed::Nmt>>(round_trip(params_), params_, make_mixed_ride())), 0.0);
+  EXPECT_EQ((max_twin_difference<Pair<flt::Nmt, fixed::Nmt>>(round_trip(params_), params_,
+                                                             make_mixed_ride())),
+            0.0);
 }
 
 }  // namespace

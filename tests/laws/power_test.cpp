@@ -43,7 +43,9 @@ TEST_F(PowerAssistTest, NoPowerNoAssist) {
 // GIVEN the fixed twin on the read-back params WHEN run on the same ride THEN within 5e-5 N·m (Q16_15 power)
 TEST_F(PowerAssistTest, FixedTwinSpotCheck) {
   const auto rt = fixed::host::to_double(fixed::host::to_fixed(params_));
-  EXPECT_LE((max_twin_difference<Pair<flt::PowerAssist, fixed::PowerAssist>>(rt, params_, make_mixed_ride())), 5e-5);
+  EXPECT_LE((max_twin_difference<Pair<flt::PowerAssist, fixed::PowerAssist>>(rt, params_,
+                                                                             make_mixed_ride())),
+            5e-5);
 }
 
 }  // namespace

@@ -37,7 +37,9 @@ TEST_F(ProportionalTest, ConfigurableRatio) {
 
 // GIVEN the fixed twin WHEN run on the same ride THEN it agrees within 1e-6 N·m
 TEST_F(ProportionalTest, FixedTwinSpotCheck) {
-  EXPECT_LE((max_twin_difference<Pair<flt::Proportional, fixed::Proportional>>(round_trip(params_), params_, make_mixed_ride())), 1e-6);
+  EXPECT_LE((max_twin_difference<Pair<flt::Proportional, fixed::Proportional>>(
+                round_trip(params_), params_, make_mixed_ride())),
+            1e-6);
 }
 
 }  // namespace

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <string>
 #include <limits>
+#include <string>
 #include <string_view>
 
 #include "law_test_util.hpp"
@@ -20,7 +20,8 @@ constexpr bool names_match() {
   }
   return true;
 }
-static_assert(names_match(), "flt::AllLaws and fixed::AllLaws must list the same laws in the same order");
+static_assert(names_match(),
+              "flt::AllLaws and fixed::AllLaws must list the same laws in the same order");
 static_assert(flt::AllLaws::size == 12);
 
 class RegistryTest : public ::testing::Test {
@@ -30,8 +31,9 @@ class RegistryTest : public ::testing::Test {
 
 // GIVEN both lists WHEN read in order THEN the names are the documented twelve, unique
 TEST_F(RegistryTest, NamesAreTheDocumentedOnes) {
-  constexpr std::string_view expected[] = {"nmt", "ct", "sppt", "dppt", "cgpt", "proportional",
-                                           "power", "torque", "cadence", "emtb", "hybrid", "walk"};
+  constexpr std::string_view expected[] = {"nmt",     "ct",           "sppt",   "dppt",
+                                           "cgpt",    "proportional", "power",  "torque",
+                                           "cadence", "emtb",         "hybrid", "walk"};
   std::size_t i = 0;
   fixed::host::for_each_law_pair([&](auto pair) {
     using P = decltype(pair);
@@ -84,7 +86,8 @@ TEST_F(RegistryTest, GarbageInputGivesBoundedOutputInFloat) {
     seed.last_input = input(nan, inf, nan, -inf, 9, nan);
     law.reset(seed);
     const double out = law.step(input(inf, nan, inf, nan, 3, inf)).motor_torque_nm;
-    EXPECT_TRUE(std::isfinite(out) && out >= 0.0 && out <= params_.rated_torque_nm) << decltype(pair)::name;
+    EXPECT_TRUE(std::isfinite(out) && out >= 0.0 && out <= params_.rated_torque_nm)
+        << decltype(pair)::name;
   });
 }
 
@@ -125,9 +128,11 @@ TEST_F(RegistryTest, ResetIsBumpless) {
     typename P::float_law reference{params_};  // reset leaves the fresh-state reference
     const double first = seeded.step(ride[1500]).motor_torque_nm;
     const double own = fresh.step(ride[1500]).motor_torque_nm;
-    const double max_jump = params_.handover_rate_per_s * ride[1500].dt_s * std::abs(own - 20.0) + 1e-9;
+    const double max_jump =
+        params_.handover_rate_per_s * ride[1500].dt_s * std::abs(own - 20.0) + 1e-9;
     // Continuity: the first step moves at most rate·dt of the way from the seed.
-    EXPECT_LE(std::abs(first - 20.0), std::max(max_jump, 45.0 * params_.handover_rate_per_s * 1e-3)) << P::name;
+    EXPECT_LE(std::abs(first - 20.0), std::max(max_jump, 45.0 * params_.handover_rate_per_s * 1e-3))
+        << P::name;
     double last = first;
     for (std::size_t k = 1501; k < 1500 + 250; ++k) {
       const double o = seeded.step(ride[k]).motor_torque_nm;

@@ -5,8 +5,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <numbers>
 #include <random>
@@ -110,7 +110,9 @@ struct FixedCore {
     return {out.motor_torque_nm.to_double(), out.faults, out.latched, out.state};
   }
   static void seed(Limiter& limiter, double torque_nm) { limiter.seed(to_q<N::Torque>(torque_nm)); }
-  static double distance_m(const Limiter& limiter) { return limiter.distance_since_stop_m().to_double(); }
+  static double distance_m(const Limiter& limiter) {
+    return limiter.distance_since_stop_m().to_double();
+  }
 };
 
 // Tolerance of one fixed-point output against the float one on the same inputs: a few Q8_23
@@ -314,7 +316,7 @@ TYPED_TEST(SafetyLimiterTest, FadeProfileValuesForEachProfile) {
                   {SpeedProfile::kUsClass1_20mph, 20.0 * kMph},
                   {SpeedProfile::kUsClass3_28mph, 28.0 * kMph}};
   const FadePoint points[] = {{1.5, 1.0}, {1.0, 1.0}, {0.75, 0.75}, {0.5, 0.5},
-                              {0.1, 0.1}, {0.0, 0.0}, {-0.5, 0.0}, {-4.0, 0.0}};
+                              {0.1, 0.1}, {0.0, 0.0}, {-0.5, 0.0},  {-4.0, 0.0}};
   for (const auto& prof : profiles) {
     FloatParams p = this->no_power_limit();
     p.speed_profile = prof.profile;
@@ -348,7 +350,9 @@ TYPED_TEST(SafetyLimiterTest, FadeIsMonotonicAcrossTheBand) {
     s.wheel_speed_mps = (20.0 + 7.0 * i / 7000.0) * kKmh;
     const Result r = this->step(limiter, s);
     EXPECT_LE(r.torque_nm, previous + 1e-9);
-    if (s.wheel_speed_mps >= 25.0 * kKmh + 1e-6) { EXPECT_EQ(r.torque_nm, 0.0); }
+    if (s.wheel_speed_mps >= 25.0 * kKmh + 1e-6) {
+      EXPECT_EQ(r.torque_nm, 0.0);
+    }
     previous = r.torque_nm;
   }
 }
@@ -512,7 +516,9 @@ TYPED_TEST(SafetyLimiterTest, PowerCapHoldsAcrossSpeeds) {
     const double expected = std::min({50.0, 250.0 * 0.35 / v, fade});
     // The fixed core's wheel radius is a Q16_15 (0.35 → rel. error 1.7e-5).
     EXPECT_NEAR(r.torque_nm, expected, TypeParam::kIsFixed ? kFixedTolPowerNm : 1e-9) << "v " << v;
-    if (250.0 * 0.35 / v < 50.0) { EXPECT_TRUE(r.has(SafetyFault::kPowerLimited)); }
+    if (250.0 * 0.35 / v < 50.0) {
+      EXPECT_TRUE(r.has(SafetyFault::kPowerLimited));
+    }
   }
 }
 
@@ -540,10 +546,13 @@ struct BadField {
 };
 
 const BadField kBadFields[] = {
-    {"pedal_torque", [](Sample& s, double x) { s.pedal_torque_nm = x; }, SafetyFault::kBadPedalTorque, false},
-    {"crank_angle", [](Sample& s, double x) { s.crank_angle_rad = x; }, SafetyFault::kBadCrankAngle, true},
+    {"pedal_torque", [](Sample& s, double x) { s.pedal_torque_nm = x; },
+     SafetyFault::kBadPedalTorque, false},
+    {"crank_angle", [](Sample& s, double x) { s.crank_angle_rad = x; }, SafetyFault::kBadCrankAngle,
+     true},
     {"cadence", [](Sample& s, double x) { s.cadence_rad_s = x; }, SafetyFault::kBadCadence, false},
-    {"wheel_speed", [](Sample& s, double x) { s.wheel_speed_mps = x; }, SafetyFault::kBadWheelSpeed, false},
+    {"wheel_speed", [](Sample& s, double x) { s.wheel_speed_mps = x; }, SafetyFault::kBadWheelSpeed,
+     false},
     {"dt", [](Sample& s, double x) { s.dt_s = x; }, SafetyFault::kBadDt, false},
     {"est_torque",
      [](Sample& s, double x) {
@@ -675,12 +684,18 @@ TYPED_TEST(SafetyLimiterTest, RandomGarbageNeverEscapesTheEnvelope) {
   std::uniform_int_distribution<int> pick(0, 19);
   const auto value = [&](double typical) {
     switch (pick(rng)) {
-      case 0: return kNaN;
-      case 1: return kInf;
-      case 2: return -kInf;
-      case 3: return uni(rng) * 1e6;
-      case 4: return 0.0;
-      default: return typical * (0.5 + 0.5 * uni(rng)) + typical * 0.2 * uni(rng);
+      case 0:
+        return kNaN;
+      case 1:
+        return kInf;
+      case 2:
+        return -kInf;
+      case 3:
+        return uni(rng) * 1e6;
+      case 4:
+        return 0.0;
+      default:
+        return typical * (0.5 + 0.5 * uni(rng)) + typical * 0.2 * uni(rng);
     }
   };
   int nonzero = 0;
@@ -705,8 +720,12 @@ TYPED_TEST(SafetyLimiterTest, RandomGarbageNeverEscapesTheEnvelope) {
       ASSERT_FALSE(r.latched);
       ASSERT_TRUE(std::isfinite(s.wheel_speed_mps));
       ASSERT_LT(s.wheel_speed_mps, 25.0 * kKmh);
-      if (s.walk) { ASSERT_LT(s.wheel_speed_mps, 6.0 * kKmh); }
-      if (s.wheel_speed_mps > 0.0) { ASSERT_LE(r.torque_nm * s.wheel_speed_mps / 0.35, 250.0 * (1.0 + 1e-4)); }
+      if (s.walk) {
+        ASSERT_LT(s.wheel_speed_mps, 6.0 * kKmh);
+      }
+      if (s.wheel_speed_mps > 0.0) {
+        ASSERT_LE(r.torque_nm * s.wheel_speed_mps / 0.35, 250.0 * (1.0 + 1e-4));
+      }
     }
     if (r.latched && i % 7 == 0) limiter.rider_reset();
   }
@@ -838,8 +857,10 @@ TEST_F(SafetyLimiterFixedTest, FloatAndFixedAgreeWithinDerivedTolerance) {
   }
   EXPECT_LE(state_mismatch, 2);
   EXPECT_GT(power_limited, 100);
-  std::printf("[float vs fixed] max |dT| %.3g N·m (round-tripped params %.3g), %d power-limited ticks, %d state mismatches\n",
-              max_diff, max_diff_rt, power_limited, state_mismatch);
+  std::printf(
+      "[float vs fixed] max |dT| %.3g N·m (round-tripped params %.3g), %d power-limited ticks, %d "
+      "state mismatches\n",
+      max_diff, max_diff_rt, power_limited, state_mismatch);
 }
 
 }  // namespace

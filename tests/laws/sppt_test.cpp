@@ -63,7 +63,9 @@ TEST_F(SpptTest, ClampedToRated) {
 
 // GIVEN the fixed twin WHEN run on the same ride THEN it agrees within 3 LSB-derived 1e-5 N·m
 TEST_F(SpptTest, FixedTwinSpotCheck) {
-  EXPECT_LE((max_twin_difference<Pair<flt::Sppt, fixed::Sppt>>(round_trip(params_), params_, make_mixed_ride())), 1e-5);
+  EXPECT_LE((max_twin_difference<Pair<flt::Sppt, fixed::Sppt>>(round_trip(params_), params_,
+                                                               make_mixed_ride())),
+            1e-5);
 }
 
 }  // namespace

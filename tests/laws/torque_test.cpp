@@ -31,7 +31,9 @@ TEST_F(TorqueAssistTest, ClampedToRange) {
 
 // GIVEN the fixed twin WHEN run on the same ride THEN it agrees within 1e-6 N·m
 TEST_F(TorqueAssistTest, FixedTwinSpotCheck) {
-  EXPECT_LE((max_twin_difference<Pair<flt::TorqueAssist, fixed::TorqueAssist>>(round_trip(params_), params_, make_mixed_ride())), 1e-6);
+  EXPECT_LE((max_twin_difference<Pair<flt::TorqueAssist, fixed::TorqueAssist>>(
+                round_trip(params_), params_, make_mixed_ride())),
+            1e-6);
 }
 
 }  // namespace

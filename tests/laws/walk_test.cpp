@@ -32,7 +32,9 @@ TEST_F(WalkAssistTest, LevelZeroOff) {
 
 // GIVEN the fixed twin WHEN run on the same ride THEN it agrees exactly (10 is exact in Q8_23)
 TEST_F(WalkAssistTest, FixedTwinSpotCheck) {
-  EXPECT_EQ((max_twin_difference<Pair<flt::WalkAssist, fixed::WalkAssist>>(round_trip(params_), params_, make_mixed_ride())), 0.0);
+  EXPECT_EQ((max_twin_difference<Pair<flt::WalkAssist, fixed::WalkAssist>>(
+                round_trip(params_), params_, make_mixed_ride())),
+            0.0);
 }
 
 }  // namespace

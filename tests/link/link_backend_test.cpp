@@ -61,16 +61,18 @@ TEST_F(LinkBackendTest, OneSecondAt1kHzWithTheSimulatedPeerHasNoErrors) {
     const PeerSnapshot p = peer.snapshot();
     const double mean_us = std::accumulate(r.exchange_ns.begin(), r.exchange_ns.end(), 0.0) /
                            static_cast<double>(r.exchange_ns.size()) * 1e-3;
-    std::printf("[ timing ] attempt %d: socketpair exchange per tick: mean %.1f us, median %.1f us, "
-                "p99 %.1f us, max %.1f us; %llu timeouts, %llu errors in all; loop woke up to %.0f us late; peer %.2f interrupts/frame, max %u "
-                "between frames\n",
-                attempt, mean_us, test::percentile_us(r.exchange_ns, 0.5),
-                test::percentile_us(r.exchange_ns, 0.99), test::percentile_us(r.exchange_ns, 1.0),
-                static_cast<unsigned long long>(s.errors[static_cast<std::size_t>(LinkError::Timeout)]),
-                static_cast<unsigned long long>(s.error_total),
-                static_cast<double>(r.max_wake_late_ns) * 1e-3,
-                static_cast<double>(p.interrupts) / static_cast<double>(p.frames_accepted),
-                p.max_interrupts_between_frames);
+    std::printf(
+        "[ timing ] attempt %d: socketpair exchange per tick: mean %.1f us, median %.1f us, "
+        "p99 %.1f us, max %.1f us; %llu timeouts, %llu errors in all; loop woke up to %.0f us "
+        "late; peer %.2f interrupts/frame, max %u "
+        "between frames\n",
+        attempt, mean_us, test::percentile_us(r.exchange_ns, 0.5),
+        test::percentile_us(r.exchange_ns, 0.99), test::percentile_us(r.exchange_ns, 1.0),
+        static_cast<unsigned long long>(s.errors[static_cast<std::size_t>(LinkError::Timeout)]),
+        static_cast<unsigned long long>(s.error_total),
+        static_cast<double>(r.max_wake_late_ns) * 1e-3,
+        static_cast<double>(p.interrupts) / static_cast<double>(p.frames_accepted),
+        p.max_interrupts_between_frames);
     EXPECT_EQ(r.ticks, 1000);
     EXPECT_EQ(s.exchanges, 1000u);
     auto count = [&](LinkError e) { return s.errors[static_cast<std::size_t>(e)]; };
@@ -143,9 +145,9 @@ TEST_F(LinkBackendTest, MissingReplyNeverBlocksReadBeyondTheBound) {
     assistd::BackendFrame frame;
     const auto t0 = std::chrono::steady_clock::now();
     backend->read(frame);
-    max_ns = std::max<std::int64_t>(
-        max_ns, std::chrono::duration_cast<std::chrono::nanoseconds>(
-                    std::chrono::steady_clock::now() - t0).count());
+    max_ns = std::max<std::int64_t>(max_ns, std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                                std::chrono::steady_clock::now() - t0)
+                                                .count());
     EXPECT_FALSE(frame.valid);
     std::uint8_t junk[512];
     while (::recv(peer_fd, junk, sizeof junk, MSG_DONTWAIT) > 0) {

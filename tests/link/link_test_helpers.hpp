@@ -50,7 +50,8 @@ inline LoopResult run_master(assistd::Backend& backend, int ticks,
     std::this_thread::sleep_until(next);
     r.max_wake_late_ns = std::max<std::int64_t>(
         r.max_wake_late_ns, std::chrono::duration_cast<std::chrono::nanoseconds>(
-                                std::chrono::steady_clock::now() - next).count());
+                                std::chrono::steady_clock::now() - next)
+                                .count());
     next += std::chrono::milliseconds(1);
     assistd::BackendFrame frame;
     const auto t0 = std::chrono::steady_clock::now();

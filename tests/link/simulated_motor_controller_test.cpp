@@ -76,8 +76,9 @@ TEST_F(SimulatedMotorControllerTest, PausedMasterThreadGetsTorqueCutThenResumes)
   EXPECT_EQ(paused.applied_torque_nm, 0.0);
   EXPECT_EQ(paused.deadline_cuts, cuts_before + 1);
   const double latency_s = static_cast<double>(paused.last_cut_after_frame_ns) * 1e-9;
-  std::printf("[ timing ] paused master: peer cut %.3f ms after the last frame (deadline %.3f ms)\n",
-              latency_s * 1e3, kDeadlineS * 1e3);
+  std::printf(
+      "[ timing ] paused master: peer cut %.3f ms after the last frame (deadline %.3f ms)\n",
+      latency_s * 1e3, kDeadlineS * 1e3);
   EXPECT_GE(latency_s, kDeadlineS * 0.95);
   EXPECT_LT(latency_s, kDeadlineS + kSchedulingSlackS);
 
@@ -112,9 +113,8 @@ TEST_F(SimulatedMotorControllerTest, StoppedMasterProcessGetsTorqueCutThenResume
   }
   ::close(a);
   SimulatedMotorController peer(b, PeerConfig{});
-  const bool running = peer.wait_until([](const PeerSnapshot& s) {
-    return s.frames_accepted > 100 && applying(s, 8.0);
-  }, 5.0);
+  const bool running = peer.wait_until(
+      [](const PeerSnapshot& s) { return s.frames_accepted > 100 && applying(s, 8.0); }, 5.0);
   StopProbeResult probe;
   if (running) probe = probe_master_stop(peer, child, 2.0);
   const bool applying_again =
@@ -124,10 +124,11 @@ TEST_F(SimulatedMotorControllerTest, StoppedMasterProcessGetsTorqueCutThenResume
   int wstatus = 0;
   ::waitpid(child, &wstatus, 0);
   ASSERT_TRUE(running) << "the child master never got going";
-  std::printf("[ timing ] SIGSTOP: peer cut %.3f ms after SIGSTOP, %.3f ms after the last frame "
-              "(deadline %.3f ms); resumed %.3f ms after SIGCONT\n",
-              probe.cut_after_stop_s * 1e3, probe.cut_after_last_frame_s * 1e3, kDeadlineS * 1e3,
-              probe.resume_after_cont_s * 1e3);
+  std::printf(
+      "[ timing ] SIGSTOP: peer cut %.3f ms after SIGSTOP, %.3f ms after the last frame "
+      "(deadline %.3f ms); resumed %.3f ms after SIGCONT\n",
+      probe.cut_after_stop_s * 1e3, probe.cut_after_last_frame_s * 1e3, kDeadlineS * 1e3,
+      probe.resume_after_cont_s * 1e3);
   EXPECT_TRUE(probe.cut);
   EXPECT_GE(probe.cut_after_last_frame_s, kDeadlineS * 0.95);
   EXPECT_LT(probe.cut_after_last_frame_s, kDeadlineS + kSchedulingSlackS);

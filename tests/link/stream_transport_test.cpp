@@ -2,11 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdint>
 #include <thread>
 #include <vector>
-#include <algorithm>
 
 #include <unistd.h>
 
@@ -52,7 +52,8 @@ TEST_F(StreamTransportTest, ExchangesOneFrameMsbFirst) {
   StreamTransport t(master_fd_, 50'000'000);
   std::thread peer([this] { answer_one(); });
   FrameWords tx{};
-  for (std::size_t i = 0; i < kFrameWords; ++i) tx[i] = static_cast<std::uint16_t>(0x0102 * (i + 1));
+  for (std::size_t i = 0; i < kFrameWords; ++i)
+    tx[i] = static_cast<std::uint16_t>(0x0102 * (i + 1));
   FrameWords rx{};
   const bool ok = t.transfer(tx, rx);
   peer.join();
@@ -69,8 +70,9 @@ TEST_F(StreamTransportTest, MissingReplyTimesOutWithinTheBound) {
   for (int i = 0; i < 200; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     EXPECT_FALSE(t.transfer(tx, rx));
-    const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                        std::chrono::steady_clock::now() - t0).count();
+    const auto ns =
+        std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0)
+            .count();
     EXPECT_EQ(t.last_error(), LinkError::Timeout);
     took_ns.push_back(ns);
     // Drain what we sent so the peer's buffer never fills.
@@ -82,10 +84,11 @@ TEST_F(StreamTransportTest, MissingReplyTimesOutWithinTheBound) {
   const std::int64_t min_ns = took_ns.front();
   const std::int64_t median_ns = took_ns[took_ns.size() / 2];
   const std::int64_t max_ns = took_ns.back();
-  std::printf("[ timing ] missing reply: transfer returned after min %.0f / median %.0f / max %.0f "
-              "us (bound %.0f us)\n",
-              static_cast<double>(min_ns) * 1e-3, static_cast<double>(median_ns) * 1e-3,
-              static_cast<double>(max_ns) * 1e-3, static_cast<double>(kTimeoutNs) * 1e-3);
+  std::printf(
+      "[ timing ] missing reply: transfer returned after min %.0f / median %.0f / max %.0f "
+      "us (bound %.0f us)\n",
+      static_cast<double>(min_ns) * 1e-3, static_cast<double>(median_ns) * 1e-3,
+      static_cast<double>(max_ns) * 1e-3, static_cast<double>(kTimeoutNs) * 1e-3);
   EXPECT_GE(min_ns, kTimeoutNs);
   // The typical wait is the bound; the worst adds the scheduling delay of a shared 2-core
   // machine (observed up to ≈8 ms), far from a blocked loop.

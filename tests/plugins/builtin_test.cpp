@@ -64,9 +64,10 @@ TEST_F(BuiltinPluginTest, ParametersHaveUnitsDefaultsFromTheCoreAndSaneRanges) {
     EXPECT_FALSE(p.description.empty()) << p.name;
   }
   const auto d = flt::default_assist_params();
-  EXPECT_EQ(names, (std::set<std::string>{"rated_torque_nm", "handover_rate_per_s", "backpedal_cadence_rad_s",
-                                          "drivetrain_ratio", "torque_factor_level1", "torque_factor_level2",
-                                          "torque_factor_level3", "torque_factor_level4", "torque_factor_level5"}));
+  EXPECT_EQ(names, (std::set<std::string>{
+                       "rated_torque_nm", "handover_rate_per_s", "backpedal_cadence_rad_s",
+                       "drivetrain_ratio", "torque_factor_level1", "torque_factor_level2",
+                       "torque_factor_level3", "torque_factor_level4", "torque_factor_level5"}));
   for (const ParamInfo& p : info->params) {
     if (p.name == "drivetrain_ratio") {
       EXPECT_EQ(p.default_value, d.drivetrain_ratio);
@@ -147,11 +148,13 @@ TEST_F(BuiltinPluginTest, UnknownOrOutOfRangeParameterIsRefusedByName) {
   // GIVEN bad parameter values WHEN creating THEN the error names the parameter and its range
   auto unknown = host_.create("ct", Numeric::kFloat, {{"no_such_param", 1.0}});
   ASSERT_TRUE(std::holds_alternative<HostError>(unknown));
-  EXPECT_NE(std::get<HostError>(unknown).message.find("has no parameter 'no_such_param'"), std::string::npos);
+  EXPECT_NE(std::get<HostError>(unknown).message.find("has no parameter 'no_such_param'"),
+            std::string::npos);
   auto too_big = host_.create("ct", Numeric::kFixed, {{"ct_torque_nm", 300.0}});
   ASSERT_TRUE(std::holds_alternative<HostError>(too_big));
-  EXPECT_NE(std::get<HostError>(too_big).message.find("parameter 'ct_torque_nm' = 300 outside [0, 200]"),
-            std::string::npos)
+  EXPECT_NE(
+      std::get<HostError>(too_big).message.find("parameter 'ct_torque_nm' = 300 outside [0, 200]"),
+      std::string::npos)
       << std::get<HostError>(too_big).message;
   auto nan = host_.create("ct", Numeric::kFloat, {{"ct_torque_nm", std::nan("")}});
   EXPECT_TRUE(std::holds_alternative<HostError>(nan));

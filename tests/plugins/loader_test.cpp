@@ -29,7 +29,8 @@ class PluginLoaderTest : public ::testing::Test {
     return std::holds_alternative<HostError>(r) ? std::get<HostError>(r).message : std::string();
   }
   static void expect_contains(const std::string& message, const std::string& part) {
-    EXPECT_NE(message.find(part), std::string::npos) << "message: " << message << "\nexpected: " << part;
+    EXPECT_NE(message.find(part), std::string::npos)
+        << "message: " << message << "\nexpected: " << part;
   }
   PluginHost host_{kBadPluginDir};
 };
@@ -54,7 +55,8 @@ TEST_F(PluginLoaderTest, OtherAbiMajorIsRefused) {
 TEST_F(PluginLoaderTest, OversizedAndUndersizedDescriptorsAreRefused) {
   // GIVEN struct_size 8192 and 40 WHEN loaded THEN both refused with the accepted range
   const std::string min = std::to_string(sizeof(ebike_plugin_descriptor));
-  expect_contains(refusal("oversized"), "struct_size 8192 bytes, expected at least " + min + " (ABI 1.0) and at most 4096");
+  expect_contains(refusal("oversized"), "struct_size 8192 bytes, expected at least " + min +
+                                            " (ABI 1.0) and at most 4096");
   expect_contains(refusal("undersized"), "struct_size 40 bytes, expected at least " + min);
 }
 
@@ -106,7 +108,8 @@ TEST_F(PluginLoaderTest, LoadAllReportsEveryRefusalAndKeepsTheGoodOnes) {
   EXPECT_GE(errors.size(), 11u);
   EXPECT_NE(host_.find("ratio_half"), nullptr);
   EXPECT_NE(host_.find("throwing"), nullptr);
-  for (const auto& e : errors) EXPECT_EQ(e.message.rfind(kBadPluginDir.string(), 0), 0u) << e.message;
+  for (const auto& e : errors)
+    EXPECT_EQ(e.message.rfind(kBadPluginDir.string(), 0), 0u) << e.message;
 }
 
 class PluginPathPolicyTest : public ::testing::Test {
@@ -131,7 +134,8 @@ TEST_F(PluginPathPolicyTest, GroupWritableDirectoryIsRefused) {
   PluginHost host(dir_.path());
   auto r = host.load(good_.filename());
   ASSERT_TRUE(std::holds_alternative<HostError>(r));
-  EXPECT_NE(std::get<HostError>(r).message.find("is writable by group or others (mode 0775"), std::string::npos)
+  EXPECT_NE(std::get<HostError>(r).message.find("is writable by group or others (mode 0775"),
+            std::string::npos)
       << std::get<HostError>(r).message;
 }
 
@@ -163,7 +167,8 @@ TEST_F(PluginPathPolicyTest, SymlinkEscapingTheDirectoryIsRefused) {
       << std::get<HostError>(r).message;
   auto dotdot = host.load(fs::path("..") / outside.filename());
   ASSERT_TRUE(std::holds_alternative<HostError>(dotdot));
-  EXPECT_NE(std::get<HostError>(dotdot).message.find("outside the plugin directory"), std::string::npos);
+  EXPECT_NE(std::get<HostError>(dotdot).message.find("outside the plugin directory"),
+            std::string::npos);
 }
 
 TEST_F(PluginPathPolicyTest, MissingFileIsRefused) {
@@ -182,7 +187,8 @@ TEST_F(PluginPathPolicyTest, FileNotOwnedByRootIsRefusedWhenRunningAsRoot) {
   PluginHost host(dir_.path());
   auto r = host.load(copy);
   ASSERT_TRUE(std::holds_alternative<HostError>(r));
-  EXPECT_NE(std::get<HostError>(r).message.find("is owned by uid 12345, expected root (uid 0)"), std::string::npos)
+  EXPECT_NE(std::get<HostError>(r).message.find("is owned by uid 12345, expected root (uid 0)"),
+            std::string::npos)
       << std::get<HostError>(r).message;
 }
 

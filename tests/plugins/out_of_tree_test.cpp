@@ -31,11 +31,13 @@ TEST_F(OutOfTreeTest, ExampleBuildsAgainstTheInstalledSdkAndRuns) {
   const std::string cmake = EBIKE_CMAKE_COMMAND;
   const fs::path prefix = tmp_.path() / "prefix";
   const fs::path build = tmp_.path() / "build";
-  ASSERT_EQ(sh(cmake + " --install " EBIKE_BINARY_DIR " --component sdk --prefix " + prefix.string()), 0);
+  ASSERT_EQ(
+      sh(cmake + " --install " EBIKE_BINARY_DIR " --component sdk --prefix " + prefix.string()), 0);
   EXPECT_TRUE(fs::exists(prefix / "include/ebike/plugin/abi.h"));
-  ASSERT_EQ(sh("env -u CFLAGS -u LDFLAGS " + cmake + " -S " EBIKE_SOURCE_DIR "/plugins/example -B " + build.string() +
-               " -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=" + prefix.string()),
-            0);
+  ASSERT_EQ(
+      sh("env -u CFLAGS -u LDFLAGS " + cmake + " -S " EBIKE_SOURCE_DIR "/plugins/example -B " +
+         build.string() + " -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=" + prefix.string()),
+      0);
   ASSERT_EQ(sh(cmake + " --build " + build.string()), 0);
 
   PluginHost host(build);

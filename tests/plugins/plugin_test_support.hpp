@@ -29,7 +29,9 @@ inline const fs::path kBadPluginDir = EBIKE_BAD_PLUGIN_DIR;
 inline fs::path builtin_file(std::string_view name) {
   return kPluginDir / ("libebike_strategy_" + std::string(name) + ".so");
 }
-inline fs::path bad_file(std::string_view kind) { return kBadPluginDir / ("lib" + std::string(kind) + ".so"); }
+inline fs::path bad_file(std::string_view kind) {
+  return kBadPluginDir / ("lib" + std::string(kind) + ".so");
+}
 
 class TempDir {
  public:

@@ -82,7 +82,8 @@ std::size_t zero_from(const std::vector<RideTick>& ticks, std::size_t from, std:
 
 double max_command_in(const std::vector<RideTick>& ticks, std::size_t from, std::size_t to) {
   double m = 0.0;
-  for (std::size_t i = from; i < to && i < ticks.size(); ++i) m = std::max(m, ticks[i].output.motor_torque_nm);
+  for (std::size_t i = from; i < to && i < ticks.size(); ++i)
+    m = std::max(m, ticks[i].output.motor_torque_nm);
   return m;
 }
 
@@ -114,8 +115,8 @@ TEST_P(En15194Test, PauseCutsAssistAndResumingRestartsIt) {
   const double zero_m = ticks[zero].before.distance_m - ticks[on].before.distance_m;
   EXPECT_LE(zero_m, 0.5) << "zero from here to the end of the pause";
   EXPECT_GT(max_command_in(ticks, off, ticks.size()), 0.5) << "assist after pedalling resumes";
-  std::printf("[en15194] pause %s: command zero %.3f m (%.0f ms) after the pause began\n", tag().c_str(), zero_m,
-              1e3 * (ticks[zero].before.time_s - 1.0));
+  std::printf("[en15194] pause %s: command zero %.3f m (%.0f ms) after the pause began\n",
+              tag().c_str(), zero_m, 1e3 * (ticks[zero].before.time_s - 1.0));
 }
 
 TEST_P(En15194Test, BackpedallingGivesNoAssist) {
@@ -133,14 +134,17 @@ TEST_P(En15194Test, BackpedallingGivesNoAssist) {
   const std::size_t off = tick_at(ticks, 2.0);
   ASSERT_GT(max_command_in(ticks, on - 200, on), 0.5) << "assisting before";
   double lowest_cadence = 0.0;
-  for (std::size_t i = on; i < off; ++i) lowest_cadence = std::min(lowest_cadence, ticks[i].input.cadence_rad_s);
+  for (std::size_t i = on; i < off; ++i)
+    lowest_cadence = std::min(lowest_cadence, ticks[i].input.cadence_rad_s);
   EXPECT_LT(lowest_cadence, -2.0) << "the PAS saw the backward crank";
   const std::size_t zero = zero_from(ticks, on, off);
   ASSERT_LT(zero, off) << "zero before backpedalling ends";
   const double zero_m = ticks[zero].before.distance_m - ticks[on].before.distance_m;
   EXPECT_LE(zero_m, 0.5) << "zero from here to the end of backpedalling";
-  std::printf("[en15194] backpedal %s: command zero %.3f m (%.0f ms) after backpedalling began, cadence %.2f rad/s\n",
-              tag().c_str(), zero_m, 1e3 * (ticks[zero].before.time_s - 1.0), lowest_cadence);
+  std::printf(
+      "[en15194] backpedal %s: command zero %.3f m (%.0f ms) after backpedalling began, cadence "
+      "%.2f rad/s\n",
+      tag().c_str(), zero_m, 1e3 * (ticks[zero].before.time_s - 1.0), lowest_cadence);
 }
 
 TEST_P(En15194KindTest, FootOnPedalAtStandstillOnlyTheTorqueStartRuleAssists) {
@@ -148,8 +152,8 @@ TEST_P(En15194KindTest, FootOnPedalAtStandstillOnlyTheTorqueStartRuleAssists) {
   struct Run {
     double lowest_cmd_nm = 0.0;
     double highest_cmd_nm = 0.0;
-    double first_assist_s = -1.0;     // first tick with a non-zero command
-    double first_cadence_s = -1.0;    // first tick with a PAS cadence above 1 rad/s
+    double first_assist_s = -1.0;   // first tick with a non-zero command
+    double first_cadence_s = -1.0;  // first tick with a PAS cadence above 1 rad/s
     double speed_at_assist_mps = 0.0;
     double max_speed_mps = 0.0;
   };
@@ -170,7 +174,8 @@ TEST_P(En15194KindTest, FootOnPedalAtStandstillOnlyTheTorqueStartRuleAssists) {
       r.lowest_cmd_nm = std::min(r.lowest_cmd_nm, t.output.motor_torque_nm);
       r.highest_cmd_nm = std::max(r.highest_cmd_nm, t.output.motor_torque_nm);
       r.max_speed_mps = std::max(r.max_speed_mps, t.after.speed_mps);
-      if (r.first_cadence_s < 0.0 && t.input.cadence_rad_s > 1.0) r.first_cadence_s = t.before.time_s;
+      if (r.first_cadence_s < 0.0 && t.input.cadence_rad_s > 1.0)
+        r.first_cadence_s = t.before.time_s;
       if (r.first_assist_s < 0.0 && t.output.motor_torque_nm > 0.0) {
         r.first_assist_s = t.before.time_s;
         r.speed_at_assist_mps = t.before.speed_mps;
@@ -195,12 +200,15 @@ TEST_P(En15194KindTest, FootOnPedalAtStandstillOnlyTheTorqueStartRuleAssists) {
   const Run no_start = run(12.0, false);
   EXPECT_EQ(no_start.highest_cmd_nm, 0.0);
   EXPECT_EQ(no_start.max_speed_mps, 0.0) << "the rider alone cannot start it";
-  std::printf("[en15194] foot on pedal %s: resting 6.6 N·m: max command %.2f N·m, max speed %.3f m/s; standing "
-              "15.9 N·m with torque start: assist from %.3f s at %.3f m/s, PAS cadence from %.3f s, %.2f m/s after "
-              "1.5 s; without torque start: max command %.2f N·m, max speed %.3f m/s\n",
-              harness::to_string(kind()).data(), resting.highest_cmd_nm, resting.max_speed_mps, start.first_assist_s,
-              start.speed_at_assist_mps, start.first_cadence_s, start.max_speed_mps, no_start.highest_cmd_nm,
-              no_start.max_speed_mps);
+  std::printf(
+      "[en15194] foot on pedal %s: resting 6.6 N·m: max command %.2f N·m, max speed %.3f m/s; "
+      "standing "
+      "15.9 N·m with torque start: assist from %.3f s at %.3f m/s, PAS cadence from %.3f s, %.2f "
+      "m/s after "
+      "1.5 s; without torque start: max command %.2f N·m, max speed %.3f m/s\n",
+      harness::to_string(kind()).data(), resting.highest_cmd_nm, resting.max_speed_mps,
+      start.first_assist_s, start.speed_at_assist_mps, start.first_cadence_s, start.max_speed_mps,
+      no_start.highest_cmd_nm, no_start.max_speed_mps);
 }
 
 // ---------------------------------------------------------------- 2. cut-off distance
@@ -230,9 +238,12 @@ CutoffFigures measure_cutoff(const std::vector<RideTick>& ticks, double stop_s, 
       break;
     }
   }
-  const std::size_t zero = holds_from(ticks, i_stop, [](const RideTick& t) { return t.output.motor_torque_nm == 0.0; });
-  const std::size_t m5 = holds_from(ticks, i_stop, [&](const RideTick& t) { return t.after.motor_torque_nm < 0.05 * rated_nm; });
-  const std::size_t m1 = holds_from(ticks, i_stop, [&](const RideTick& t) { return t.after.motor_torque_nm < 0.01 * rated_nm; });
+  const std::size_t zero =
+      holds_from(ticks, i_stop, [](const RideTick& t) { return t.output.motor_torque_nm == 0.0; });
+  const std::size_t m5 = holds_from(
+      ticks, i_stop, [&](const RideTick& t) { return t.after.motor_torque_nm < 0.05 * rated_nm; });
+  const std::size_t m1 = holds_from(
+      ticks, i_stop, [&](const RideTick& t) { return t.after.motor_torque_nm < 0.01 * rated_nm; });
   EXPECT_LT(zero, ticks.size());
   EXPECT_LT(m1, ticks.size());
   auto at = [&](std::size_t i, bool after) {
@@ -255,10 +266,12 @@ void expect_cutoff_within_limits(const CutoffFigures& f) {
 }
 
 void print_cutoff(const char* what, const std::string& tag, const CutoffFigures& f) {
-  std::printf("[en15194] cutoff %s %s: %.2f km/h, command %.2f N·m; stop detected %.3f m, command zero %.3f m "
-              "(%.0f ms), motor < 5 %% %.3f m, < 1 %% %.3f m\n",
-              what, tag.c_str(), f.speed_at_stop_kmh, f.command_before_nm, f.detect_m, f.command_zero_m,
-              f.command_zero_ms, f.motor_5pc_m, f.motor_1pc_m);
+  std::printf(
+      "[en15194] cutoff %s %s: %.2f km/h, command %.2f N·m; stop detected %.3f m, command zero "
+      "%.3f m "
+      "(%.0f ms), motor < 5 %% %.3f m, < 1 %% %.3f m\n",
+      what, tag.c_str(), f.speed_at_stop_kmh, f.command_before_nm, f.detect_m, f.command_zero_m,
+      f.command_zero_ms, f.motor_5pc_m, f.motor_1pc_m);
 }
 
 constexpr double kStopS = 1.0;
@@ -328,8 +341,9 @@ TEST_P(En15194KindTest, CutoffFrom25kmhAtRatedTorqueWorstCase) {
   // The same ride with the PAS's previous stop rule (1/t decay, zero only at the 0.5 s
   // timeout): a second PasSensor with an infinite period factor, on the true crank angle,
   // replaces the frame's cadence. Shows what the sensor change bought.
-  sim::PasSensor old_rule(s.sensors.pas_pulses_per_rev, s.sensors.pas_timeout_s, s.rider.initial_crank_angle_rad,
-                          0.0, std::numeric_limits<double>::infinity(), 0.0);
+  sim::PasSensor old_rule(s.sensors.pas_pulses_per_rev, s.sensors.pas_timeout_s,
+                          s.rider.initial_crank_angle_rad, 0.0,
+                          std::numeric_limits<double>::infinity(), 0.0);
   double unwrapped = s.rider.initial_crank_angle_rad;
   double last_wrapped = s.rider.initial_crank_angle_rad;
   RideHooks old_pas;
@@ -346,9 +360,11 @@ TEST_P(En15194KindTest, CutoffFrom25kmhAtRatedTorqueWorstCase) {
     return frame;
   };
   auto c_old = chain(config, "ct");
-  const CutoffFigures old_f = measure_cutoff(ride(s, *c_old, old_pas), kStopS, s.bike.motor.max_torque_nm);
+  const CutoffFigures old_f =
+      measure_cutoff(ride(s, *c_old, old_pas), kStopS, s.bike.motor.max_torque_nm);
   EXPECT_GT(old_f.command_zero_m, f.command_zero_m + 0.2) << "the new stop rule is the faster";
-  print_cutoff("us28@25 rated, old PAS rule", std::string(harness::to_string(kind())) + "/ct", old_f);
+  print_cutoff("us28@25 rated, old PAS rule", std::string(harness::to_string(kind())) + "/ct",
+               old_f);
 }
 
 // ---------------------------------------------------------------- 3. speed fade
@@ -388,7 +404,9 @@ TEST_P(En15194KindTest, FadeFollowsTheEnvelopeThroughEachProfilesBand) {
     auto c = chain(config, "ct");
     const auto ticks = ride(s, *c);
     const double ceiling = config.limiter_params.max_torque_nm;
-    auto envelope = [&](double v) { return ceiling * std::clamp((p.limit_mps - v) / band, 0.0, 1.0); };
+    auto envelope = [&](double v) {
+      return ceiling * std::clamp((p.limit_mps - v) / band, 0.0, 1.0);
+    };
     double worst_speed_error = 0.0;
     double worst_over_nm = -1e9;   // command above the envelope at (v − δ) (negative: below)
     double worst_under_nm = -1e9;  // command below the envelope at (v + δ), inside the band
@@ -400,7 +418,8 @@ TEST_P(En15194KindTest, FadeFollowsTheEnvelopeThroughEachProfilesBand) {
     for (const RideTick& t : ticks) {
       const double v = t.before.speed_mps;
       const double cmd = t.output.motor_torque_nm;
-      if (t.before.time_s > 0.1) worst_speed_error = std::max(worst_speed_error, std::abs(t.input.wheel_speed_mps - v));
+      if (t.before.time_s > 0.1)
+        worst_speed_error = std::max(worst_speed_error, std::abs(t.input.wheel_speed_mps - v));
       worst_over_nm = std::max(worst_over_nm, cmd - envelope(v - kSpeedMarginMps));
       if (v > p.limit_mps - band + kSpeedMarginMps && v < p.limit_mps) {
         ++in_band;
@@ -420,10 +439,11 @@ TEST_P(En15194KindTest, FadeFollowsTheEnvelopeThroughEachProfilesBand) {
     EXPECT_LE(worst_under_nm, kSlewTolNm);
     EXPECT_TRUE(monotonic) << "the command falls monotonically as the speed rises through the band";
     EXPECT_EQ(max_cmd_at_limit, 0.0);
-    std::printf("[en15194] fade %s %s: %d ticks in band, %d above limit; speed error %.4f m/s; command vs "
-                "envelope: over %.2e, under %.2e N·m; max above limit %.3g N·m\n",
-                p.name, harness::to_string(kind()).data(), in_band, above, worst_speed_error, worst_over_nm,
-                worst_under_nm, max_cmd_at_limit);
+    std::printf(
+        "[en15194] fade %s %s: %d ticks in band, %d above limit; speed error %.4f m/s; command vs "
+        "envelope: over %.2e, under %.2e N·m; max above limit %.3g N·m\n",
+        p.name, harness::to_string(kind()).data(), in_band, above, worst_speed_error, worst_over_nm,
+        worst_under_nm, max_cmd_at_limit);
   }
 }
 
@@ -433,7 +453,8 @@ bool is_safety_cut_or_envelope(const harness::ChainOutput& o) {
   // Documented exceptions to the rise/fall rates (docs/safety.md): brake and faults are an
   // immediate zero, a cut-off has its own fast ramp, the envelopes clamp at once.
   return o.state != LimiterState::kAssist ||
-         is(o.faults, SafetyFault::kSpeedFade | SafetyFault::kOverSpeed | SafetyFault::kPowerLimited);
+         is(o.faults,
+            SafetyFault::kSpeedFade | SafetyFault::kOverSpeed | SafetyFault::kPowerLimited);
 }
 
 TEST_P(En15194Test, LevelAndPedalTorqueStepsAreSlewLimited) {
@@ -475,8 +496,10 @@ TEST_P(En15194Test, LevelAndPedalTorqueStepsAreSlewLimited) {
   if (law() == "cadence" || law() == "torque" || law() == "power" || law() == "sppt") {
     EXPECT_GT(max_fall, 0.99 * kFallRateNmS) << "a level 5 → 1 step hits the fall limit";
   }
-  std::printf("[en15194] slew %s: max rise %.2f N·m/s, max voluntary fall %.2f N·m/s, max cut/envelope fall %.0f N·m/s\n",
-              tag().c_str(), max_rise, max_fall, max_cut_fall);
+  std::printf(
+      "[en15194] slew %s: max rise %.2f N·m/s, max voluntary fall %.2f N·m/s, max cut/envelope "
+      "fall %.0f N·m/s\n",
+      tag().c_str(), max_rise, max_fall, max_cut_fall);
 }
 
 // ---------------------------------------------------------------- 5. walk assist
@@ -539,8 +562,10 @@ TEST_P(En15194Test, BrakeCutsAssistOnTheFirstTick) {
   EXPECT_EQ(ticks[first].output.state, LimiterState::kBraking);
   EXPECT_TRUE(is(ticks[first].output.faults, SafetyFault::kBrake));
   EXPECT_EQ(max_command_in(ticks, first, off), 0.0);
-  EXPECT_LE(ticks[off].output.motor_torque_nm, kRiseRateNmS * kDt + kSlewTolNm) << "ramps from zero";
-  std::printf("[en15194] brake %s: %.2f N·m → 0 on the first brake tick\n", tag().c_str(), before_nm);
+  EXPECT_LE(ticks[off].output.motor_torque_nm, kRiseRateNmS * kDt + kSlewTolNm)
+      << "ramps from zero";
+  std::printf("[en15194] brake %s: %.2f N·m → 0 on the first brake tick\n", tag().c_str(),
+              before_nm);
 }
 
 // ---------------------------------------------------------------- 7. torque and power rating
@@ -572,23 +597,29 @@ TEST_P(En15194KindTest, TorqueAndPowerStayWithinRating) {
     for (const RideTick& t : ticks) {
       max_cmd = std::max(max_cmd, t.output.motor_torque_nm);
       max_cmd_power = std::max(max_cmd_power, t.output.motor_torque_nm * t.before.speed_mps / r);
-      max_cmd_power_measured = std::max(max_cmd_power_measured, t.output.motor_torque_nm * t.input.wheel_speed_mps / r);
+      max_cmd_power_measured =
+          std::max(max_cmd_power_measured, t.output.motor_torque_nm * t.input.wheel_speed_mps / r);
       max_motor_power = std::max(max_motor_power, t.after.motor_torque_nm * t.after.speed_mps / r);
       max_speed = std::max(max_speed, t.after.speed_mps);
     }
     EXPECT_LE(max_cmd, config.limiter_params.max_torque_nm + 1e-6);
     if (law_name == "ct") {  // the power law's own request stays below 45 N·m at low speed
-      EXPECT_GT(max_cmd, config.limiter_params.max_torque_nm - 1e-3) << "the torque limit was reached";
+      EXPECT_GT(max_cmd, config.limiter_params.max_torque_nm - 1e-3)
+          << "the torque limit was reached";
     }
     // Fixed chain: 0.35 m in Q16_15 is up to 4.4e-5 relative off (docs/safety.md), 0.011 W.
-    EXPECT_LE(max_cmd_power_measured, 250.0 * (1.0 + 5e-5)) << "the limiter's own guarantee, at the measured speed";
+    EXPECT_LE(max_cmd_power_measured, 250.0 * (1.0 + 5e-5))
+        << "the limiter's own guarantee, at the measured speed";
     EXPECT_LE(max_cmd_power, 250.0 * 1.01) << "at the true speed";
     EXPECT_GT(max_cmd_power, 245.0) << "the power limit was reached";
-    EXPECT_LE(max_motor_power, 250.0 * 1.02) << "actual motor power (the motor lags the falling envelope)";
-    std::printf("[en15194] rating %s/%s: max command %.4f N·m, max command power %.3f W at the measured speed, "
-                "%.2f W at the true speed, max motor power %.2f W, top speed %.1f km/h\n",
-                harness::to_string(kind()).data(), std::string(law_name).c_str(), max_cmd, max_cmd_power_measured,
-                max_cmd_power, max_motor_power, max_speed * 3.6);
+    EXPECT_LE(max_motor_power, 250.0 * 1.02)
+        << "actual motor power (the motor lags the falling envelope)";
+    std::printf(
+        "[en15194] rating %s/%s: max command %.4f N·m, max command power %.3f W at the measured "
+        "speed, "
+        "%.2f W at the true speed, max motor power %.2f W, top speed %.1f km/h\n",
+        harness::to_string(kind()).data(), std::string(law_name).c_str(), max_cmd,
+        max_cmd_power_measured, max_cmd_power, max_motor_power, max_speed * 3.6);
   }
 }
 
@@ -610,7 +641,8 @@ sim::Scenario fault_ride(double duration_s) {
 // the fixed chain converts the float frame with fixed::host::to_fixed, where a binary angle
 // has no invalid value (every other NaN measurement saturates and is out of range).
 bool detectable(NumericKind kind, FrameField field, Corruption corruption) {
-  if (kind == NumericKind::Float) return !(field == FrameField::CrankAngle && corruption == Corruption::Huge);
+  if (kind == NumericKind::Float)
+    return !(field == FrameField::CrankAngle && corruption == Corruption::Huge);
   return field != FrameField::CrankAngle;
 }
 
@@ -618,7 +650,8 @@ TEST_P(En15194KindTest, CorruptedSensorFieldGivesZeroTorqueAndLatchedFault) {
   // GIVEN CT assisting at 20 km/h WHEN one field of one sensor frame is NaN, +inf, −inf or 1e6 at t = 1 s THEN the command is zero on that tick and stays zero (latched) while riding on normally, and the field's kBad* bit is reported
   const FrameField fields[] = {FrameField::PedalTorque, FrameField::CrankAngle, FrameField::Cadence,
                                FrameField::WheelSpeed, FrameField::Dt};
-  const Corruption corruptions[] = {Corruption::NaN, Corruption::PosInf, Corruption::NegInf, Corruption::Huge};
+  const Corruption corruptions[] = {Corruption::NaN, Corruption::PosInf, Corruption::NegInf,
+                                    Corruption::Huge};
   const sim::Scenario s = fault_ride(1.5);
   int undetected = 0;
   for (const FrameField field : fields) {
@@ -628,18 +661,22 @@ TEST_P(En15194KindTest, CorruptedSensorFieldGivesZeroTorqueAndLatchedFault) {
       const auto at = static_cast<std::size_t>(std::llround(kCorruptS / s.dt_s));
       const FaultInjector injector(field, corrupt_value(corruption), at);
       RideHooks hooks;
-      hooks.frame = [&](const sim::Simulator& sim, std::size_t i) { return injector.sense(sim, i); };
+      hooks.frame = [&](const sim::Simulator& sim, std::size_t i) {
+        return injector.sense(sim, i);
+      };
       const auto ticks = ride(s, *c, hooks);
       ASSERT_GT(ticks[at - 1].output.motor_torque_nm, 5.0) << "assisting before";
       const harness::ChainOutput& hit = ticks[at].output;
       if (!detectable(kind(), field, corruption)) {
         // Not a fault in this chain (see detectable(); docs/safety.md "Scenario tests"). The
         // one bad tick must still not raise the command by more than one slew step.
-        EXPECT_LE(hit.motor_torque_nm, ticks[at - 1].output.motor_torque_nm + kRiseRateNmS * kDt + kSlewTolNm);
+        EXPECT_LE(hit.motor_torque_nm,
+                  ticks[at - 1].output.motor_torque_nm + kRiseRateNmS * kDt + kSlewTolNm);
         std::printf("[en15194] corrupt %s %s=%s: not a fault (%s), command %.3f -> %.3f N·m\n",
-                    harness::to_string(kind()).data(), to_string(field).data(), to_string(corruption).data(),
-                    law::is_hazardous(hit.faults) ? "hazardous" : "no fault", ticks[at - 1].output.motor_torque_nm,
-                    hit.motor_torque_nm);
+                    harness::to_string(kind()).data(), to_string(field).data(),
+                    to_string(corruption).data(),
+                    law::is_hazardous(hit.faults) ? "hazardous" : "no fault",
+                    ticks[at - 1].output.motor_torque_nm, hit.motor_torque_nm);
         ++undetected;
         continue;
       }
@@ -704,15 +741,18 @@ TEST_P(En15194KindTest, LatchedFaultHoldsUntilRiderResetThenAssistRampsBack) {
   EXPECT_LE(ticks[reset_at].output.motor_torque_nm, kRiseRateNmS * kDt + kSlewTolNm);
   double max_rise = 0.0;
   for (std::size_t i = reset_at + 1; i < ticks.size(); ++i) {
-    max_rise = std::max(max_rise, (ticks[i].output.motor_torque_nm - ticks[i - 1].output.motor_torque_nm) / kDt);
+    max_rise = std::max(
+        max_rise, (ticks[i].output.motor_torque_nm - ticks[i - 1].output.motor_torque_nm) / kDt);
   }
   EXPECT_LE(max_rise, kRiseRateNmS * (1.0 + 1e-6) + kSlewTolNm / kDt);
   const double after_nm = ticks.back().output.motor_torque_nm;
   EXPECT_GT(after_nm, 10.0) << "assist resumed";
-  std::printf("[en15194] latch %s: zero for %.1f s of normal riding; after reset: first %.3f N·m, max rise %.2f "
-              "N·m/s, %.2f N·m after %.1f s\n",
-              harness::to_string(kind()).data(), 1.0, ticks[reset_at].output.motor_torque_nm, max_rise, after_nm,
-              ticks.back().before.time_s - 2.0);
+  std::printf(
+      "[en15194] latch %s: zero for %.1f s of normal riding; after reset: first %.3f N·m, max rise "
+      "%.2f "
+      "N·m/s, %.2f N·m after %.1f s\n",
+      harness::to_string(kind()).data(), 1.0, ticks[reset_at].output.motor_torque_nm, max_rise,
+      after_nm, ticks.back().before.time_s - 2.0);
 }
 
 // ---------------------------------------------------------------- instantiation
@@ -720,14 +760,16 @@ TEST_P(En15194KindTest, LatchedFaultHoldsUntilRiderResetThenAssistRampsBack) {
 std::vector<Case> law_cases() {
   std::vector<Case> cases;
   for (const NumericKind k : {NumericKind::Float, NumericKind::Fixed}) {
-    for (const std::string_view l : {"ct", "cadence", "torque", "power", "sppt"}) cases.push_back({k, l});
+    for (const std::string_view l : {"ct", "cadence", "torque", "power", "sppt"})
+      cases.push_back({k, l});
   }
   return cases;
 }
 
 INSTANTIATE_TEST_SUITE_P(Laws, En15194Test, ::testing::ValuesIn(law_cases()), case_name);
 INSTANTIATE_TEST_SUITE_P(Kinds, En15194KindTest,
-                         ::testing::Values(Case{NumericKind::Float, "any"}, Case{NumericKind::Fixed, "any"}),
+                         ::testing::Values(Case{NumericKind::Float, "any"},
+                                           Case{NumericKind::Fixed, "any"}),
                          kind_name);
 
 }  // namespace

@@ -28,7 +28,8 @@ struct Results {
 class HoReproductionTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    const auto loaded = scenario::load_scenario_file(EBIKE_SOURCE_DIR "/core_float/scenarios/ho_30s_30cpm.toml");
+    const auto loaded =
+        scenario::load_scenario_file(EBIKE_SOURCE_DIR "/core_float/scenarios/ho_30s_30cpm.toml");
     ASSERT_TRUE(loaded.ok()) << loaded.error().to_string();
     scenario_ = loaded.scenario();
     scenario_.events.assist_level = {{0.0, 3}};  // Ho's laws ignore the level beyond "on"
@@ -47,7 +48,9 @@ class HoReproductionTest : public ::testing::Test {
     delete results_;
     results_ = nullptr;
   }
-  static const eval::RideMetrics& m(std::string_view law) { return results_->metrics.find(law)->second; }
+  static const eval::RideMetrics& m(std::string_view law) {
+    return results_->metrics.find(law)->second;
+  }
 
   // Mean of the actual motor torque and of the true pedal torque, and the pedal peak, over
   // [from_s, end]: Ho's DPPT has no assist in the first quarter turn (0.5 s at 30 cpm).
@@ -83,8 +86,10 @@ Results* HoReproductionTest::results_ = nullptr;
 constexpr double kSameFraction = 0.05;
 
 ::testing::AssertionResult same(double a, double b, double fraction = kSameFraction) {
-  if (std::abs(a - b) <= fraction * std::max(std::abs(a), std::abs(b))) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << a << " and " << b << " differ by more than " << fraction * 100 << " %";
+  if (std::abs(a - b) <= fraction * std::max(std::abs(a), std::abs(b)))
+    return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure()
+         << a << " and " << b << " differ by more than " << fraction * 100 << " %";
 }
 
 // GIVEN Ho's conditions WHEN each method rides 30 s THEN the mean pedal torque is the same 30 N·m
@@ -118,7 +123,8 @@ TEST_F(HoReproductionTest, SpptAndDpptMeanMotorTorqueIsRatedTimesMeanOverPeak) {
 // GIVEN Ho's conditions WHEN compared THEN max motor torque CT = SPPT = DPPT = rated > CGPT (row 3).
 TEST_F(HoReproductionTest, Table3MaxMotorTorqueOrdering) {
   const double rated_nm = scenario_.bike.motor.max_torque_nm;
-  for (const char* law : {"ct", "sppt", "dppt"}) EXPECT_NEAR(m(law).max_motor_torque_nm, rated_nm, 0.05) << law;
+  for (const char* law : {"ct", "sppt", "dppt"})
+    EXPECT_NEAR(m(law).max_motor_torque_nm, rated_nm, 0.05) << law;
   EXPECT_LT(m("cgpt").max_motor_torque_nm, rated_nm - 0.5);
   EXPECT_EQ(m("nmt").max_motor_torque_nm, 0.0);
 }

@@ -31,7 +31,8 @@ TEST_F(BikeTest, FanHillCheckFigures) {
 TEST_F(BikeTest, HoRollingCoefficientEq5) {
   // GIVEN Ho's 32 psi tyre WHEN K_roll is evaluated at 0 and 7 m/s THEN it matches eq (5) term by term
   EXPECT_NEAR(ho_rolling_coefficient(32.0, 0.0), 0.0085 + 0.261 / 32.0, 1e-12);
-  EXPECT_NEAR(ho_rolling_coefficient(32.0, 7.0), 0.0085 + 0.261 / 32.0 + 2.306e-5 * 49.0 / 32.0, 1e-12);
+  EXPECT_NEAR(ho_rolling_coefficient(32.0, 7.0), 0.0085 + 0.261 / 32.0 + 2.306e-5 * 49.0 / 32.0,
+              1e-12);
   const BikeParams p = ho_bike(70.0);
   EXPECT_NEAR(rolling_force_n(p, 0.0, 0.0), 95.0 * 9.81 * (0.0085 + 0.261 / 32.0), 1e-9);
 }
@@ -46,7 +47,8 @@ TEST_F(BikeTest, ChenTireEq8InSi) {
   // GIVEN the EL-168 (W = 80 kgf) WHEN eq (8) is evaluated in SI THEN f = 0.012 + W/(2 w_r r_e P_r)
   const BikeParams p = chen_el168();
   const double w = 80.0 * 9.8;
-  EXPECT_NEAR(chen_tire_coefficient(p), 0.012 + w / (2.0 * 0.044 * 0.1524 * 60.0 * 6894.757), 1e-12);
+  EXPECT_NEAR(chen_tire_coefficient(p), 0.012 + w / (2.0 * 0.044 * 0.1524 * 60.0 * 6894.757),
+              1e-12);
 }
 
 TEST_F(BikeTest, AeroSignFollowsRelativeAirSpeed) {
@@ -123,11 +125,12 @@ TEST_F(BikeTest, WorkOfAllForcesEqualsKineticEnergy) {
   in.headwind_mps = 2.0;
   run(bike, in, 20.0);
   const BikeEnergy& e = bike.energy();
-  const double sum = e.rider_work_j + e.motor_work_j - e.rolling_loss_j - e.viscous_loss_j - e.aero_loss_j -
-                     e.potential_gain_j - e.brake_loss_j;
+  const double sum = e.rider_work_j + e.motor_work_j - e.rolling_loss_j - e.viscous_loss_j -
+                     e.aero_loss_j - e.potential_gain_j - e.brake_loss_j;
   EXPECT_GT(bike.kinetic_energy_j() - ke0, 100.0);
   EXPECT_NEAR(sum, bike.kinetic_energy_j() - ke0, 1e-6 * bike.kinetic_energy_j());
-  EXPECT_NEAR(e.potential_gain_j, p.total_mass_kg() * 9.81 * std::sin(1.0 * kDeg) * bike.distance_m(), 1e-6);
+  EXPECT_NEAR(e.potential_gain_j,
+              p.total_mass_kg() * 9.81 * std::sin(1.0 * kDeg) * bike.distance_m(), 1e-6);
 }
 
 TEST_F(BikeTest, PresetsByName) {

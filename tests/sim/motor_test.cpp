@@ -1,5 +1,5 @@
-#include "ebike/sim/bike.hpp"
 #include "ebike/sim/motor.hpp"
+#include "ebike/sim/bike.hpp"
 
 #include <gtest/gtest.h>
 

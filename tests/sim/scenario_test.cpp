@@ -1,5 +1,5 @@
-#include "ebike/scenario/load.hpp"
 #include "ebike/sim/scenario.hpp"
+#include "ebike/scenario/load.hpp"
 #include "ebike/sim/simulator.hpp"
 
 #include <gtest/gtest.h>
@@ -19,7 +19,8 @@ class ScenarioTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
-           ("ebike_scenario_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+           ("ebike_scenario_test_" +
+            std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
             ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::create_directories(dir_);
   }
@@ -40,7 +41,8 @@ class ScenarioTest : public ::testing::Test {
     EXPECT_EQ(r.error().file, p.string());
     EXPECT_EQ(r.error().line, line) << r.error().to_string();
     EXPECT_EQ(r.error().field, field) << r.error().to_string();
-    EXPECT_NE(r.error().to_string().find(p.string() + ":" + std::to_string(line) + ":"), std::string::npos);
+    EXPECT_NE(r.error().to_string().find(p.string() + ":" + std::to_string(line) + ":"),
+              std::string::npos);
   }
   fs::path dir_;
 };
@@ -71,15 +73,16 @@ TEST_F(ScenarioTest, EveryShippedScenarioLoadsAndRuns) {
     EXPECT_TRUE(std::isfinite(sim.truth().speed_mps)) << entry.path();
     EXPECT_GE(sim.truth().speed_mps, 0.0) << entry.path();
   }
-  for (const char* expected : {"flat", "hill_3deg", "headwind", "tailwind", "ho_30s_30cpm", "stop_and_go",
-                               "cruise_25kmh_stop_pedalling"}) {
+  for (const char* expected : {"flat", "hill_3deg", "headwind", "tailwind", "ho_30s_30cpm",
+                               "stop_and_go", "cruise_25kmh_stop_pedalling"}) {
     EXPECT_NE(std::find(names.begin(), names.end(), expected), names.end()) << expected;
   }
 }
 
 TEST_F(ScenarioTest, HoFileMatchesTheScenarioBuiltInCode) {
   // GIVEN ho_30s_30cpm.toml WHEN loaded THEN it equals ho_30s_30cpm_scenario() in every field that matters
-  const auto r = scenario::load_scenario_file(fs::path(EBIKE_SOURCE_DIR) / "core_float/scenarios/ho_30s_30cpm.toml");
+  const auto r = scenario::load_scenario_file(fs::path(EBIKE_SOURCE_DIR) /
+                                              "core_float/scenarios/ho_30s_30cpm.toml");
   ASSERT_TRUE(r.ok()) << r.error().to_string();
   const Scenario& f = r.scenario();
   const Scenario c = ho_30s_30cpm_scenario();
@@ -122,7 +125,8 @@ brake = [[1.0, 2.0]]
 
 TEST_F(ScenarioTest, UnknownKeyNamesFileLineAndField) {
   // GIVEN a misspelt rider key on line 4 WHEN loaded THEN the error names the file, line 4 and rider.mean_torqe_nm
-  expect_error("name = \"x\"\n[rider]\nmodel = \"wilberts\"\nmean_torqe_nm = 30.0\n", 4, "rider.mean_torqe_nm");
+  expect_error("name = \"x\"\n[rider]\nmodel = \"wilberts\"\nmean_torqe_nm = 30.0\n", 4,
+               "rider.mean_torqe_nm");
 }
 
 TEST_F(ScenarioTest, WrongTypeNamesFileLineAndField) {

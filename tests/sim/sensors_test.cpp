@@ -112,7 +112,7 @@ TEST_F(SensorsTest, PasCadenceTimesOut) {
 
 // --- PAS stop detection (sensors.hpp: zero after max(k × period, floor), capped by timeout) ---
 
-constexpr double kRpm = 2.0 * kPi / 60.0;       // rad/s per rpm
+constexpr double kRpm = 2.0 * kPi / 60.0;        // rad/s per rpm
 constexpr double kPedallingThresholdRadS = 1.0;  // the limiter's default pedalling threshold
 
 // Drives a 24-pulse PAS at 1 kHz along crank_at(t) for duration_s; returns the lowest cadence
@@ -154,7 +154,8 @@ TEST_F(SensorsTest, PasStopIsDetectedAfterTwoEdgePeriods) {
       pas.update(angle, t);
       old_rule.update(angle, t);
       if (zero_after_s < 0.0 && pas.cadence_rad_s() == 0.0) zero_after_s = t - stop_t;
-      if (old_below_threshold_after_s < 0.0 && old_rule.cadence_rad_s() <= kPedallingThresholdRadS) {
+      if (old_below_threshold_after_s < 0.0 &&
+          old_rule.cadence_rad_s() <= kPedallingThresholdRadS) {
         old_below_threshold_after_s = t - stop_t;
       }
       if (old_zero_after_s < 0.0 && old_rule.cadence_rad_s() == 0.0) old_zero_after_s = t - stop_t;

@@ -53,9 +53,10 @@ TEST_F(SimulatorTest, EnergyBookkeepingCloses) {
   const BikeEnergy& e = t.bike_energy;
   EXPECT_NEAR(t.rider_energy_j, e.rider_work_j, 0.005 * e.rider_work_j);
   EXPECT_NEAR(t.motor_energy_j, e.motor_work_j, 0.005 * e.motor_work_j);
-  EXPECT_NEAR(t.battery_energy_j, t.motor_energy_j / sim.scenario().bike.motor.efficiency, 1e-6 * t.battery_energy_j);
-  const double sum = e.rider_work_j + e.motor_work_j - e.rolling_loss_j - e.viscous_loss_j - e.aero_loss_j -
-                     e.potential_gain_j - e.brake_loss_j;
+  EXPECT_NEAR(t.battery_energy_j, t.motor_energy_j / sim.scenario().bike.motor.efficiency,
+              1e-6 * t.battery_energy_j);
+  const double sum = e.rider_work_j + e.motor_work_j - e.rolling_loss_j - e.viscous_loss_j -
+                     e.aero_loss_j - e.potential_gain_j - e.brake_loss_j;
   EXPECT_NEAR(sum, t.kinetic_energy_j, 1e-6 * t.kinetic_energy_j);
 }
 

@@ -38,7 +38,8 @@ inline constexpr double kRadSPerRpm = 2.0 * kPi / 60.0;
 // A preset scenario file of core_float/scenarios/ by its stem ("cruise_25kmh_stop_pedalling").
 // Throws on a load error: a broken preset should fail the test loudly, not run a default ride.
 inline sim::Scenario preset_scenario(std::string_view stem) {
-  const std::string path = std::string(EBIKE_SOURCE_DIR) + "/core_float/scenarios/" + std::string(stem) + ".toml";
+  const std::string path =
+      std::string(EBIKE_SOURCE_DIR) + "/core_float/scenarios/" + std::string(stem) + ".toml";
   const scenario::LoadResult loaded = scenario::load_scenario_file(path);
   if (!loaded.ok()) throw std::runtime_error(loaded.error().to_string());
   return loaded.scenario();
@@ -53,21 +54,48 @@ class ScenarioBuilder {
     s_.dt_s = 1e-3;
   }
 
-  ScenarioBuilder& name(std::string n) { s_.name = std::move(n); return *this; }
-  ScenarioBuilder& duration_s(double d) { s_.duration_s = d; return *this; }
-  ScenarioBuilder& initial_speed_mps(double v) { s_.initial_speed_mps = v; return *this; }
-  ScenarioBuilder& seed(std::uint32_t seed) { s_.seed = seed; return *this; }
+  ScenarioBuilder& name(std::string n) {
+    s_.name = std::move(n);
+    return *this;
+  }
+  ScenarioBuilder& duration_s(double d) {
+    s_.duration_s = d;
+    return *this;
+  }
+  ScenarioBuilder& initial_speed_mps(double v) {
+    s_.initial_speed_mps = v;
+    return *this;
+  }
+  ScenarioBuilder& seed(std::uint32_t seed) {
+    s_.seed = seed;
+    return *this;
+  }
   // Assist level from t on (level 0 before the first change, as in the simulator).
   ScenarioBuilder& level_from(double t_s, std::uint8_t level) {
     s_.events.assist_level.push_back({t_s, level});
     return *this;
   }
   ScenarioBuilder& level(std::uint8_t level) { return level_from(0.0, level); }
-  ScenarioBuilder& rider_stop_s(double t_s) { s_.events.rider_stop_s = t_s; return *this; }
-  ScenarioBuilder& pause(double on_s, double off_s) { s_.events.rider_pause.push_back({on_s, off_s}); return *this; }
-  ScenarioBuilder& backpedal(double on_s, double off_s) { s_.events.backpedal.push_back({on_s, off_s}); return *this; }
-  ScenarioBuilder& brake(double on_s, double off_s) { s_.events.brake.push_back({on_s, off_s}); return *this; }
-  ScenarioBuilder& walk(double on_s, double off_s) { s_.events.walk.push_back({on_s, off_s}); return *this; }
+  ScenarioBuilder& rider_stop_s(double t_s) {
+    s_.events.rider_stop_s = t_s;
+    return *this;
+  }
+  ScenarioBuilder& pause(double on_s, double off_s) {
+    s_.events.rider_pause.push_back({on_s, off_s});
+    return *this;
+  }
+  ScenarioBuilder& backpedal(double on_s, double off_s) {
+    s_.events.backpedal.push_back({on_s, off_s});
+    return *this;
+  }
+  ScenarioBuilder& brake(double on_s, double off_s) {
+    s_.events.brake.push_back({on_s, off_s});
+    return *this;
+  }
+  ScenarioBuilder& walk(double on_s, double off_s) {
+    s_.events.walk.push_back({on_s, off_s});
+    return *this;
+  }
   // A constant road gradient for the whole ride (negative = downhill).
   ScenarioBuilder& slope_deg(double deg) {
     s_.road.axis = sim::RoadAxis::Time;
@@ -78,7 +106,8 @@ class ScenarioBuilder {
   ScenarioBuilder& slope_profile_deg(const std::vector<sim::Breakpoint>& t_deg) {
     s_.road.axis = sim::RoadAxis::Time;
     s_.road.slope_rad.points.clear();
-    for (const sim::Breakpoint& b : t_deg) s_.road.slope_rad.points.push_back({b.x, b.y * kPi / 180.0});
+    for (const sim::Breakpoint& b : t_deg)
+      s_.road.slope_rad.points.push_back({b.x, b.y * kPi / 180.0});
     return *this;
   }
   // Hold-speed rider on a geared crank (the cruise presets' rider) aiming at v.
@@ -103,7 +132,10 @@ class ScenarioBuilder {
     s_.rider.mean_torque_nm = mean_torque_nm;
     return *this;
   }
-  ScenarioBuilder& motor_bandwidth_rad_s(double w) { s_.bike.motor.bandwidth_rad_s = w; return *this; }
+  ScenarioBuilder& motor_bandwidth_rad_s(double w) {
+    s_.bike.motor.bandwidth_rad_s = w;
+    return *this;
+  }
 
   [[nodiscard]] sim::Scenario build() const { return s_; }
 
@@ -112,8 +144,8 @@ class ScenarioBuilder {
 };
 
 // The chain configuration for a scenario: the defaults matched to its bike, then a profile.
-inline harness::ChainConfig config_for(const sim::Scenario& s,
-                                       law::SpeedProfile profile = law::SpeedProfile::kEn15194_25kmh) {
+inline harness::ChainConfig config_for(
+    const sim::Scenario& s, law::SpeedProfile profile = law::SpeedProfile::kEn15194_25kmh) {
   harness::ChainConfig c = harness::configure_for(s, harness::default_chain_config());
   c.limiter_params.speed_profile = profile;
   return c;
@@ -126,31 +158,44 @@ enum class Corruption { NaN, PosInf, NegInf, Huge };
 
 inline std::string_view to_string(FrameField f) {
   switch (f) {
-    case FrameField::PedalTorque: return "pedal_torque";
-    case FrameField::CrankAngle: return "crank_angle";
-    case FrameField::Cadence: return "cadence";
-    case FrameField::WheelSpeed: return "wheel_speed";
-    case FrameField::Dt: return "dt";
+    case FrameField::PedalTorque:
+      return "pedal_torque";
+    case FrameField::CrankAngle:
+      return "crank_angle";
+    case FrameField::Cadence:
+      return "cadence";
+    case FrameField::WheelSpeed:
+      return "wheel_speed";
+    case FrameField::Dt:
+      return "dt";
   }
   return "?";
 }
 
 inline std::string_view to_string(Corruption c) {
   switch (c) {
-    case Corruption::NaN: return "nan";
-    case Corruption::PosInf: return "pos_inf";
-    case Corruption::NegInf: return "neg_inf";
-    case Corruption::Huge: return "huge";
+    case Corruption::NaN:
+      return "nan";
+    case Corruption::PosInf:
+      return "pos_inf";
+    case Corruption::NegInf:
+      return "neg_inf";
+    case Corruption::Huge:
+      return "huge";
   }
   return "?";
 }
 
 inline double corrupt_value(Corruption c) {
   switch (c) {
-    case Corruption::NaN: return std::numeric_limits<double>::quiet_NaN();
-    case Corruption::PosInf: return std::numeric_limits<double>::infinity();
-    case Corruption::NegInf: return -std::numeric_limits<double>::infinity();
-    case Corruption::Huge: return 1e6;
+    case Corruption::NaN:
+      return std::numeric_limits<double>::quiet_NaN();
+    case Corruption::PosInf:
+      return std::numeric_limits<double>::infinity();
+    case Corruption::NegInf:
+      return -std::numeric_limits<double>::infinity();
+    case Corruption::Huge:
+      return 1e6;
   }
   return 0.0;
 }
@@ -158,11 +203,16 @@ inline double corrupt_value(Corruption c) {
 // The hazardous fault bit the limiter reports for a corrupted field.
 inline law::SafetyFault fault_bit_for(FrameField f) {
   switch (f) {
-    case FrameField::PedalTorque: return law::SafetyFault::kBadPedalTorque;
-    case FrameField::CrankAngle: return law::SafetyFault::kBadCrankAngle;
-    case FrameField::Cadence: return law::SafetyFault::kBadCadence;
-    case FrameField::WheelSpeed: return law::SafetyFault::kBadWheelSpeed;
-    case FrameField::Dt: return law::SafetyFault::kBadDt;
+    case FrameField::PedalTorque:
+      return law::SafetyFault::kBadPedalTorque;
+    case FrameField::CrankAngle:
+      return law::SafetyFault::kBadCrankAngle;
+    case FrameField::Cadence:
+      return law::SafetyFault::kBadCadence;
+    case FrameField::WheelSpeed:
+      return law::SafetyFault::kBadWheelSpeed;
+    case FrameField::Dt:
+      return law::SafetyFault::kBadDt;
   }
   return law::SafetyFault::kNone;
 }
@@ -175,15 +225,26 @@ class FaultInjector {
   FaultInjector(FrameField field, double value, std::size_t at_tick) noexcept
       : field_(field), value_(value), at_tick_(at_tick) {}
 
-  [[nodiscard]] sim::SensorFrame sense(const sim::Simulator& simulator, std::size_t tick) const noexcept {
+  [[nodiscard]] sim::SensorFrame sense(const sim::Simulator& simulator,
+                                       std::size_t tick) const noexcept {
     sim::SensorFrame f = simulator.sense();
     if (tick != at_tick_) return f;
     switch (field_) {
-      case FrameField::PedalTorque: f.pedal_torque_nm = value_; break;
-      case FrameField::CrankAngle: f.crank_angle_rad = value_; break;
-      case FrameField::Cadence: f.cadence_rad_s = value_; break;
-      case FrameField::WheelSpeed: f.wheel_speed_mps = value_; break;
-      case FrameField::Dt: f.dt_s = value_; break;
+      case FrameField::PedalTorque:
+        f.pedal_torque_nm = value_;
+        break;
+      case FrameField::CrankAngle:
+        f.crank_angle_rad = value_;
+        break;
+      case FrameField::Cadence:
+        f.cadence_rad_s = value_;
+        break;
+      case FrameField::WheelSpeed:
+        f.wheel_speed_mps = value_;
+        break;
+      case FrameField::Dt:
+        f.dt_s = value_;
+        break;
     }
     return f;
   }
@@ -210,7 +271,8 @@ struct RideHooks {
   std::function<void(harness::Chain&, std::size_t)> before_tick;
 };
 
-inline std::vector<RideTick> ride(const sim::Scenario& scenario, harness::Chain& chain, const RideHooks& hooks = {}) {
+inline std::vector<RideTick> ride(const sim::Scenario& scenario, harness::Chain& chain,
+                                  const RideHooks& hooks = {}) {
   std::vector<RideTick> ticks;
   ticks.reserve(static_cast<std::size_t>(std::llround(scenario.duration_s / scenario.dt_s)) + 1);
   sim::Simulator simulator(scenario);

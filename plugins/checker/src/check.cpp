@@ -49,7 +49,8 @@ harness::ChainOutput PluginChain::step(const law::AssistInput<flt::Numerics>& in
   law::AssistCommand<fixed::Numerics> cmd{};
   if (instance_->step(q_in, cmd) != StepStatus::kOk) ++faults_;
   const auto limited = fixed::host::to_float(limiters_->fixed_limiter->step(q_in, cmd));
-  return {fixed::host::to_double(cmd).motor_torque_nm, limited.motor_torque_nm, limited.faults, limited.state};
+  return {fixed::host::to_double(cmd).motor_torque_nm, limited.motor_torque_nm, limited.faults,
+          limited.state};
 }
 
 void PluginChain::rider_reset() {
@@ -60,7 +61,8 @@ void PluginChain::rider_reset() {
 std::string_view PluginChain::law_name() const { return instance_->info().name; }
 
 harness::NumericKind PluginChain::numeric() const {
-  return instance_->numeric() == Numeric::kFloat ? harness::NumericKind::Float : harness::NumericKind::Fixed;
+  return instance_->numeric() == Numeric::kFloat ? harness::NumericKind::Float
+                                                 : harness::NumericKind::Fixed;
 }
 
 bool CheckReport::passed() const noexcept {
@@ -100,23 +102,27 @@ void track(double& max_error, std::size_t* worst, std::size_t tick, double a, do
 }
 
 bool in_range(double torque_nm, double rated_nm, double tolerance_nm) {
-  return std::isfinite(torque_nm) && torque_nm >= -tolerance_nm && torque_nm <= rated_nm + tolerance_nm;
+  return std::isfinite(torque_nm) && torque_nm >= -tolerance_nm &&
+         torque_nm <= rated_nm + tolerance_nm;
 }
 
 }  // namespace
 
 std::map<std::string, double, std::less<>> plugin_params(const pluginhost::PluginInfo& info,
-                                                        const sim::Scenario& scenario, const CheckOptions& options) {
-  const harness::ChainConfig bike = harness::configure_for(scenario, harness::default_chain_config());
-  const std::map<std::string_view, double> from_bike{{"rated_torque_nm", bike.law_params.rated_torque_nm},
-                                                     {"ct_torque_nm", bike.law_params.ct_torque_nm},
-                                                     {"wheel_radius_m", bike.law_params.wheel_radius_m},
-                                                     {"drivetrain_ratio", bike.law_params.drivetrain_ratio}};
+                                                         const sim::Scenario& scenario,
+                                                         const CheckOptions& options) {
+  const harness::ChainConfig bike =
+      harness::configure_for(scenario, harness::default_chain_config());
+  const std::map<std::string_view, double> from_bike{
+      {"rated_torque_nm", bike.law_params.rated_torque_nm},
+      {"ct_torque_nm", bike.law_params.ct_torque_nm},
+      {"wheel_radius_m", bike.law_params.wheel_radius_m},
+      {"drivetrain_ratio", bike.law_params.drivetrain_ratio}};
   std::map<std::string, double, std::less<>> values;
   for (const pluginhost::ParamInfo& p : info.params) {
     double v = p.default_value;
-    if (const auto b = from_bike.find(p.name); b != from_bike.end() && b->second >= p.min_value &&
-                                               b->second <= p.max_value) {
+    if (const auto b = from_bike.find(p.name);
+        b != from_bike.end() && b->second >= p.min_value && b->second <= p.max_value) {
       v = b->second;
     }
     if (const auto u = options.params.find(p.name); u != options.params.end()) v = u->second;
@@ -127,7 +133,8 @@ std::map<std::string, double, std::less<>> plugin_params(const pluginhost::Plugi
   return values;
 }
 
-CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name, const CheckOptions& options) {
+CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name,
+                         const CheckOptions& options) {
   CheckReport report;
   report.tolerance_nm = options.tolerance_nm;
   const pluginhost::PluginInfo* info = host.find(name);
@@ -136,12 +143,14 @@ CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name, co
     return report;
   }
   if (!info->provides_float || !info->provides_fixed) {
-    report.errors.push_back("plugin '" + info->name + "' provides only " + (info->provides_float ? "float" : "fixed") +
+    report.errors.push_back("plugin '" + info->name + "' provides only " +
+                            (info->provides_float ? "float" : "fixed") +
                             " numerics: the checker compares float and fixed and needs both");
     return report;
   }
   const std::vector<fs::path> files = scenario_files(options.scenario_dir);
-  if (files.empty()) report.errors.push_back("no *.toml scenario in '" + options.scenario_dir.string() + "'");
+  if (files.empty())
+    report.errors.push_back("no *.toml scenario in '" + options.scenario_dir.string() + "'");
 
   for (const fs::path& file : files) {
     ScenarioResult r;
@@ -170,16 +179,19 @@ CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name, co
       continue;
     }
     // The float limiter holds the fixed limiter's values (as harness::compare_float_fixed).
-    PluginChain float_chain(std::move(std::get<0>(float_instance)), harness::quantised(config).limiter_params);
+    PluginChain float_chain(std::move(std::get<0>(float_instance)),
+                            harness::quantised(config).limiter_params);
     PluginChain fixed_chain(std::move(std::get<0>(fixed_instance)), config.limiter_params);
     const harness::RunResult reference = harness::run_closed_loop(sc, float_chain);
     for (std::size_t i = 0; i < reference.ticks.size(); ++i) {
       const harness::TickRecord& tick = reference.ticks[i];
       const harness::ChainOutput out = fixed_chain.step(tick.input);
       track(r.max_law_error_nm, nullptr, i, tick.output.law_torque_nm, out.law_torque_nm);
-      track(r.max_motor_error_nm, &r.worst_tick, i, tick.output.motor_torque_nm, out.motor_torque_nm);
+      track(r.max_motor_error_nm, &r.worst_tick, i, tick.output.motor_torque_nm,
+            out.motor_torque_nm);
       if (out.state != tick.output.state) ++r.state_mismatches;
-      if (!in_range(tick.output.law_torque_nm, r.rated_torque_nm, options.tolerance_nm)) ++r.out_of_range;
+      if (!in_range(tick.output.law_torque_nm, r.rated_torque_nm, options.tolerance_nm))
+        ++r.out_of_range;
       if (!in_range(out.law_torque_nm, r.rated_torque_nm, options.tolerance_nm)) ++r.out_of_range;
     }
     r.samples = reference.ticks.size();

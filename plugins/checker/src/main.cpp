@@ -1,8 +1,8 @@
 // ebike-plugin-check: loads one strategy plugin through the plugin host (with all of its
 // checks), prints its descriptor, and checks that its float and fixed implementations agree
 // over the scenario suite (ebike/plugincheck/check.hpp). Exit code 0 = PASS, 1 = FAIL.
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
+#include <CLI/CLI.hpp>
 
 #include <cstdint>
 #include <cstdio>
@@ -24,26 +24,28 @@ void print_descriptor(const PluginInfo& info) {
   fmt::print("plugin      {} {}\n", info.name, info.version);
   fmt::print("file        {}\n", info.path.string());
   fmt::print("ABI         {}.{}\n", info.abi_major, info.abi_minor);
-  fmt::print("numerics    {}{}{}\n", info.provides_float ? "float" : "", info.provides_float && info.provides_fixed ? " + " : "",
+  fmt::print("numerics    {}{}{}\n", info.provides_float ? "float" : "",
+             info.provides_float && info.provides_fixed ? " + " : "",
              info.provides_fixed ? "fixed" : "");
   fmt::print("description {}\n", info.description);
   fmt::print("parameters  {}\n", info.params.size());
   for (const auto& p : info.params) {
-    fmt::print("  {:<32} {:>10g}  [{:g}, {:g}]  {}\n", p.name, p.default_value, p.min_value, p.max_value, p.description);
+    fmt::print("  {:<32} {:>10g}  [{:g}, {:g}]  {}\n", p.name, p.default_value, p.min_value,
+               p.max_value, p.description);
   }
 }
 
 void print_report(const ebike::plugincheck::CheckReport& report) {
-  fmt::print("\n{:<30} {:>8} {:>12} {:>12} {:>7} {:>6} {:>6}  {}\n", "scenario", "samples", "max|dlaw|Nm",
-             "max|dmot|Nm", "states", "range", "faults", "verdict");
+  fmt::print("\n{:<30} {:>8} {:>12} {:>12} {:>7} {:>6} {:>6}  {}\n", "scenario", "samples",
+             "max|dlaw|Nm", "max|dmot|Nm", "states", "range", "faults", "verdict");
   for (const auto& s : report.scenarios) {
     if (!s.error.empty()) {
       fmt::print("{:<30} {}  FAIL\n", s.scenario, s.error);
       continue;
     }
-    fmt::print("{:<30} {:>8} {:>12.3e} {:>12.3e} {:>7} {:>6} {:>6}  {}\n", s.scenario, s.samples, s.max_law_error_nm,
-               s.max_motor_error_nm, s.state_mismatches, s.out_of_range, s.faults,
-               s.passed(report.tolerance_nm) ? "PASS" : "FAIL");
+    fmt::print("{:<30} {:>8} {:>12.3e} {:>12.3e} {:>7} {:>6} {:>6}  {}\n", s.scenario, s.samples,
+               s.max_law_error_nm, s.max_motor_error_nm, s.state_mismatches, s.out_of_range,
+               s.faults, s.passed(report.tolerance_nm) ? "PASS" : "FAIL");
   }
   for (const auto& e : report.errors) fmt::print("error: {}\n", e);
 }
@@ -51,11 +53,12 @@ void print_report(const ebike::plugincheck::CheckReport& report) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Checks a strategy plugin: loads it with the daemon's checks, prints its descriptor, and "
-               "compares its float and fixed implementations sample by sample over the scenario suite "
-               "(float instance + float limiter ride closed-loop; the recorded inputs are replayed into "
-               "the fixed instance + fixed limiter). Exit code 0 = PASS, 1 = FAIL.",
-               "ebike-plugin-check"};
+  CLI::App app{
+      "Checks a strategy plugin: loads it with the daemon's checks, prints its descriptor, and "
+      "compares its float and fixed implementations sample by sample over the scenario suite "
+      "(float instance + float limiter ride closed-loop; the recorded inputs are replayed into "
+      "the fixed instance + fixed limiter). Exit code 0 = PASS, 1 = FAIL.",
+      "ebike-plugin-check"};
   fs::path plugin;
   fs::path plugin_dir;
   fs::path scenario_dir = EBIKE_DEFAULT_SCENARIO_DIR;
@@ -63,18 +66,22 @@ int main(int argc, char** argv) {
   std::vector<std::string> param_args;
   bool no_snap = false;
   unsigned assist_level = 0;
-  app.add_option("plugin", plugin, "plugin file (.so), a path or a name inside --plugin-dir")->required();
+  app.add_option("plugin", plugin, "plugin file (.so), a path or a name inside --plugin-dir")
+      ->required();
   app.add_option("--plugin-dir", plugin_dir,
                  "directory the plugin must resolve inside (default: the plugin file's directory)");
-  app.add_option("--scenarios", scenario_dir, "directory of *.toml scenario files")->capture_default_str();
+  app.add_option("--scenarios", scenario_dir, "directory of *.toml scenario files")
+      ->capture_default_str();
   app.add_option("--tolerance-nm", tolerance_nm, "largest |float - fixed| accepted per sample, N·m")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   app.add_option("--param", param_args, "a parameter value NAME=VALUE (repeatable)");
   app.add_flag("--no-snap", no_snap,
-               "give parameters as they are instead of rounded to multiples of 2^-15 (exact in every Q format)");
+               "give parameters as they are instead of rounded to multiples of 2^-15 (exact in "
+               "every Q format)");
   app.add_option("--assist-level", assist_level,
-                 "ride every scenario at this assist level (1..5); 0 = each scenario's own schedule, level 3 "
+                 "ride every scenario at this assist level (1..5); 0 = each scenario's own "
+                 "schedule, level 3 "
                  "for a scenario without one")
       ->capture_default_str()
       ->check(CLI::Range(0u, 5u));
@@ -100,7 +107,8 @@ int main(int argc, char** argv) {
     }
   }
 
-  if (plugin_dir.empty()) plugin_dir = plugin.has_parent_path() ? plugin.parent_path() : fs::path(".");
+  if (plugin_dir.empty())
+    plugin_dir = plugin.has_parent_path() ? plugin.parent_path() : fs::path(".");
   ebike::pluginhost::PluginHost host(plugin_dir);
   // The command line's path is relative to the working directory (the host's relative paths
   // are relative to the plugin directory).

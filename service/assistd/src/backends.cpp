@@ -38,11 +38,12 @@ BackendMade make_sim(const BackendConfig& config) {
 }
 
 BackendMade make_replay(const BackendConfig& config) {
-  if (config.replay.file.empty()) return {nullptr, "backend.replay.file: required for the replay backend"};
+  if (config.replay.file.empty())
+    return {nullptr, "backend.replay.file: required for the replay backend"};
   ReplayParse parsed = load_replay_csv(config.replay.file);
   if (!parsed.error.empty()) return {nullptr, "backend.replay.file: " + parsed.error};
-  return {std::make_unique<ReplayBackend>(std::move(parsed.samples), config.replay.realtime, config.replay.loop,
-                                          config.replay.file.string()),
+  return {std::make_unique<ReplayBackend>(std::move(parsed.samples), config.replay.realtime,
+                                          config.replay.loop, config.replay.file.string()),
           {}};
 }
 
@@ -60,16 +61,20 @@ BackendMade make_link(const BackendConfig& config) {
         const char* last = first + text.size();
         const auto [ptr, ec] = std::from_chars(first, last, out);
         if (ec != std::errc{} || ptr != last || !(out >= lo && out <= hi)) {
-          return where + ": \"" + text + "\" must be a number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+          return where + ": \"" + text + "\" must be a number in [" + std::to_string(lo) + ", " +
+                 std::to_string(hi) + "]";
         }
         return {};
       };
       std::string error;
       double value = 0.0;
       if (key == "transport") {
-        if (text == "spidev") link_config.transport = link::LinkTransportKind::Spidev;
-        else if (text == "unix") link_config.transport = link::LinkTransportKind::UnixSocket;
-        else error = where + ": \"" + text + "\" is not a transport (spidev, unix)";
+        if (text == "spidev")
+          link_config.transport = link::LinkTransportKind::Spidev;
+        else if (text == "unix")
+          link_config.transport = link::LinkTransportKind::UnixSocket;
+        else
+          error = where + ": \"" + text + "\" is not a transport (spidev, unix)";
       } else if (key == "device") {
         link_config.spidev.path = text;
       } else if (key == "socket") {
@@ -84,12 +89,14 @@ BackendMade make_link(const BackendConfig& config) {
         error = number(0.01, 1.0, value);
         link_config.reply_timeout_fraction = value;
       } else {
-        error = where + ": unknown key (transport, device, speed_hz, mode, socket, reply_timeout_fraction)";
+        error = where +
+                ": unknown key (transport, device, speed_hz, mode, socket, reply_timeout_fraction)";
       }
       if (!error.empty()) return {nullptr, error};
     }
   }
-  if (link_config.transport == link::LinkTransportKind::UnixSocket && link_config.socket_path.empty()) {
+  if (link_config.transport == link::LinkTransportKind::UnixSocket &&
+      link_config.socket_path.empty()) {
     return {nullptr, "backend.link.socket: required for transport = \"unix\""};
   }
   std::string error;
@@ -122,7 +129,8 @@ BackendMade make_backend(const BackendConfig& config) {
   if (it == makers.end()) {
     std::string known;
     for (const auto& name : backend_names()) known += (known.empty() ? "" : ", ") + name;
-    return {nullptr, "backend.kind: unknown backend \"" + config.kind + "\" (known: " + known + ")"};
+    return {nullptr,
+            "backend.kind: unknown backend \"" + config.kind + "\" (known: " + known + ")"};
   }
   return it->second(config);
 }
@@ -135,7 +143,8 @@ SimBackend::SimBackend(sim::Scenario scenario, bool loop)
 
 void SimBackend::read(BackendFrame& frame) noexcept {
   const sim::SensorFrame s = sim_.sense();
-  frame.time_us = static_cast<std::uint64_t>(static_cast<double>(steps_) * sim_.scenario().dt_s * 1e6);
+  frame.time_us =
+      static_cast<std::uint64_t>(static_cast<double>(steps_) * sim_.scenario().dt_s * 1e6);
   frame.pedal_torque_nm = s.pedal_torque_nm;
   frame.crank_angle_rad = s.crank_angle_rad;
   frame.cadence_rad_s = s.cadence_rad_s;
@@ -178,11 +187,13 @@ BackendStatus SimBackend::status() const {
 namespace {
 
 constexpr std::array<std::string_view, 7> kReplayColumns = {
-    "time_s", "pedal_torque_nm", "crank_angle_rad", "cadence_rad_s", "wheel_speed_mps", "brake", "walk"};
+    "time_s", "pedal_torque_nm", "crank_angle_rad", "cadence_rad_s", "wheel_speed_mps", "brake",
+    "walk"};
 
 std::string_view trim(std::string_view s) {
   while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r'))
+    s.remove_suffix(1);
   return s;
 }
 
@@ -191,14 +202,16 @@ std::vector<std::string_view> split_commas(std::string_view line) {
   std::size_t start = 0;
   while (true) {
     const std::size_t comma = line.find(',', start);
-    fields.push_back(trim(line.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start)));
+    fields.push_back(trim(line.substr(
+        start, comma == std::string_view::npos ? std::string_view::npos : comma - start)));
     if (comma == std::string_view::npos) break;
     start = comma + 1;
   }
   return fields;
 }
 
-std::string where(std::string_view source, std::size_t line, std::size_t column, std::string_view name) {
+std::string where(std::string_view source, std::size_t line, std::size_t column,
+                  std::string_view name) {
   std::ostringstream o;
   o << source << ':' << line << ':' << column;
   if (!name.empty()) o << " (" << name << ')';
@@ -219,7 +232,8 @@ ReplayParse parse_replay_csv(std::string_view text, std::string_view source_name
   double last_time_s = -INFINITY;
   while (pos <= text.size()) {
     const std::size_t nl = text.find('\n', pos);
-    const std::string_view raw = text.substr(pos, nl == std::string_view::npos ? std::string_view::npos : nl - pos);
+    const std::string_view raw =
+        text.substr(pos, nl == std::string_view::npos ? std::string_view::npos : nl - pos);
     pos = nl == std::string_view::npos ? text.size() + 1 : nl + 1;
     ++line_no;
     const std::string_view line = trim(raw);
@@ -231,8 +245,10 @@ ReplayParse parse_replay_csv(std::string_view text, std::string_view source_name
         std::size_t k = 0;
         while (k < kReplayColumns.size() && kReplayColumns[k] != fields[c]) ++k;
         if (k == kReplayColumns.size()) {
-          out.error = where(source_name, line_no, c + 1, fields[c]) + "unknown column (expected: time_s, "
-                      "pedal_torque_nm, crank_angle_rad, cadence_rad_s, wheel_speed_mps, brake, walk)";
+          out.error =
+              where(source_name, line_no, c + 1, fields[c]) +
+              "unknown column (expected: time_s, "
+              "pedal_torque_nm, crank_angle_rad, cadence_rad_s, wheel_speed_mps, brake, walk)";
           return out;
         }
         if (index_of[k] >= 0) {
@@ -243,7 +259,8 @@ ReplayParse parse_replay_csv(std::string_view text, std::string_view source_name
       }
       for (std::size_t k = 0; k < kReplayColumns.size(); ++k) {
         if (index_of[k] < 0) {
-          out.error = where(source_name, line_no, 0, kReplayColumns[k]) + "missing column in the header";
+          out.error =
+              where(source_name, line_no, 0, kReplayColumns[k]) + "missing column in the header";
           return out;
         }
       }
@@ -251,8 +268,9 @@ ReplayParse parse_replay_csv(std::string_view text, std::string_view source_name
       continue;
     }
     if (fields.size() != header.size()) {
-      out.error = where(source_name, line_no, std::min(fields.size(), header.size()) + 1, "") + "expected " +
-                  std::to_string(header.size()) + " fields, found " + std::to_string(fields.size());
+      out.error = where(source_name, line_no, std::min(fields.size(), header.size()) + 1, "") +
+                  "expected " + std::to_string(header.size()) + " fields, found " +
+                  std::to_string(fields.size());
       return out;
     }
     std::array<double, kReplayColumns.size()> values{};
@@ -262,13 +280,13 @@ ReplayParse parse_replay_csv(std::string_view text, std::string_view source_name
       double v = 0.0;
       const auto [end, ec] = std::from_chars(f.data(), f.data() + f.size(), v);
       if (f.empty() || ec != std::errc{} || end != f.data() + f.size() || !std::isfinite(v)) {
-        out.error = where(source_name, line_no, c + 1, kReplayColumns[k]) + "not a finite number: \"" +
-                    std::string(f) + "\"";
+        out.error = where(source_name, line_no, c + 1, kReplayColumns[k]) +
+                    "not a finite number: \"" + std::string(f) + "\"";
         return out;
       }
       if ((k == 5 || k == 6) && v != 0.0 && v != 1.0) {
-        out.error = where(source_name, line_no, c + 1, kReplayColumns[k]) + "must be 0 or 1, found \"" +
-                    std::string(f) + "\"";
+        out.error = where(source_name, line_no, c + 1, kReplayColumns[k]) +
+                    "must be 0 or 1, found \"" + std::string(f) + "\"";
         return out;
       }
       values[k] = v;
@@ -279,14 +297,15 @@ ReplayParse parse_replay_csv(std::string_view text, std::string_view source_name
       return out;
     }
     last_time_s = values[0];
-    out.samples.push_back(ReplaySample{values[0], values[1], values[2], values[3], values[4], values[5] != 0.0,
-                                       values[6] != 0.0});
+    out.samples.push_back(ReplaySample{values[0], values[1], values[2], values[3], values[4],
+                                       values[5] != 0.0, values[6] != 0.0});
   }
   if (!have_header) {
     out.error = where(source_name, line_no, 0, "") + "no header line";
     return out;
   }
-  if (out.samples.empty()) out.error = where(source_name, line_no, 0, "") + "no samples after the header";
+  if (out.samples.empty())
+    out.error = where(source_name, line_no, 0, "") + "no samples after the header";
   return out;
 }
 
@@ -305,7 +324,8 @@ ReplayParse load_replay_csv(const std::filesystem::path& file) {
 // ---------------------------------------------------------------------------------------------
 // ReplayBackend
 
-ReplayBackend::ReplayBackend(std::vector<ReplaySample> samples, bool realtime, bool loop, std::string source)
+ReplayBackend::ReplayBackend(std::vector<ReplaySample> samples, bool realtime, bool loop,
+                             std::string source)
     : samples_(std::move(samples)), realtime_(realtime), loop_(loop), source_(std::move(source)) {}
 
 double ReplayBackend::lap_duration_s() const noexcept {
@@ -323,7 +343,8 @@ void ReplayBackend::read(BackendFrame& frame) noexcept {
   if (realtime_) {
     const std::int64_t now_ns = monotonic_ns();
     if (start_ns_ < 0) start_ns_ = now_ns;
-    const double elapsed_s = static_cast<double>(now_ns - start_ns_) * 1e-9 + samples_.front().time_s;
+    const double elapsed_s =
+        static_cast<double>(now_ns - start_ns_) * 1e-9 + samples_.front().time_s;
     // Forward only: the latest sample whose time has come.
     while (index_ + 1 < samples_.size() && samples_[index_ + 1].time_s <= elapsed_s) ++index_;
     if (index_ + 1 == samples_.size() && elapsed_s > samples_.back().time_s) {
@@ -370,8 +391,9 @@ BackendStatus ReplayBackend::status() const {
   s.ok = true;
   s.finished = finished_.load(std::memory_order_relaxed);
   std::ostringstream d;
-  d << "replay of " << source_ << " (" << samples_.size() << " rows, " << (realtime_ ? "real time" : "one row per tick")
-    << (loop_ ? ", looping" : "") << "), " << rows_played_.load(std::memory_order_relaxed) << " ticks played";
+  d << "replay of " << source_ << " (" << samples_.size() << " rows, "
+    << (realtime_ ? "real time" : "one row per tick") << (loop_ ? ", looping" : "") << "), "
+    << rows_played_.load(std::memory_order_relaxed) << " ticks played";
   s.description = d.str();
   return s;
 }

@@ -15,7 +15,8 @@ namespace ebike::assistd {
 
 std::string ConfigError::to_string() const {
   std::ostringstream os;
-  os << file << ':' << line << ':' << column << ": " << (key.empty() ? "<file>" : key) << ": " << message;
+  os << file << ':' << line << ':' << column << ": " << (key.empty() ? "<file>" : key) << ": "
+     << message;
   return os.str();
 }
 
@@ -56,7 +57,9 @@ class Reader {
   explicit Reader(std::string file) : file_(std::move(file)) {}
 
   bool fail(const toml::source_region& where, std::string key, std::string message) {
-    if (!error_) error_ = ConfigError{file_, where.begin.line, where.begin.column, std::move(key), std::move(message)};
+    if (!error_)
+      error_ = ConfigError{file_, where.begin.line, where.begin.column, std::move(key),
+                           std::move(message)};
     return false;
   }
   [[nodiscard]] bool failed() const { return error_.has_value(); }
@@ -64,7 +67,8 @@ class Reader {
 
   // Visits every key of `table`; `on_key` returns false for an unknown key.
   void keys(const toml::table& table, const std::string& prefix,
-            const std::function<bool(const std::string& key, const std::string& path, const toml::node& node)>& on_key) {
+            const std::function<bool(const std::string& key, const std::string& path,
+                                     const toml::node& node)>& on_key) {
     for (auto&& [k, v] : table) {
       if (failed()) return;
       const std::string key(k.str());
@@ -103,7 +107,8 @@ class Reader {
   }
 
   // Integers and floats are both numbers here.
-  bool number(const toml::node& node, const std::string& path, double& out, double min_value, double max_value) {
+  bool number(const toml::node& node, const std::string& path, double& out, double min_value,
+              double max_value) {
     std::optional<double> v;
     if (const auto i = node.value_exact<std::int64_t>()) v = static_cast<double>(*i);
     if (const auto f = node.value_exact<double>()) v = *f;
@@ -118,13 +123,14 @@ class Reader {
   }
 
   template <class Int>
-  bool integer(const toml::node& node, const std::string& path, Int& out, std::int64_t min_value, std::int64_t max_value) {
+  bool integer(const toml::node& node, const std::string& path, Int& out, std::int64_t min_value,
+               std::int64_t max_value) {
     const auto i = node.value_exact<std::int64_t>();
     if (!i) return fail(node.source(), path, "must be an integer");
     if (*i < min_value || *i > max_value) {
       return fail(node.source(), path,
-                  "must be in [" + std::to_string(min_value) + ", " + std::to_string(max_value) + "], found " +
-                      std::to_string(*i));
+                  "must be in [" + std::to_string(min_value) + ", " + std::to_string(max_value) +
+                      "], found " + std::to_string(*i));
     }
     out = static_cast<Int>(*i);
     return true;
@@ -154,20 +160,24 @@ void read_strategy(Reader& r, const toml::table& t, DaemonConfig& c) {
       std::string s;
       if (r.string(v, path, s)) {
         const auto n = parse_numeric(s);
-        if (!n) r.fail(v.source(), path, "must be \"float\" or \"fixed\", found \"" + s + "\"");
-        else c.loop.numeric = *n;
+        if (!n)
+          r.fail(v.source(), path, "must be \"float\" or \"fixed\", found \"" + s + "\"");
+        else
+          c.loop.numeric = *n;
       }
       return true;
     }
-    if (key == "assist_level") return r.integer(v, path, c.loop.assist_level, 0, law::kMaxAssistLevel), true;
+    if (key == "assist_level")
+      return r.integer(v, path, c.loop.assist_level, 0, law::kMaxAssistLevel), true;
     if (key == "params") {
       if (const auto* params = r.table(v, path)) {
-        r.keys(*params, path, [&](const std::string& name, const std::string& ppath, const toml::node& pv) {
-          double value = 0.0;
-          // Ranges are the plugin's: checked when the instance is created (errors name them).
-          if (r.number(pv, ppath, value, -kInf, kInf)) c.strategy_params[name] = value;
-          return true;
-        });
+        r.keys(*params, path,
+               [&](const std::string& name, const std::string& ppath, const toml::node& pv) {
+                 double value = 0.0;
+                 // Ranges are the plugin's: checked when the instance is created (errors name them).
+                 if (r.number(pv, ppath, value, -kInf, kInf)) c.strategy_params[name] = value;
+                 return true;
+               });
       }
       return true;
     }
@@ -218,12 +228,17 @@ void read_backend(Reader& r, const toml::table& t, DaemonConfig& c) {
       auto& options = c.backend.options[key];
       for (auto&& [k, n] : *s) {
         std::ostringstream os;
-        if (const auto str = n.value_exact<std::string>()) os << *str;
-        else if (const auto i = n.value_exact<std::int64_t>()) os << *i;
-        else if (const auto f = n.value_exact<double>()) os << *f;
-        else if (const auto b = n.value_exact<bool>()) os << (*b ? "true" : "false");
+        if (const auto str = n.value_exact<std::string>())
+          os << *str;
+        else if (const auto i = n.value_exact<std::int64_t>())
+          os << *i;
+        else if (const auto f = n.value_exact<double>())
+          os << *f;
+        else if (const auto b = n.value_exact<bool>())
+          os << (*b ? "true" : "false");
         else {
-          r.fail(n.source(), path + "." + std::string(k.str()), "must be a string, number or boolean");
+          r.fail(n.source(), path + "." + std::string(k.str()),
+                 "must be a string, number or boolean");
           return true;
         }
         options[std::string(k.str())] = os.str();
@@ -242,7 +257,8 @@ void read_telemetry(Reader& r, const toml::table& t, DaemonConfig& c) {
         r.fail(v.source(), path, "must be a power of two");
       return true;
     }
-    if (key == "subscriber_capacity") return r.integer(v, path, c.subscriber_capacity, 1, 1 << 24), true;
+    if (key == "subscriber_capacity")
+      return r.integer(v, path, c.subscriber_capacity, 1, 1 << 24), true;
     return false;
   });
 }
@@ -252,14 +268,20 @@ void read_limiter(Reader& r, const toml::table& t, DaemonConfig& c) {
     if (key == "speed_profile") {
       std::string s;
       if (r.string(v, path, s)) {
-        if (s == "en15194_25kmh") c.loop.limiter.speed_profile = law::SpeedProfile::kEn15194_25kmh;
-        else if (s == "us_class1_20mph") c.loop.limiter.speed_profile = law::SpeedProfile::kUsClass1_20mph;
-        else if (s == "us_class3_28mph") c.loop.limiter.speed_profile = law::SpeedProfile::kUsClass3_28mph;
-        else r.fail(v.source(), path, "must be \"en15194_25kmh\", \"us_class1_20mph\" or \"us_class3_28mph\"");
+        if (s == "en15194_25kmh")
+          c.loop.limiter.speed_profile = law::SpeedProfile::kEn15194_25kmh;
+        else if (s == "us_class1_20mph")
+          c.loop.limiter.speed_profile = law::SpeedProfile::kUsClass1_20mph;
+        else if (s == "us_class3_28mph")
+          c.loop.limiter.speed_profile = law::SpeedProfile::kUsClass3_28mph;
+        else
+          r.fail(v.source(), path,
+                 "must be \"en15194_25kmh\", \"us_class1_20mph\" or \"us_class3_28mph\"");
       }
       return true;
     }
-    if (key == "torque_start_enabled") return r.boolean(v, path, c.loop.limiter.torque_start_enabled), true;
+    if (key == "torque_start_enabled")
+      return r.boolean(v, path, c.loop.limiter.torque_start_enabled), true;
     for (const auto& [name, member] : limiter_fields()) {
       // Ranges: the limiter's own validation (kBadConfig) is the authority; here only the sign.
       if (key == name) return r.number(v, path, c.loop.limiter.*member, 0.0, 1e6), true;
@@ -275,24 +297,33 @@ ConfigResult parse_config(std::string_view toml_text, std::string_view source_na
   try {
     root = toml::parse(toml_text, source_name);
   } catch (const toml::parse_error& e) {
-    return ConfigError{std::string(source_name), e.source().begin.line, e.source().begin.column, {},
+    return ConfigError{std::string(source_name),
+                       e.source().begin.line,
+                       e.source().begin.column,
+                       {},
                        std::string(e.description())};
   }
   DaemonConfig config;
   Reader r{std::string(source_name)};
   r.keys(root, "", [&](const std::string& key, const std::string& path, const toml::node& v) {
     const toml::table* t = nullptr;
-    if (key != "daemon" && key != "strategy" && key != "loop" && key != "backend" && key != "telemetry" &&
-        key != "limiter")
+    if (key != "daemon" && key != "strategy" && key != "loop" && key != "backend" &&
+        key != "telemetry" && key != "limiter")
       return false;
     t = r.table(v, path);
     if (t == nullptr) return true;
-    if (key == "daemon") read_daemon(r, *t, config);
-    else if (key == "strategy") read_strategy(r, *t, config);
-    else if (key == "loop") read_loop(r, *t, config);
-    else if (key == "backend") read_backend(r, *t, config);
-    else if (key == "telemetry") read_telemetry(r, *t, config);
-    else read_limiter(r, *t, config);
+    if (key == "daemon")
+      read_daemon(r, *t, config);
+    else if (key == "strategy")
+      read_strategy(r, *t, config);
+    else if (key == "loop")
+      read_loop(r, *t, config);
+    else if (key == "backend")
+      read_backend(r, *t, config);
+    else if (key == "telemetry")
+      read_telemetry(r, *t, config);
+    else
+      read_limiter(r, *t, config);
     return true;
   });
   if (r.failed()) return r.error();
@@ -308,7 +339,8 @@ ConfigResult load_config_file(const std::filesystem::path& path) {
 }
 
 std::string validate(const DaemonConfig& c) {
-  if (c.loop.period_us < 100 || c.loop.period_us > 50'000) return "loop.period_us: must be in [100, 50000]";
+  if (c.loop.period_us < 100 || c.loop.period_us > 50'000)
+    return "loop.period_us: must be in [100, 50000]";
   if (static_cast<double>(c.loop.period_us) * 1e-6 > c.loop.limiter.max_dt_s)
     return "loop.period_us: longer than limiter.max_dt_s (the limiter would reject every tick)";
   if (c.strategy.empty()) return "strategy.name: must not be empty";
@@ -318,7 +350,8 @@ std::string validate(const DaemonConfig& c) {
     for (const auto& n : backend_names()) known += (known.empty() ? "" : ", ") + n;
     return "backend.kind: unknown backend \"" + c.backend.kind + "\" (known: " + known + ")";
   }
-  if (c.backend.kind == "replay" && c.backend.replay.file.empty()) return "backend.replay.file: required for the replay backend";
+  if (c.backend.kind == "replay" && c.backend.replay.file.empty())
+    return "backend.replay.file: required for the replay backend";
   return {};
 }
 

@@ -42,7 +42,8 @@ void busy_wait_ns(std::int64_t ns) noexcept {
 
 void store_max(std::atomic<std::int64_t>& target, std::int64_t value) noexcept {
   // Single writer: a plain load/compare/store is enough.
-  if (value > target.load(std::memory_order_relaxed)) target.store(value, std::memory_order_relaxed);
+  if (value > target.load(std::memory_order_relaxed))
+    target.store(value, std::memory_order_relaxed);
 }
 
 #if defined(__SANITIZE_ADDRESS__)
@@ -88,7 +89,9 @@ LatencyHistogram::Summary LatencyHistogram::summary() const noexcept {
   s.count = total;
   s.max_ns = max_ns_.load(std::memory_order_relaxed);
   const std::uint64_t n = count_.load(std::memory_order_relaxed);
-  s.mean_ns = n == 0 ? 0.0 : static_cast<double>(sum_ns_.load(std::memory_order_relaxed)) / static_cast<double>(n);
+  s.mean_ns = n == 0 ? 0.0
+                     : static_cast<double>(sum_ns_.load(std::memory_order_relaxed)) /
+                           static_cast<double>(n);
   if (total == 0) return s;
   auto percentile = [&](std::uint64_t per_mille) {
     const std::uint64_t rank = (total * per_mille + 999) / 1000;  // 1-based rank, rounded up
@@ -123,11 +126,14 @@ ControlLoop::ControlLoop(LoopConfig config, Backend& backend, std::unique_ptr<St
       assist_level_(config_.assist_level) {
   if (config_.period_us == 0) throw std::invalid_argument("loop.period_us must be > 0");
   if (config_.overrun_limit == 0) throw std::invalid_argument("loop.overrun_limit must be > 0");
-  if (config_.telemetry_capacity == 0 || (config_.telemetry_capacity & (config_.telemetry_capacity - 1)) != 0)
+  if (config_.telemetry_capacity == 0 ||
+      (config_.telemetry_capacity & (config_.telemetry_capacity - 1)) != 0)
     throw std::invalid_argument("telemetry.ring_capacity must be a power of two");
-  if (config_.assist_level > law::kMaxAssistLevel) throw std::invalid_argument("assist_level must be 0..5");
+  if (config_.assist_level > law::kMaxAssistLevel)
+    throw std::invalid_argument("assist_level must be 0..5");
   if (!fallback_) throw std::invalid_argument("a fallback strategy is required");
-  if (fallback_->numeric() != config_.numeric) throw std::invalid_argument("fallback strategy numeric differs from the loop's");
+  if (fallback_->numeric() != config_.numeric)
+    throw std::invalid_argument("fallback strategy numeric differs from the loop's");
   if (initial && initial->numeric() != config_.numeric)
     throw std::invalid_argument("initial strategy numeric differs from the loop's");
   // Start on the fallback when no strategy is given: the rider gets no assist, never garbage.
@@ -153,9 +159,11 @@ void ControlLoop::start() {
   if (config_.lock_memory) {
     if (kAddressSanitizer) {
       // ASan maps terabytes of shadow memory: locking it all is neither possible nor useful.
-      warnings_.emplace_back("mlockall skipped: AddressSanitizer build (page faults may add latency)");
+      warnings_.emplace_back(
+          "mlockall skipped: AddressSanitizer build (page faults may add latency)");
     } else if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
-      warnings_.emplace_back(std::string("mlockall(MCL_CURRENT|MCL_FUTURE) refused (") + std::strerror(errno) +
+      warnings_.emplace_back(std::string("mlockall(MCL_CURRENT|MCL_FUTURE) refused (") +
+                             std::strerror(errno) +
                              "): page faults may add latency; grant LimitMEMLOCK or CAP_IPC_LOCK");
     }
   }
@@ -172,9 +180,10 @@ void ControlLoop::setup_realtime_thread() {
   param.sched_priority = config_.rt_priority;
   const int rc = pthread_setschedparam(thread_.native_handle(), SCHED_FIFO, &param);
   if (rc != 0) {
-    warnings_.emplace_back(std::string("SCHED_FIFO priority ") + std::to_string(config_.rt_priority) + " refused (" +
-                           std::strerror(rc) +
-                           "): the loop runs as an ordinary thread; grant LimitRTPRIO or CAP_SYS_NICE");
+    warnings_.emplace_back(
+        std::string("SCHED_FIFO priority ") + std::to_string(config_.rt_priority) + " refused (" +
+        std::strerror(rc) +
+        "): the loop runs as an ordinary thread; grant LimitRTPRIO or CAP_SYS_NICE");
   }
 }
 
@@ -188,12 +197,15 @@ void ControlLoop::stop() {
 std::unique_ptr<Strategy> ControlLoop::offer(std::unique_ptr<Strategy> strategy) {
   if (!strategy || strategy->numeric() != config_.numeric) return strategy;
   Strategy* expected = nullptr;
-  if (!pending_.compare_exchange_strong(expected, strategy.get(), std::memory_order_acq_rel)) return strategy;
+  if (!pending_.compare_exchange_strong(expected, strategy.get(), std::memory_order_acq_rel))
+    return strategy;
   static_cast<void>(strategy.release());
   return nullptr;
 }
 
-bool ControlLoop::swap_pending() const noexcept { return pending_.load(std::memory_order_acquire) != nullptr; }
+bool ControlLoop::swap_pending() const noexcept {
+  return pending_.load(std::memory_order_acquire) != nullptr;
+}
 
 std::unique_ptr<Strategy> ControlLoop::withdraw() noexcept {
   return std::unique_ptr<Strategy>(pending_.exchange(nullptr, std::memory_order_acq_rel));
@@ -214,7 +226,8 @@ std::vector<SwapEvent> ControlLoop::take_swap_events() {
 }
 
 void ControlLoop::set_assist_level(std::uint8_t level) noexcept {
-  assist_level_.store(level > law::kMaxAssistLevel ? law::kMaxAssistLevel : level, std::memory_order_relaxed);
+  assist_level_.store(level > law::kMaxAssistLevel ? law::kMaxAssistLevel : level,
+                      std::memory_order_relaxed);
 }
 
 std::uint64_t ControlLoop::request_fault_reset() noexcept {
@@ -286,7 +299,8 @@ void ControlLoop::run() noexcept {
         backend_.write(0.0);
         motor_torque_nm_.store(0.0, std::memory_order_relaxed);
         deadline_fault_ = true;
-        deadline_fault_cycle_.store(cycle_ - 1, std::memory_order_relaxed);  // tick() has counted it
+        deadline_fault_cycle_.store(cycle_ - 1,
+                                    std::memory_order_relaxed);  // tick() has counted it
         deadline_fault_published_.store(true, std::memory_order_relaxed);
       }
       // Realign: the next grid point after now, skipping the ones already past (no burst).
@@ -333,7 +347,8 @@ void ControlLoop::handle_requests() noexcept {
     strategy_fault_latched_ = false;
     consecutive_ = 0;
     deadline_fault_published_.store(false, std::memory_order_relaxed);
-    fault_resets_.store(fault_resets_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+    fault_resets_.store(fault_resets_.load(std::memory_order_relaxed) + 1,
+                        std::memory_order_relaxed);
     reset_done_.store(requested, std::memory_order_release);
   }
   // A faulted strategy waiting for the retired slot.
@@ -366,7 +381,8 @@ void ControlLoop::take_pending() noexcept {
   swap_events_.push(SwapEvent{cycle_, generation_, SwapReason::kRequest, cost_ns});
   if (reset_status == StrategyStatus::kFault) {
     // A strategy that cannot even be seeded never runs: the fallback takes this cycle.
-    strategy_faults_.store(strategy_faults_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+    strategy_faults_.store(strategy_faults_.load(std::memory_order_relaxed) + 1,
+                           std::memory_order_relaxed);
     last_strategy_fault_cycle_.store(cycle_, std::memory_order_relaxed);
     strategy_fault_latched_ = true;
     switch_to_fallback();
@@ -388,7 +404,8 @@ void ControlLoop::switch_to_fallback() noexcept {
   swap_events_.push(SwapEvent{cycle_ + 1, generation_, SwapReason::kFallback, 0});
 }
 
-ControlLoop::ChainOut ControlLoop::run_float(const law::AssistInput<flt::Numerics>& in, bool step_strategy) noexcept {
+ControlLoop::ChainOut ControlLoop::run_float(const law::AssistInput<flt::Numerics>& in,
+                                             bool step_strategy) noexcept {
   ChainOut out;
   law::AssistCommand<flt::Numerics> cmd{};
   if (step_strategy && active_->step_float(in, cmd) == StrategyStatus::kFault) {
@@ -396,11 +413,13 @@ ControlLoop::ChainOut ControlLoop::run_float(const law::AssistInput<flt::Numeric
     cmd.motor_torque_nm = 0.0;
   }
   out.strategy_torque_nm = cmd.motor_torque_nm;
-  const bool bad_before = law::any_of(float_limiter_.latched_faults(), law::SafetyFault::kBadCommand);
+  const bool bad_before =
+      law::any_of(float_limiter_.latched_faults(), law::SafetyFault::kBadCommand);
   const law::LimitedCommand<flt::Numerics> limited = float_limiter_.step(in, cmd);
   // The limiter latches kBadCommand for NaN, ±inf and out-of-range torque: a new one is the
   // strategy's fault.
-  if (!bad_before && law::any_of(limited.faults, law::SafetyFault::kBadCommand)) out.strategy_fault = true;
+  if (!bad_before && law::any_of(limited.faults, law::SafetyFault::kBadCommand))
+    out.strategy_fault = true;
   out.motor_torque_nm = limited.motor_torque_nm;
   out.limiter_faults = law::to_bits(limited.faults);
   out.latched = limited.latched;
@@ -409,7 +428,8 @@ ControlLoop::ChainOut ControlLoop::run_float(const law::AssistInput<flt::Numeric
   return out;
 }
 
-ControlLoop::ChainOut ControlLoop::run_fixed(const law::AssistInput<flt::Numerics>& in_float, bool step_strategy) noexcept {
+ControlLoop::ChainOut ControlLoop::run_fixed(const law::AssistInput<flt::Numerics>& in_float,
+                                             bool step_strategy) noexcept {
   ChainOut out;
   const law::AssistInput<fixed::Numerics> in = fixed::host::to_fixed(in_float);
   law::AssistCommand<fixed::Numerics> cmd{};
@@ -418,9 +438,11 @@ ControlLoop::ChainOut ControlLoop::run_fixed(const law::AssistInput<flt::Numeric
     cmd.motor_torque_nm = fixed::Numerics::Torque::zero();
   }
   out.strategy_torque_nm = cmd.motor_torque_nm.to_double();
-  const bool bad_before = law::any_of(fixed_limiter_.latched_faults(), law::SafetyFault::kBadCommand);
+  const bool bad_before =
+      law::any_of(fixed_limiter_.latched_faults(), law::SafetyFault::kBadCommand);
   const law::LimitedCommand<fixed::Numerics> limited = fixed_limiter_.step(in, cmd);
-  if (!bad_before && law::any_of(limited.faults, law::SafetyFault::kBadCommand)) out.strategy_fault = true;
+  if (!bad_before && law::any_of(limited.faults, law::SafetyFault::kBadCommand))
+    out.strategy_fault = true;
   out.motor_torque_nm = limited.motor_torque_nm.to_double();
   out.limiter_faults = law::to_bits(limited.faults);
   out.latched = limited.latched;
@@ -462,10 +484,12 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
     // After a deadline fault the strategy is not stepped (it may be what is slow); the
     // limiter still runs so its pedalling and distance state stay current.
     const bool step_strategy = !deadline_fault_;
-    out = config_.numeric == Numeric::kFixed ? run_fixed(in, step_strategy) : run_float(in, step_strategy);
+    out = config_.numeric == Numeric::kFixed ? run_fixed(in, step_strategy)
+                                             : run_float(in, step_strategy);
   }
   if (out.strategy_fault) {
-    strategy_faults_.store(strategy_faults_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+    strategy_faults_.store(strategy_faults_.load(std::memory_order_relaxed) + 1,
+                           std::memory_order_relaxed);
     last_strategy_fault_cycle_.store(cycle_, std::memory_order_relaxed);
     strategy_fault_latched_ = true;
   }
@@ -485,7 +509,8 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
   if (out.strategy_fault) switch_to_fallback();  // from the next cycle on
   if (strategy_fault_latched_) daemon_bits |= to_bits(DaemonFault::kStrategyFault);
   if (deadline_fault_) daemon_bits |= to_bits(DaemonFault::kDeadlineFault);
-  if (active_ == fallback_.get() && strategy_fault_latched_) daemon_bits |= to_bits(DaemonFault::kFallbackActive);
+  if (active_ == fallback_.get() && strategy_fault_latched_)
+    daemon_bits |= to_bits(DaemonFault::kFallbackActive);
   // An overrun is only known after the work: the previous tick's kOverrun bit is reported here.
   if (consecutive_ > 0) daemon_bits |= to_bits(DaemonFault::kOverrun);
 

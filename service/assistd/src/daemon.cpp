@@ -15,16 +15,21 @@ using namespace std::chrono_literals;
 using Json = nlohmann::json;
 
 constexpr std::size_t kSwapHistory = 64;
-constexpr auto kSwapTimeout = 2s;   // the loop takes a strategy within a period or two
+constexpr auto kSwapTimeout = 2s;  // the loop takes a strategy within a period or two
 constexpr auto kResetTimeout = 1s;
 
 std::string_view limiter_state_name(std::uint8_t state) {
   switch (static_cast<law::LimiterState>(state)) {
-    case law::LimiterState::kLatched: return "latched";
-    case law::LimiterState::kBraking: return "braking";
-    case law::LimiterState::kWalk: return "walk";
-    case law::LimiterState::kAssist: return "assist";
-    case law::LimiterState::kCutoff: return "cutoff";
+    case law::LimiterState::kLatched:
+      return "latched";
+    case law::LimiterState::kBraking:
+      return "braking";
+    case law::LimiterState::kWalk:
+      return "walk";
+    case law::LimiterState::kAssist:
+      return "assist";
+    case law::LimiterState::kCutoff:
+      return "cutoff";
   }
   return "unknown";
 }
@@ -89,13 +94,17 @@ std::string Daemon::start() {
   if (started_) return "already started";
   if (std::string error = validate(config_); !error.empty()) return error;
   host_ = std::make_unique<pluginhost::PluginHost>(config_.plugin_dir);
-  for (const auto& error : host_->load_all()) std::fprintf(stderr, "assistd: plugin refused: %s\n", error.message.c_str());
+  for (const auto& error : host_->load_all())
+    std::fprintf(stderr, "assistd: plugin refused: %s\n", error.message.c_str());
 
-  auto made = make_plugin_strategy(*host_, config_.strategy, config_.loop.numeric, config_.strategy_params);
-  if (auto* error = std::get_if<std::string>(&made)) return "strategy.name: " + config_.strategy + ": " + *error;
+  auto made =
+      make_plugin_strategy(*host_, config_.strategy, config_.loop.numeric, config_.strategy_params);
+  if (auto* error = std::get_if<std::string>(&made))
+    return "strategy.name: " + config_.strategy + ": " + *error;
   // The fallback exists from the start so that switching to it needs nothing from the heap.
   auto fallback = make_plugin_strategy(*host_, config_.fallback, config_.loop.numeric, {});
-  if (auto* error = std::get_if<std::string>(&fallback)) return "strategy.fallback: " + config_.fallback + ": " + *error;
+  if (auto* error = std::get_if<std::string>(&fallback))
+    return "strategy.fallback: " + config_.fallback + ": " + *error;
 
   BackendConfig backend_config = config_.backend;
   backend_config.period_us = config_.loop.period_us;
@@ -112,7 +121,8 @@ std::string Daemon::start() {
   }
   hub_->start();
   loop_->start();
-  for (const auto& warning : loop_->status().warnings) std::fprintf(stderr, "assistd: warning: %s\n", warning.c_str());
+  for (const auto& warning : loop_->status().warnings)
+    std::fprintf(stderr, "assistd: warning: %s\n", warning.c_str());
   started_at_ = std::chrono::steady_clock::now();
   started_ = true;
   return {};
@@ -141,7 +151,8 @@ std::string Daemon::status_line() {
     active = loop_->active_strategy();
     o << "cycle " << s.cycles << ", " << active->name() << " (" << to_string(s.numeric) << ")";
   }
-  o << ", overruns " << s.overruns << ", wake p99 " << static_cast<double>(s.wake_latency.p99_ns) * 1e-3 << " us";
+  o << ", overruns " << s.overruns << ", wake p99 "
+    << static_cast<double>(s.wake_latency.p99_ns) * 1e-3 << " us";
   if (s.deadline_fault) o << ", DEADLINE FAULT";
   if (s.fallback_active) o << ", fallback active";
   if (s.limiter_latched) o << ", limiter latched";
@@ -166,7 +177,8 @@ int Daemon::run() {
       const std::uint64_t cycles = loop_->cycles();
       const double expected_cycles = std::chrono::duration<double>(now - last_check).count() /
                                      (static_cast<double>(config_.loop.period_us) * 1e-6);
-      if (cycles > cycles_at_check && static_cast<double>(cycles - cycles_at_check) >= 0.5 * expected_cycles) {
+      if (cycles > cycles_at_check &&
+          static_cast<double>(cycles - cycles_at_check) >= 0.5 * expected_cycles) {
         notify::watchdog();
       }
       cycles_at_check = cycles;
@@ -193,7 +205,8 @@ ControlReply Daemon::status() {
   const LoopStatus s = loop_->status();
   Json j;
   j["running"] = s.running;
-  j["uptime_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - started_at_).count();
+  j["uptime_s"] =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started_at_).count();
   j["cycles"] = s.cycles;
   j["period_us"] = s.period_us;
   j["numeric"] = std::string(to_string(s.numeric));
@@ -284,7 +297,8 @@ ControlReply Daemon::list_plugins() {
 ControlReply Daemon::load_plugin(const std::string& file) {
   std::lock_guard lock(switch_mutex_);  // the host is not shared with a concurrent create()
   auto loaded = host_->load(file);
-  if (auto* error = std::get_if<pluginhost::HostError>(&loaded)) return ControlReply::failure(error->message);
+  if (auto* error = std::get_if<pluginhost::HostError>(&loaded))
+    return ControlReply::failure(error->message);
   return ControlReply::success(Json{{"name", std::get<std::string>(loaded)}});
 }
 
@@ -294,7 +308,8 @@ ControlReply Daemon::switch_strategy(const std::string& strategy,
   return do_switch(strategy, params);
 }
 
-ControlReply Daemon::do_switch(const std::string& strategy, const std::map<std::string, double, std::less<>>& params) {
+ControlReply Daemon::do_switch(const std::string& strategy,
+                               const std::map<std::string, double, std::less<>>& params) {
   // Off the loop: this may take as long as the plugin's create() takes.
   auto made = make_plugin_strategy(*host_, strategy, config_.loop.numeric, params);
   if (auto* error = std::get_if<std::string>(&made)) return ControlReply::failure(*error);
@@ -309,7 +324,8 @@ ControlReply Daemon::do_switch(const std::string& strategy, const std::map<std::
   }
   // Only switch_strategy/set_param offer, one at a time: the mailbox is normally empty.
   while ((incoming = loop_->offer(std::move(incoming))) != nullptr) {
-    if (std::chrono::steady_clock::now() >= deadline) return ControlReply::failure("the control loop's mailbox stayed full");
+    if (std::chrono::steady_clock::now() >= deadline)
+      return ControlReply::failure("the control loop's mailbox stayed full");
     service();
     std::this_thread::sleep_for(100us);
   }
@@ -355,7 +371,9 @@ ControlReply Daemon::set_param(const std::string& name, double value) {
       params[n] = v;
       known = known || n == name;
     }
-    if (!known) return ControlReply::failure("param \"" + name + "\": strategy " + strategy + " has no such parameter");
+    if (!known)
+      return ControlReply::failure("param \"" + name + "\": strategy " + strategy +
+                                   " has no such parameter");
   }
   params[name] = value;
   return do_switch(strategy, params);
@@ -363,8 +381,8 @@ ControlReply Daemon::set_param(const std::string& name, double value) {
 
 ControlReply Daemon::set_assist_level(int level) {
   if (level < 0 || level > law::kMaxAssistLevel) {
-    return ControlReply::failure("level: must be 0.." + std::to_string(law::kMaxAssistLevel) + ", got " +
-                                 std::to_string(level));
+    return ControlReply::failure("level: must be 0.." + std::to_string(law::kMaxAssistLevel) +
+                                 ", got " + std::to_string(level));
   }
   loop_->set_assist_level(static_cast<std::uint8_t>(level));
   return ControlReply::success(Json{{"assist_level", level}});
@@ -374,7 +392,8 @@ ControlReply Daemon::reset_fault() {
   const std::uint64_t ticket = loop_->request_fault_reset();
   const auto deadline = std::chrono::steady_clock::now() + kResetTimeout;
   while (!loop_->fault_reset_done(ticket)) {
-    if (std::chrono::steady_clock::now() >= deadline) return ControlReply::failure("the control loop did not acknowledge the reset");
+    if (std::chrono::steady_clock::now() >= deadline)
+      return ControlReply::failure("the control loop did not acknowledge the reset");
     std::this_thread::sleep_for(100us);
   }
   const LoopStatus s = loop_->status();

@@ -11,10 +11,12 @@ constexpr StrategyStatus from_host(pluginhost::StepStatus s) noexcept {
 PluginStrategy::PluginStrategy(std::unique_ptr<pluginhost::StrategyInstance> instance)
     : instance_(std::move(instance)),
       name_(instance_->info().name),
-      numeric_(instance_->numeric() == pluginhost::Numeric::kFixed ? Numeric::kFixed : Numeric::kFloat) {
+      numeric_(instance_->numeric() == pluginhost::Numeric::kFixed ? Numeric::kFixed
+                                                                   : Numeric::kFloat) {
   const auto& infos = instance_->info().params;
   const auto& values = instance_->param_values();
-  for (std::size_t i = 0; i < infos.size() && i < values.size(); ++i) params_.emplace_back(infos[i].name, values[i]);
+  for (std::size_t i = 0; i < infos.size() && i < values.size(); ++i)
+    params_.emplace_back(infos[i].name, values[i]);
 }
 
 StrategyStatus PluginStrategy::step_float(const law::AssistInput<flt::Numerics>& in,
@@ -37,8 +39,8 @@ std::variant<std::unique_ptr<Strategy>, std::string> make_plugin_strategy(
     const std::map<std::string, double, std::less<>>& params) {
   auto made = host.create(strategy, to_host(numeric), params);
   if (auto* error = std::get_if<pluginhost::HostError>(&made)) return error->message;
-  return std::unique_ptr<Strategy>(
-      std::make_unique<PluginStrategy>(std::move(std::get<std::unique_ptr<pluginhost::StrategyInstance>>(made))));
+  return std::unique_ptr<Strategy>(std::make_unique<PluginStrategy>(
+      std::move(std::get<std::unique_ptr<pluginhost::StrategyInstance>>(made))));
 }
 
 }  // namespace ebike::assistd

@@ -33,7 +33,8 @@ void TelemetrySubscription::close() {
   ready_.notify_all();
 }
 
-std::size_t TelemetrySubscription::poll(std::vector<TelemetryRecord>& out, std::size_t max_records) {
+std::size_t TelemetrySubscription::poll(std::vector<TelemetryRecord>& out,
+                                        std::size_t max_records) {
   std::lock_guard lock(mutex_);
   const std::size_t n = std::min(size_, max_records);
   std::size_t tail = (head_ + buffer_.size() - size_) % buffer_.size();
@@ -74,9 +75,11 @@ TelemetryHub::TelemetryHub(SpscRing<TelemetryRecord>& ring, const std::filesyste
   if (!csv_path.empty()) {
     csv_ = std::fopen(csv_path.c_str(), "w");
     if (csv_ == nullptr)
-      throw std::runtime_error("telemetry.csv: cannot create " + csv_path.string() + ": " + std::strerror(errno));
+      throw std::runtime_error("telemetry.csv: cannot create " + csv_path.string() + ": " +
+                               std::strerror(errno));
     std::fputs(
-        "cycle,time_us,wake_latency_ns,pedal_torque_nm,cadence_rad_s,wheel_speed_mps,strategy_torque_nm,"
+        "cycle,time_us,wake_latency_ns,pedal_torque_nm,cadence_rad_s,wheel_speed_mps,strategy_"
+        "torque_nm,"
         "motor_torque_nm,fault_bits,strategy_generation,limiter_state,assist_level\n",
         csv_);
   }
@@ -132,10 +135,13 @@ void TelemetryHub::drain_once() {
 }
 
 void TelemetryHub::write_csv(const TelemetryRecord& r) {
-  std::fprintf(csv_, "%" PRIu64 ",%" PRIu64 ",%" PRId64 ",%.6f,%.6f,%.6f,%.6f,%.6f,0x%08" PRIx32 ",%" PRIu32 ",%u,%u\n",
-               r.cycle, r.time_us, r.wake_latency_ns, r.pedal_torque_nm, r.cadence_rad_s, r.wheel_speed_mps,
-               r.strategy_torque_nm, r.motor_torque_nm, r.fault_bits, r.strategy_generation,
-               static_cast<unsigned>(r.limiter_state), static_cast<unsigned>(r.assist_level));
+  std::fprintf(csv_,
+               "%" PRIu64 ",%" PRIu64 ",%" PRId64 ",%.6f,%.6f,%.6f,%.6f,%.6f,0x%08" PRIx32
+               ",%" PRIu32 ",%u,%u\n",
+               r.cycle, r.time_us, r.wake_latency_ns, r.pedal_torque_nm, r.cadence_rad_s,
+               r.wheel_speed_mps, r.strategy_torque_nm, r.motor_torque_nm, r.fault_bits,
+               r.strategy_generation, static_cast<unsigned>(r.limiter_state),
+               static_cast<unsigned>(r.assist_level));
   csv_rows_.fetch_add(1, std::memory_order_relaxed);
 }
 

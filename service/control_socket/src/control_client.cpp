@@ -94,7 +94,8 @@ std::optional<std::string> ControlClient::read_line(std::chrono::milliseconds ti
     const auto left = std::chrono::ceil<std::chrono::milliseconds>(deadline - Clock::now());
     if (left.count() <= 0) return std::nullopt;
     pollfd pfd{fd_, POLLIN, 0};
-    const int ready = ::poll(&pfd, 1, static_cast<int>(std::min<std::int64_t>(left.count(), 60'000)));
+    const int ready =
+        ::poll(&pfd, 1, static_cast<int>(std::min<std::int64_t>(left.count(), 60'000)));
     if (ready < 0) {
       if (errno == EINTR) continue;
       throw ControlClientError(Kind::io, "poll(): " + errno_text(errno));
@@ -121,7 +122,8 @@ nlohmann::json ControlClient::request(nlohmann::json request, std::chrono::milli
   const Clock::time_point deadline = Clock::now() + timeout;
   std::string unattributed_error;  // the last error reply without an id (see below)
   for (;;) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
     std::optional<std::string> line;
     try {
       line = read_line(std::max(left, std::chrono::milliseconds(0)));
@@ -142,7 +144,8 @@ nlohmann::json ControlClient::request(nlohmann::json request, std::chrono::milli
     if (reply.contains("telemetry")) continue;
     const auto it = reply.find("id");
     if (it != reply.end() && *it == id) return reply;
-    if ((it == reply.end() || it->is_null()) && reply.contains("error") && reply["error"].is_string()) {
+    if ((it == reply.end() || it->is_null()) && reply.contains("error") &&
+        reply["error"].is_string()) {
       unattributed_error = reply["error"].get<std::string>();
     }
   }

@@ -126,8 +126,8 @@ struct Client {
   std::size_t scanned = 0;  // bytes of input already searched for '\n'
   std::string output;
   std::size_t output_offset = 0;
-  bool closing = false;     // no more reading: close once output is flushed or at the deadline
-  bool dead = false;        // close at the end of this iteration, no flush
+  bool closing = false;  // no more reading: close once output is flushed or at the deadline
+  bool dead = false;     // close at the end of this iteration, no flush
   Clock::time_point close_deadline{};
   std::string close_reason;
 

@@ -122,13 +122,14 @@ double read_number(std::string_view cmd, const char* field, const json& v) {
   return d;
 }
 
-std::int64_t read_integer(std::string_view cmd, const char* field, const json& v,
-                          std::int64_t min, std::int64_t max) {
+std::int64_t read_integer(std::string_view cmd, const char* field, const json& v, std::int64_t min,
+                          std::int64_t max) {
   if (!v.is_number_integer()) wrong_type(cmd, field, "an integer", v);  // unsigned included
-  const bool fits = v.is_number_unsigned()
-                        ? v.get<std::uint64_t>() <= static_cast<std::uint64_t>(max) &&
-                              (min <= 0 || v.get<std::uint64_t>() >= static_cast<std::uint64_t>(min))
-                        : v.get<std::int64_t>() >= min && v.get<std::int64_t>() <= max;
+  const bool fits =
+      v.is_number_unsigned()
+          ? v.get<std::uint64_t>() <= static_cast<std::uint64_t>(max) &&
+                (min <= 0 || v.get<std::uint64_t>() >= static_cast<std::uint64_t>(min))
+          : v.get<std::int64_t>() >= min && v.get<std::int64_t>() <= max;
   if (!fits) {
     throw FieldError(std::string(cmd) + ": field " + in_quotes(field) + " must be in [" +
                      std::to_string(min) + ", " + std::to_string(max) + "]");
@@ -150,8 +151,9 @@ void read_arguments(const json& request, std::string_view cmd, Request& out) {
       // running code as the daemon, so the protocol refuses to name one elsewhere (the daemon
       // checks again).
       if (out.name.find('/') != std::string::npos || out.name == "." || out.name == "..") {
-        throw FieldError("load: field \"file\" must be a file name in the plugin directory, not "
-                         "a path");
+        throw FieldError(
+            "load: field \"file\" must be a file name in the plugin directory, not "
+            "a path");
       }
       break;
     }
@@ -263,16 +265,25 @@ ParseOutcome parse_request(std::string_view line) {
 ControlReply dispatch(const Request& request, ControlHandler& handler) {
   try {
     switch (request.command) {
-      case Command::status: return handler.status();
-      case Command::list_plugins: return handler.list_plugins();
-      case Command::load: return handler.load_plugin(request.name);
-      case Command::switch_strategy: return handler.switch_strategy(request.name, request.params);
-      case Command::set_param: return handler.set_param(request.name, request.value);
-      case Command::set_assist_level: return handler.set_assist_level(request.level);
-      case Command::reset_fault: return handler.reset_fault();
-      case Command::shutdown: return handler.shutdown();
+      case Command::status:
+        return handler.status();
+      case Command::list_plugins:
+        return handler.list_plugins();
+      case Command::load:
+        return handler.load_plugin(request.name);
+      case Command::switch_strategy:
+        return handler.switch_strategy(request.name, request.params);
+      case Command::set_param:
+        return handler.set_param(request.name, request.value);
+      case Command::set_assist_level:
+        return handler.set_assist_level(request.level);
+      case Command::reset_fault:
+        return handler.reset_fault();
+      case Command::shutdown:
+        return handler.shutdown();
       case Command::subscribe:
-      case Command::unsubscribe: break;
+      case Command::unsubscribe:
+        break;
     }
   } catch (const std::exception& e) {
     return ControlReply::failure(std::string("internal error: ") + e.what());

@@ -42,7 +42,7 @@ struct SubscribeOptions {
 struct Request {
   nlohmann::json id;  // null when the request had none
   Command command = Command::status;
-  std::string name;   // load: file; switch: strategy; set_param: parameter name
+  std::string name;  // load: file; switch: strategy; set_param: parameter name
   std::map<std::string, double, std::less<>> params;  // switch
   double value = 0.0;                                 // set_param
   int level = 0;                                      // set_assist_level

@@ -22,7 +22,9 @@ template <class Law>
 class FloatChain final : public Chain {
  public:
   explicit FloatChain(const ChainConfig& config)
-      : law_(config.law_params), limiter_(config.limiter_params), apply_limiter_(config.apply_limiter) {}
+      : law_(config.law_params),
+        limiter_(config.limiter_params),
+        apply_limiter_(config.apply_limiter) {}
 
   ChainOutput step(const law::AssistInput<flt::Numerics>& in) override {
     const law::AssistCommand<flt::Numerics> requested = law_.step(in);
@@ -88,7 +90,8 @@ std::vector<std::string_view> law_names() {
   return {names.begin(), names.end()};
 }
 
-std::unique_ptr<Chain> make_chain(std::string_view law, NumericKind numeric, const ChainConfig& config) {
+std::unique_ptr<Chain> make_chain(std::string_view law, NumericKind numeric,
+                                  const ChainConfig& config) {
   std::unique_ptr<Chain> chain;
   fixed::host::for_each_law_pair([&](auto pair) {
     using Pair = decltype(pair);

@@ -18,7 +18,8 @@ ChainConfig configure_for(const sim::Scenario& scenario, ChainConfig base) {
   return base;
 }
 
-RunResult run_closed_loop(const sim::Scenario& scenario, Chain& chain, const eval::MetricsOptions& metrics) {
+RunResult run_closed_loop(const sim::Scenario& scenario, Chain& chain,
+                          const eval::MetricsOptions& metrics) {
   RunResult result;
   sim::Simulator simulator(scenario);
   const auto ticks = static_cast<std::size_t>(std::llround(scenario.duration_s / scenario.dt_s));
@@ -30,10 +31,14 @@ RunResult run_closed_loop(const sim::Scenario& scenario, Chain& chain, const eva
     const ChainOutput output = chain.step(input);
     simulator.step(output.motor_torque_nm);
     const sim::Truth truth = simulator.truth();
-    const eval::TraceSample sample{truth.time_s,           truth.pedal_torque_nm,
-                                   truth.motor_torque_nm,  truth.wheel_speed_rad_s,
-                                   truth.wheel_accel_rad_s2, truth.speed_mps,
-                                   truth.rider_energy_j,   truth.battery_energy_j,
+    const eval::TraceSample sample{truth.time_s,
+                                   truth.pedal_torque_nm,
+                                   truth.motor_torque_nm,
+                                   truth.wheel_speed_rad_s,
+                                   truth.wheel_accel_rad_s2,
+                                   truth.speed_mps,
+                                   truth.rider_energy_j,
+                                   truth.battery_energy_j,
                                    truth.distance_m};
     trace.push_back(sample);
     result.ticks.push_back({input, output, sample, truth.wheel_speed_rad_s});

@@ -51,14 +51,22 @@ LinkError check_envelope(std::span<const std::uint16_t> words, std::uint16_t sta
 
 const char* to_string(LinkError error) noexcept {
   switch (error) {
-    case LinkError::None: return "none";
-    case LinkError::BadLength: return "length";
-    case LinkError::BadStartWord: return "start";
-    case LinkError::BadCrc: return "crc";
-    case LinkError::RepeatedSequence: return "repeated";
-    case LinkError::OutOfOrderSequence: return "out_of_order";
-    case LinkError::Timeout: return "timeout";
-    case LinkError::Io: return "io";
+    case LinkError::None:
+      return "none";
+    case LinkError::BadLength:
+      return "length";
+    case LinkError::BadStartWord:
+      return "start";
+    case LinkError::BadCrc:
+      return "crc";
+    case LinkError::RepeatedSequence:
+      return "repeated";
+    case LinkError::OutOfOrderSequence:
+      return "out_of_order";
+    case LinkError::Timeout:
+      return "timeout";
+    case LinkError::Io:
+      return "io";
   }
   return "unknown";
 }

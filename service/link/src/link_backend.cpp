@@ -103,11 +103,11 @@ assistd::BackendStatus LinkBackend::status() const {
   out.ok = s.last_valid && !zeroed && !s.peer_fault;
   out.errors = s.error_total;
   std::string text = std::string("link over ") + transport_->name() + ": " +
-                     std::to_string(s.exchanges) + " exchanges, " +
-                     std::to_string(s.valid_frames) + " valid; errors";
+                     std::to_string(s.exchanges) + " exchanges, " + std::to_string(s.valid_frames) +
+                     " valid; errors";
   for (std::size_t i = 1; i < kLinkErrorKinds; ++i) {
-    text += std::string(" ") + to_string(static_cast<LinkError>(i)) + "=" +
-            std::to_string(s.errors[i]);
+    text +=
+        std::string(" ") + to_string(static_cast<LinkError>(i)) + "=" + std::to_string(s.errors[i]);
   }
   char peer[160];
   std::snprintf(peer, sizeof peer,
@@ -132,8 +132,8 @@ std::unique_ptr<assistd::Backend> make_link_backend(const LinkConfig& config, st
     if (config.transport == LinkTransportKind::Fd && config.fd >= 0) ::close(config.fd);
     return nullptr;
   }
-  const auto timeout_ns =
-      static_cast<std::int64_t>(std::llround(config.period_s * config.reply_timeout_fraction * 1e9));
+  const auto timeout_ns = static_cast<std::int64_t>(
+      std::llround(config.period_s * config.reply_timeout_fraction * 1e9));
   std::unique_ptr<Transport> transport;
   switch (config.transport) {
     case LinkTransportKind::Spidev: {

@@ -162,8 +162,8 @@ void SimulatedMotorController::run() noexcept {
   };
 
   SequenceTracker sequence;
-  bool has_valid = false;          // a valid frame since start
-  bool zeroed = false;             // deadline cut, not yet resumed
+  bool has_valid = false;  // a valid frame since start
+  bool zeroed = false;     // deadline cut, not yet resumed
   bool last_rejected = false;
   std::uint32_t good_in_a_row = 0;  // consecutive on-time valid frames while zeroed
   std::uint64_t last_valid_irq = 0;
@@ -184,7 +184,8 @@ void SimulatedMotorController::run() noexcept {
     SlaveFrame out;
     out.echoed_sequence = echo;
     out.pedal_torque_nm = f.pedal_torque_nm;
-    out.pedal_torque_adc = static_cast<std::uint16_t>(std::min<std::uint32_t>(f.torque_adc_counts, 0xFFFFu));
+    out.pedal_torque_adc =
+        static_cast<std::uint16_t>(std::min<std::uint32_t>(f.torque_adc_counts, 0xFFFFu));
     out.crank_angle_rad = f.crank_angle_rad;
     out.cadence_rad_s = f.cadence_rad_s;
     out.wheel_speed_mps = f.wheel_speed_mps;
@@ -197,8 +198,7 @@ void SimulatedMotorController::run() noexcept {
         (zeroed ? slave_status::kTorqueZeroedDeadline : 0u) |
         (!has_valid ? slave_status::kAwaitingMaster : 0u) |
         (last_rejected ? slave_status::kLastFrameRejected : 0u) |
-        (enabled ? slave_status::kEnabled : 0u) |
-        ((cuts & 0xFFu) << slave_status::kCutCountShift));
+        (enabled ? slave_status::kEnabled : 0u) | ((cuts & 0xFFu) << slave_status::kCutCountShift));
     encode(out, reply);
     to_wire_bytes(reply, reply_bytes);
   };
@@ -212,8 +212,8 @@ void SimulatedMotorController::run() noexcept {
     s.torque_zeroed.store(true, std::memory_order_relaxed);
     s.applied_torque_nm.store(0.0, std::memory_order_relaxed);
     s.last_cut_ns.store(now_ns, std::memory_order_relaxed);
-    s.last_cut_after_frame_ns.store(
-        now_ns - s.last_valid_frame_ns.load(std::memory_order_relaxed), std::memory_order_relaxed);
+    s.last_cut_after_frame_ns.store(now_ns - s.last_valid_frame_ns.load(std::memory_order_relaxed),
+                                    std::memory_order_relaxed);
     s.deadline_cuts.store(cuts, std::memory_order_relaxed);
     prepare_reply();  // the next reply already says so
   };
@@ -291,8 +291,10 @@ void SimulatedMotorController::run() noexcept {
     // Sleep until the next deadline crossing (or at most kMaxPollNs) unless bytes come in.
     std::int64_t wait_ns = kMaxPollNs;
     if (has_valid && !zeroed) {
-      const auto due_ns = start_ns + static_cast<std::int64_t>(std::ceil(
-          static_cast<double>(last_valid_irq + config_.deadline_interrupts + 1) * ns_per_interrupt));
+      const auto due_ns =
+          start_ns + static_cast<std::int64_t>(std::ceil(
+                         static_cast<double>(last_valid_irq + config_.deadline_interrupts + 1) *
+                         ns_per_interrupt));
       wait_ns = std::clamp<std::int64_t>(due_ns - now_ns, 0, kMaxPollNs);
     }
     const int fd = conn_fd_ >= 0 ? conn_fd_ : listen_fd_;
@@ -343,7 +345,9 @@ StopProbeResult probe_master_stop(SimulatedMotorController& peer, pid_t master, 
   const std::int64_t stop_ns = monotonic_ns();
   ::kill(master, SIGSTOP);
   r.cut = peer.wait_until(
-      [&](const PeerSnapshot& s) { return s.torque_zeroed && s.deadline_cuts > before.deadline_cuts; },
+      [&](const PeerSnapshot& s) {
+        return s.torque_zeroed && s.deadline_cuts > before.deadline_cuts;
+      },
       timeout_s);
   const PeerSnapshot at_cut = peer.snapshot();
   if (r.cut) {

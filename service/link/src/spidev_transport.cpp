@@ -61,8 +61,8 @@ bool SpidevTransport::open(const SpidevConfig& config, std::string& error) {
     return false;
   }
   if (mode != config.mode || bits != config.bits_per_word) {
-    error = "spidev '" + config.path + "': the driver kept mode " + std::to_string(mode) +
-            ", " + std::to_string(bits) + " bits per word";
+    error = "spidev '" + config.path + "': the driver kept mode " + std::to_string(mode) + ", " +
+            std::to_string(bits) + " bits per word";
     ::close(fd);
     return false;
   }

@@ -22,7 +22,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   ebike::link::PeerConfig config;
-  if (argc == 3) config.deadline_interrupts = static_cast<std::uint32_t>(std::strtoul(argv[2], nullptr, 10));
+  if (argc == 3)
+    config.deadline_interrupts = static_cast<std::uint32_t>(std::strtoul(argv[2], nullptr, 10));
   std::string error;
   auto peer = ebike::link::SimulatedMotorController::serve_unix(argv[1], config, error);
   if (!peer) {
@@ -34,14 +35,15 @@ int main(int argc, char** argv) {
   while (!g_stop.load()) {
     std::this_thread::sleep_for(std::chrono::seconds(1));
     const auto s = peer->snapshot();
-    std::printf("%s frames=%llu rejected=%llu applied=%.3fNm cmd=%.3fNm%s cuts=%llu resumes=%llu "
-                "last_cut_after_frame=%.3fms\n",
-                s.connected ? "connected" : "waiting", static_cast<unsigned long long>(s.frames_accepted),
-                static_cast<unsigned long long>(s.frames_rejected), s.applied_torque_nm,
-                s.commanded_torque_nm, s.torque_zeroed ? " ZEROED" : "",
-                static_cast<unsigned long long>(s.deadline_cuts),
-                static_cast<unsigned long long>(s.resumes),
-                static_cast<double>(s.last_cut_after_frame_ns) * 1e-6);
+    std::printf(
+        "%s frames=%llu rejected=%llu applied=%.3fNm cmd=%.3fNm%s cuts=%llu resumes=%llu "
+        "last_cut_after_frame=%.3fms\n",
+        s.connected ? "connected" : "waiting", static_cast<unsigned long long>(s.frames_accepted),
+        static_cast<unsigned long long>(s.frames_rejected), s.applied_torque_nm,
+        s.commanded_torque_nm, s.torque_zeroed ? " ZEROED" : "",
+        static_cast<unsigned long long>(s.deadline_cuts),
+        static_cast<unsigned long long>(s.resumes),
+        static_cast<double>(s.last_cut_after_frame_ns) * 1e-6);
     std::fflush(stdout);
   }
   return 0;

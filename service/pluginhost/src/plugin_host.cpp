@@ -73,9 +73,12 @@ struct DlHandle {
 // ---------------------------------------------------------------------------------------------
 // StrategyInstance
 
-StrategyInstance::StrategyInstance(std::shared_ptr<const PluginLibrary> library, Numeric numeric, void* handle,
-                                   std::vector<double> params) noexcept
-    : library_(std::move(library)), numeric_(numeric), handle_(handle), params_(std::move(params)) {}
+StrategyInstance::StrategyInstance(std::shared_ptr<const PluginLibrary> library, Numeric numeric,
+                                   void* handle, std::vector<double> params) noexcept
+    : library_(std::move(library)),
+      numeric_(numeric),
+      handle_(handle),
+      params_(std::move(params)) {}
 
 StrategyInstance::~StrategyInstance() {
   // destroy() first, while library_ still holds the library loaded.
@@ -96,7 +99,8 @@ StepStatus StrategyInstance::step(const law::AssistInput<flt::Numerics>& in,
   if (numeric_ != Numeric::kFloat) return StepStatus::kFault;
   const ebike_input_f64 c_in = abi::to_c(in);
   ebike_output_f64 c_out{0.0};
-  if (call_plugin(library_->descriptor().step_f64, handle_, &c_in, &c_out) != 0) return StepStatus::kFault;
+  if (call_plugin(library_->descriptor().step_f64, handle_, &c_in, &c_out) != 0)
+    return StepStatus::kFault;
   out = abi::from_c(c_out);
   return StepStatus::kOk;
 }
@@ -107,7 +111,8 @@ StepStatus StrategyInstance::step(const law::AssistInput<fixed::Numerics>& in,
   if (numeric_ != Numeric::kFixed) return StepStatus::kFault;
   const ebike_input_q c_in = abi::to_c(in);
   ebike_output_q c_out{0};
-  if (call_plugin(library_->descriptor().step_q, handle_, &c_in, &c_out) != 0) return StepStatus::kFault;
+  if (call_plugin(library_->descriptor().step_q, handle_, &c_in, &c_out) != 0)
+    return StepStatus::kFault;
   out = abi::from_c(c_out);
   return StepStatus::kOk;
 }
@@ -115,13 +120,15 @@ StepStatus StrategyInstance::step(const law::AssistInput<fixed::Numerics>& in,
 StepStatus StrategyInstance::reset(const law::AssistSeed<flt::Numerics>& seed) noexcept {
   if (numeric_ != Numeric::kFloat) return StepStatus::kFault;
   const ebike_seed_f64 c_seed = abi::to_c(seed);
-  return call_plugin(library_->descriptor().reset_f64, handle_, &c_seed) == 0 ? StepStatus::kOk : StepStatus::kFault;
+  return call_plugin(library_->descriptor().reset_f64, handle_, &c_seed) == 0 ? StepStatus::kOk
+                                                                              : StepStatus::kFault;
 }
 
 StepStatus StrategyInstance::reset(const law::AssistSeed<fixed::Numerics>& seed) noexcept {
   if (numeric_ != Numeric::kFixed) return StepStatus::kFault;
   const ebike_seed_q c_seed = abi::to_c(seed);
-  return call_plugin(library_->descriptor().reset_q, handle_, &c_seed) == 0 ? StepStatus::kOk : StepStatus::kFault;
+  return call_plugin(library_->descriptor().reset_q, handle_, &c_seed) == 0 ? StepStatus::kOk
+                                                                            : StepStatus::kFault;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -176,14 +183,16 @@ Result<std::string> PluginHost::load(const fs::path& file) {
   }
   ebike_plugin_descriptor copy{};
   PluginInfo info;
-  if (std::string e = detail::validate_descriptor(descriptor, copy, info); !e.empty()) return HostError{where + e};
+  if (std::string e = detail::validate_descriptor(descriptor, copy, info); !e.empty())
+    return HostError{where + e};
   info.path = real;
   if (const auto it = impl_->libraries.find(info.name); it != impl_->libraries.end()) {
     return HostError{where + "duplicate plugin name '" + info.name + "', already loaded from '" +
                      it->second->info().path.string() + "'"};
   }
   std::string name = info.name;
-  impl_->libraries.emplace(name, std::make_shared<const PluginLibrary>(dl.release(), copy, std::move(info)));
+  impl_->libraries.emplace(
+      name, std::make_shared<const PluginLibrary>(dl.release(), copy, std::move(info)));
   return name;
 }
 
@@ -195,7 +204,8 @@ std::vector<HostError> PluginHost::load_all() {
     if (it->path().extension() == ".so") files.push_back(it->path().filename());
   }
   if (ec) {
-    errors.push_back(HostError{"plugin directory '" + impl_->plugin_dir.string() + "': " + ec.message()});
+    errors.push_back(
+        HostError{"plugin directory '" + impl_->plugin_dir.string() + "': " + ec.message()});
     return errors;
   }
   std::sort(files.begin(), files.end());  // a deterministic order: the first of two duplicates wins
@@ -218,32 +228,35 @@ const PluginInfo* PluginHost::find(std::string_view name) const {
   return it == impl_->libraries.end() ? nullptr : &it->second->info();
 }
 
-Result<std::unique_ptr<StrategyInstance>> PluginHost::create(std::string_view name, Numeric numeric,
-                                                              const std::map<std::string, double, std::less<>>& params) {
+Result<std::unique_ptr<StrategyInstance>> PluginHost::create(
+    std::string_view name, Numeric numeric,
+    const std::map<std::string, double, std::less<>>& params) {
   const auto it = impl_->libraries.find(name);
-  if (it == impl_->libraries.end()) return HostError{"no plugin named '" + std::string(name) + "' is loaded"};
+  if (it == impl_->libraries.end())
+    return HostError{"no plugin named '" + std::string(name) + "' is loaded"};
   const std::shared_ptr<const PluginLibrary>& library = it->second;
   const PluginInfo& info = library->info();
   const bool provided = numeric == Numeric::kFloat ? info.provides_float : info.provides_fixed;
   if (!provided) {
-    return HostError{"plugin '" + info.name + "' does not provide " + numeric_name(numeric) + " numerics (provides " +
-                     (info.provides_float ? "float" : "fixed") + " only)"};
+    return HostError{"plugin '" + info.name + "' does not provide " + numeric_name(numeric) +
+                     " numerics (provides " + (info.provides_float ? "float" : "fixed") + " only)"};
   }
 
   std::vector<double> values;
   values.reserve(info.params.size());
   for (const ParamInfo& p : info.params) values.push_back(p.default_value);
   for (const auto& [key, value] : params) {
-    const auto p = std::find_if(info.params.begin(), info.params.end(), [&](const ParamInfo& q) { return q.name == key; });
+    const auto p = std::find_if(info.params.begin(), info.params.end(),
+                                [&](const ParamInfo& q) { return q.name == key; });
     if (p == info.params.end()) {
       std::string known;
       for (const ParamInfo& q : info.params) known += (known.empty() ? "" : ", ") + q.name;
-      return HostError{"plugin '" + info.name + "' has no parameter '" + key + "' (parameters: " +
-                       (known.empty() ? "none" : known) + ")"};
+      return HostError{"plugin '" + info.name + "' has no parameter '" + key +
+                       "' (parameters: " + (known.empty() ? "none" : known) + ")"};
     }
     if (!(value >= p->min_value && value <= p->max_value)) {  // also refuses NaN
-      return HostError{"plugin '" + info.name + "': parameter '" + key + "' = " + number(value) + " outside [" +
-                       number(p->min_value) + ", " + number(p->max_value) + "]"};
+      return HostError{"plugin '" + info.name + "': parameter '" + key + "' = " + number(value) +
+                       " outside [" + number(p->min_value) + ", " + number(p->max_value) + "]"};
     }
     values[static_cast<std::size_t>(p - info.params.begin())] = value;
   }
@@ -252,16 +265,18 @@ Result<std::unique_ptr<StrategyInstance>> PluginHost::create(std::string_view na
   void* handle = nullptr;
   try {
     handle = library->descriptor().create(static_cast<std::uint32_t>(numeric), values.data(),
-                                          static_cast<std::uint32_t>(values.size()), error.data(), error.size());
+                                          static_cast<std::uint32_t>(values.size()), error.data(),
+                                          error.size());
   } catch (...) {
     return HostError{"plugin '" + info.name + "': create(" + numeric_name(numeric) + ") threw"};
   }
   error.back() = '\0';
   if (handle == nullptr) {
-    return HostError{"plugin '" + info.name + "': create(" + numeric_name(numeric) + ") failed: " +
-                     (error[0] != '\0' ? error.data() : "no message")};
+    return HostError{"plugin '" + info.name + "': create(" + numeric_name(numeric) +
+                     ") failed: " + (error[0] != '\0' ? error.data() : "no message")};
   }
-  return std::unique_ptr<StrategyInstance>(new StrategyInstance(library, numeric, handle, std::move(values)));
+  return std::unique_ptr<StrategyInstance>(
+      new StrategyInstance(library, numeric, handle, std::move(values)));
 }
 
 }  // namespace ebike::pluginhost

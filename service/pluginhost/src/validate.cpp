@@ -47,17 +47,19 @@ std::string number(double v) {
 // Ownership and write bits of one file or directory.
 std::string check_owner_and_mode(const fs::path& p, const char* what) {
   struct stat st {};
-  if (::stat(p.c_str(), &st) != 0) return std::string("cannot stat ") + what + " " + quoted(p) + ": " + std::strerror(errno);
+  if (::stat(p.c_str(), &st) != 0)
+    return std::string("cannot stat ") + what + " " + quoted(p) + ": " + std::strerror(errno);
   if ((st.st_mode & (S_IWGRP | S_IWOTH)) != 0) {
-    return std::string(what) + " " + quoted(p) + " is writable by group or others (mode " + octal_mode(st.st_mode) +
-           ", expected no group/other write bit, e.g. 0755)";
+    return std::string(what) + " " + quoted(p) + " is writable by group or others (mode " +
+           octal_mode(st.st_mode) + ", expected no group/other write bit, e.g. 0755)";
   }
   const uid_t me = ::geteuid();
   if (st.st_uid != 0 && st.st_uid != me) {
     const std::string expected =
-        me == 0 ? "root (uid 0)" : "root (uid 0) or the host's user (uid " + std::to_string(me) + ")";
-    return std::string(what) + " " + quoted(p) + " is owned by uid " + std::to_string(st.st_uid) + ", expected " +
-           expected;
+        me == 0 ? "root (uid 0)"
+                : "root (uid 0) or the host's user (uid " + std::to_string(me) + ")";
+    return std::string(what) + " " + quoted(p) + " is owned by uid " + std::to_string(st.st_uid) +
+           ", expected " + expected;
   }
   return {};
 }
@@ -80,7 +82,9 @@ std::string check_identifier(const char* s, const char* what) {
   for (std::size_t i = 0; i < n; ++i) {
     const char c = s[i];
     const bool ok = (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_';
-    if (!ok) return std::string(what) + " '" + std::string(s, n) + "' has character '" + c + "', expected [a-z0-9_]+";
+    if (!ok)
+      return std::string(what) + " '" + std::string(s, n) + "' has character '" + c +
+             "', expected [a-z0-9_]+";
   }
   return {};
 }
@@ -89,14 +93,16 @@ std::string check_text(const char* s, const char* what, std::size_t limit, bool 
   if (s == nullptr) return std::string(what) + " is NULL, expected a string";
   const std::size_t n = bounded_length(s, limit);
   if (n == 0 && !allow_empty) return std::string(what) + " is empty";
-  if (n > limit) return std::string(what) + " is longer than " + std::to_string(limit) + " characters";
+  if (n > limit)
+    return std::string(what) + " is longer than " + std::to_string(limit) + " characters";
   return {};
 }
 
 std::string size_message(std::uint32_t size) {
   return "descriptor struct_size " + std::to_string(size) + " bytes, expected at least " +
-         std::to_string(kMinDescriptorSize) + " (ABI " + std::to_string(EBIKE_PLUGIN_ABI_MAJOR) + "." +
-         std::to_string(EBIKE_PLUGIN_ABI_MINOR) + ") and at most " + std::to_string(EBIKE_PLUGIN_MAX_DESCRIPTOR_SIZE);
+         std::to_string(kMinDescriptorSize) + " (ABI " + std::to_string(EBIKE_PLUGIN_ABI_MAJOR) +
+         "." + std::to_string(EBIKE_PLUGIN_ABI_MINOR) + ") and at most " +
+         std::to_string(EBIKE_PLUGIN_MAX_DESCRIPTOR_SIZE);
 }
 
 }  // namespace
@@ -104,14 +110,18 @@ std::string size_message(std::uint32_t size) {
 ResolvedPath resolve_plugin_path(const fs::path& plugin_dir, const fs::path& file) {
   std::error_code ec;
   const fs::path dir = fs::canonical(plugin_dir, ec);
-  if (ec) return {{}, "plugin directory " + quoted(plugin_dir) + " cannot be resolved: " + ec.message()};
-  if (!fs::is_directory(dir, ec)) return {{}, "plugin directory " + quoted(dir) + " is not a directory"};
+  if (ec)
+    return {{}, "plugin directory " + quoted(plugin_dir) + " cannot be resolved: " + ec.message()};
+  if (!fs::is_directory(dir, ec))
+    return {{}, "plugin directory " + quoted(dir) + " is not a directory"};
   const fs::path candidate = file.is_absolute() ? file : plugin_dir / file;
   const fs::path real = fs::canonical(candidate, ec);
   if (ec) return {{}, "cannot resolve " + quoted(candidate) + ": " + ec.message()};
   const fs::path rel = real.lexically_relative(dir);
   if (rel.empty() || *rel.begin() == ".." || rel == ".") {
-    return {{}, quoted(candidate) + " resolves to " + quoted(real) + ", outside the plugin directory " + quoted(dir)};
+    return {{},
+            quoted(candidate) + " resolves to " + quoted(real) + ", outside the plugin directory " +
+                quoted(dir)};
   }
   if (!fs::is_regular_file(real, ec)) return {{}, quoted(real) + " is not a regular file"};
   if (std::string e = check_owner_and_mode(real, "file"); !e.empty()) return {{}, e};
@@ -124,8 +134,8 @@ ResolvedPath resolve_plugin_path(const fs::path& plugin_dir, const fs::path& fil
   return {real, {}};
 }
 
-std::string validate_descriptor(const ebike_plugin_descriptor* descriptor, ebike_plugin_descriptor& out,
-                                PluginInfo& info) {
+std::string validate_descriptor(const ebike_plugin_descriptor* descriptor,
+                                ebike_plugin_descriptor& out, PluginInfo& info) {
   if (descriptor == nullptr) return "ebike_plugin_entry() returned NULL, expected a descriptor";
   // struct_size, abi_major and abi_minor are the first 8 bytes in every ABI version.
   const std::uint32_t size = descriptor->struct_size;
@@ -134,17 +144,21 @@ std::string validate_descriptor(const ebike_plugin_descriptor* descriptor, ebike
     return "ABI major " + std::to_string(descriptor->abi_major) + ", expected " +
            std::to_string(EBIKE_PLUGIN_ABI_MAJOR);
   }
-  if (size < kMinDescriptorSize || size > EBIKE_PLUGIN_MAX_DESCRIPTOR_SIZE) return size_message(size);
+  if (size < kMinDescriptorSize || size > EBIKE_PLUGIN_MAX_DESCRIPTOR_SIZE)
+    return size_message(size);
   // A newer minor's descriptor is longer: only our known prefix is read.
   std::memcpy(&out, descriptor, sizeof out);
 
   if (std::string e = check_identifier(out.name, "name"); !e.empty()) return e;
-  if (std::string e = check_text(out.version, "version", kMaxNameLength, false); !e.empty()) return e;
-  if (std::string e = check_text(out.description, "description", kMaxTextLength, true); !e.empty()) return e;
+  if (std::string e = check_text(out.version, "version", kMaxNameLength, false); !e.empty())
+    return e;
+  if (std::string e = check_text(out.description, "description", kMaxTextLength, true); !e.empty())
+    return e;
 
   constexpr std::uint32_t kKnown = EBIKE_NUMERIC_FLOAT | EBIKE_NUMERIC_FIXED;
   if (out.numerics == 0) {
-    return "numerics 0x0 declares no numerics, expected EBIKE_NUMERIC_FLOAT (0x1) and/or EBIKE_NUMERIC_FIXED (0x2)";
+    return "numerics 0x0 declares no numerics, expected EBIKE_NUMERIC_FLOAT (0x1) and/or "
+           "EBIKE_NUMERIC_FIXED (0x2)";
   }
   if ((out.numerics & ~kKnown) != 0) {
     return "numerics " + hex(out.numerics) + " has unknown bits " + hex(out.numerics & ~kKnown) +
@@ -153,12 +167,16 @@ std::string validate_descriptor(const ebike_plugin_descriptor* descriptor, ebike
   if (out.create == nullptr) return "create is NULL, expected a function";
   if (out.destroy == nullptr) return "destroy is NULL, expected a function";
   if ((out.numerics & EBIKE_NUMERIC_FLOAT) != 0) {
-    if (out.reset_f64 == nullptr) return "declares float numerics but reset_f64 is NULL, expected a function";
-    if (out.step_f64 == nullptr) return "declares float numerics but step_f64 is NULL, expected a function";
+    if (out.reset_f64 == nullptr)
+      return "declares float numerics but reset_f64 is NULL, expected a function";
+    if (out.step_f64 == nullptr)
+      return "declares float numerics but step_f64 is NULL, expected a function";
   }
   if ((out.numerics & EBIKE_NUMERIC_FIXED) != 0) {
-    if (out.reset_q == nullptr) return "declares fixed numerics but reset_q is NULL, expected a function";
-    if (out.step_q == nullptr) return "declares fixed numerics but step_q is NULL, expected a function";
+    if (out.reset_q == nullptr)
+      return "declares fixed numerics but reset_q is NULL, expected a function";
+    if (out.step_q == nullptr)
+      return "declares fixed numerics but step_q is NULL, expected a function";
   }
   if (out.param_count > EBIKE_PLUGIN_MAX_PARAMS) {
     return "param_count " + std::to_string(out.param_count) + ", expected at most " +
@@ -183,21 +201,26 @@ std::string validate_descriptor(const ebike_plugin_descriptor* descriptor, ebike
     if (std::string e = check_identifier(p.name, (where + " name").c_str()); !e.empty()) return e;
     const std::string label = "parameter '" + std::string(p.name) + "'";
     if (!seen.insert(p.name).second) return label + " is declared twice, expected unique names";
-    if (std::string e = check_text(p.description, (label + " description").c_str(), kMaxTextLength, true); !e.empty()) {
+    if (std::string e =
+            check_text(p.description, (label + " description").c_str(), kMaxTextLength, true);
+        !e.empty()) {
       return e;
     }
-    if (!std::isfinite(p.min_value) || !std::isfinite(p.max_value) || !std::isfinite(p.default_value)) {
+    if (!std::isfinite(p.min_value) || !std::isfinite(p.max_value) ||
+        !std::isfinite(p.default_value)) {
       return label + ": range [" + number(p.min_value) + ", " + number(p.max_value) + "] default " +
              number(p.default_value) + ", expected finite values";
     }
     if (p.min_value > p.max_value) {
-      return label + ": min " + number(p.min_value) + " > max " + number(p.max_value) + ", expected min <= max";
+      return label + ": min " + number(p.min_value) + " > max " + number(p.max_value) +
+             ", expected min <= max";
     }
     if (p.default_value < p.min_value || p.default_value > p.max_value) {
-      return label + ": default " + number(p.default_value) + " outside its range [" + number(p.min_value) + ", " +
-             number(p.max_value) + "]";
+      return label + ": default " + number(p.default_value) + " outside its range [" +
+             number(p.min_value) + ", " + number(p.max_value) + "]";
     }
-    info.params.push_back(ParamInfo{p.name, p.description, p.min_value, p.max_value, p.default_value});
+    info.params.push_back(
+        ParamInfo{p.name, p.description, p.min_value, p.max_value, p.default_value});
   }
   return {};
 }

@@ -29,11 +29,12 @@ struct ResolvedPath {
 // plugin_dir, be a regular file, and neither it nor any directory from it up to plugin_dir
 // may be writable by group or others or be owned by anyone but root or this process's user
 // (root only, when running as root).
-ResolvedPath resolve_plugin_path(const std::filesystem::path& plugin_dir, const std::filesystem::path& file);
+ResolvedPath resolve_plugin_path(const std::filesystem::path& plugin_dir,
+                                 const std::filesystem::path& file);
 
 // Validates the descriptor the entry function returned and copies what the host keeps: the
 // known prefix of the descriptor (`out`) and the information of `info` (name, version, ...).
-std::string validate_descriptor(const ebike_plugin_descriptor* descriptor, ebike_plugin_descriptor& out,
-                                PluginInfo& info);
+std::string validate_descriptor(const ebike_plugin_descriptor* descriptor,
+                                ebike_plugin_descriptor& out, PluginInfo& info);
 
 }  // namespace ebike::pluginhost::detail

@@ -18,7 +18,8 @@ namespace ebike::scenario {
 
 std::string LoadError::to_string() const {
   std::ostringstream os;
-  os << file << ':' << line << ':' << column << ": " << (field.empty() ? "<file>" : field) << ": " << message;
+  os << file << ':' << line << ':' << column << ": " << (field.empty() ? "<file>" : field) << ": "
+     << message;
   return os.str();
 }
 
@@ -29,16 +30,26 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 std::string_view type_name(toml::node_type t) {
   switch (t) {
-    case toml::node_type::table: return "a table";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::string: return "a string";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a float";
-    case toml::node_type::boolean: return "a boolean";
-    case toml::node_type::date: return "a date";
-    case toml::node_type::time: return "a time";
-    case toml::node_type::date_time: return "a date-time";
-    case toml::node_type::none: break;
+    case toml::node_type::table:
+      return "a table";
+    case toml::node_type::array:
+      return "an array";
+    case toml::node_type::string:
+      return "a string";
+    case toml::node_type::integer:
+      return "an integer";
+    case toml::node_type::floating_point:
+      return "a float";
+    case toml::node_type::boolean:
+      return "a boolean";
+    case toml::node_type::date:
+      return "a date";
+    case toml::node_type::time:
+      return "a time";
+    case toml::node_type::date_time:
+      return "a date-time";
+    case toml::node_type::none:
+      break;
   }
   return "nothing";
 }
@@ -65,12 +76,15 @@ class Reader {
   explicit Reader(std::string file) : file_(std::move(file)) {}
 
   bool fail(const toml::source_region& where, std::string field, std::string message) {
-    if (!error_) error_ = LoadError{file_, where.begin.line, where.begin.column, std::move(field), std::move(message)};
+    if (!error_)
+      error_ = LoadError{file_, where.begin.line, where.begin.column, std::move(field),
+                         std::move(message)};
     return false;
   }
   [[nodiscard]] const std::optional<LoadError>& error() const { return error_; }
 
-  bool check_keys(const toml::table& t, std::string_view prefix, std::initializer_list<std::string_view> allowed) {
+  bool check_keys(const toml::table& t, std::string_view prefix,
+                  std::initializer_list<std::string_view> allowed) {
     for (auto&& [k, v] : t) {
       (void)v;
       if (std::find(allowed.begin(), allowed.end(), k.str()) == allowed.end()) {
@@ -90,31 +104,36 @@ class Reader {
       return fail(n.source(), field, "expected a number, got " + std::string(type_name(n.type())));
     }
     if (!std::isfinite(v) || v < lo || v > hi) {
-      return fail(n.source(), field, "value " + num(v) + " out of range [" + num(lo) + ", " + num(hi) + "]");
+      return fail(n.source(), field,
+                  "value " + num(v) + " out of range [" + num(lo) + ", " + num(hi) + "]");
     }
     out = v;
     return true;
   }
 
-  bool opt_number(const toml::table& t, std::string_view prefix, std::string_view key, double lo, double hi,
-                  double& out) {
+  bool opt_number(const toml::table& t, std::string_view prefix, std::string_view key, double lo,
+                  double hi, double& out) {
     const toml::node* n = t.get(key);
     return n == nullptr || number(*n, join(prefix, key), lo, hi, out);
   }
 
-  bool integer(const toml::node& n, const std::string& field, std::int64_t lo, std::int64_t hi, std::int64_t& out) {
+  bool integer(const toml::node& n, const std::string& field, std::int64_t lo, std::int64_t hi,
+               std::int64_t& out) {
     const auto* i = n.as_integer();
-    if (i == nullptr) return fail(n.source(), field, "expected an integer, got " + std::string(type_name(n.type())));
+    if (i == nullptr)
+      return fail(n.source(), field,
+                  "expected an integer, got " + std::string(type_name(n.type())));
     if (i->get() < lo || i->get() > hi) {
       return fail(n.source(), field,
-                  "value " + std::to_string(i->get()) + " out of range [" + std::to_string(lo) + ", " +
-                      std::to_string(hi) + "]");
+                  "value " + std::to_string(i->get()) + " out of range [" + std::to_string(lo) +
+                      ", " + std::to_string(hi) + "]");
     }
     out = i->get();
     return true;
   }
 
-  bool opt_int(const toml::table& t, std::string_view prefix, std::string_view key, int lo, int hi, int& out) {
+  bool opt_int(const toml::table& t, std::string_view prefix, std::string_view key, int lo, int hi,
+               int& out) {
     const toml::node* n = t.get(key);
     if (n == nullptr) return true;
     std::int64_t v = 0;
@@ -123,11 +142,14 @@ class Reader {
     return true;
   }
 
-  bool opt_string(const toml::table& t, std::string_view prefix, std::string_view key, std::string& out) {
+  bool opt_string(const toml::table& t, std::string_view prefix, std::string_view key,
+                  std::string& out) {
     const toml::node* n = t.get(key);
     if (n == nullptr) return true;
     const auto* s = n->as_string();
-    if (s == nullptr) return fail(n->source(), join(prefix, key), "expected a string, got " + std::string(type_name(n->type())));
+    if (s == nullptr)
+      return fail(n->source(), join(prefix, key),
+                  "expected a string, got " + std::string(type_name(n->type())));
     out = s->get();
     return true;
   }
@@ -147,42 +169,50 @@ class Reader {
     }
     std::string allowed;
     for (const auto& nv : names) allowed += (allowed.empty() ? "" : ", ") + std::string(nv.first);
-    return fail(n->source(), join(prefix, key), "unknown value \"" + s + "\" (expected one of: " + allowed + ")");
+    return fail(n->source(), join(prefix, key),
+                "unknown value \"" + s + "\" (expected one of: " + allowed + ")");
   }
 
-  const toml::table* opt_table(const toml::table& t, std::string_view prefix, std::string_view key) {
+  const toml::table* opt_table(const toml::table& t, std::string_view prefix,
+                               std::string_view key) {
     const toml::node* n = t.get(key);
     if (n == nullptr) return nullptr;
     if (const auto* tt = n->as_table()) return tt;
-    fail(n->source(), join(prefix, key), "expected a table, got " + std::string(type_name(n->type())));
+    fail(n->source(), join(prefix, key),
+         "expected a table, got " + std::string(type_name(n->type())));
     return nullptr;
   }
 
   // An array of [a, b] number pairs.
-  bool pairs(const toml::table& t, std::string_view prefix, std::string_view key, double a_lo, double a_hi,
-             double b_lo, double b_hi, std::vector<std::pair<double, double>>& out, const toml::node** where) {
+  bool pairs(const toml::table& t, std::string_view prefix, std::string_view key, double a_lo,
+             double a_hi, double b_lo, double b_hi, std::vector<std::pair<double, double>>& out,
+             const toml::node** where) {
     const toml::node* n = t.get(key);
     out.clear();
     if (n == nullptr) return true;
     *where = n;
     const std::string field = join(prefix, key);
     const auto* arr = n->as_array();
-    if (arr == nullptr) return fail(n->source(), field, "expected an array of [a, b] pairs, got " + std::string(type_name(n->type())));
+    if (arr == nullptr)
+      return fail(n->source(), field,
+                  "expected an array of [a, b] pairs, got " + std::string(type_name(n->type())));
     for (std::size_t i = 0; i < arr->size(); ++i) {
       const toml::node& e = *arr->get(i);
       const std::string ef = index_field(field, i);
       const auto* pair = e.as_array();
-      if (pair == nullptr || pair->size() != 2) return fail(e.source(), ef, "expected a pair [a, b]");
+      if (pair == nullptr || pair->size() != 2)
+        return fail(e.source(), ef, "expected a pair [a, b]");
       double a = 0.0;
       double b = 0.0;
-      if (!number(*pair->get(0), ef, a_lo, a_hi, a) || !number(*pair->get(1), ef, b_lo, b_hi, b)) return false;
+      if (!number(*pair->get(0), ef, a_lo, a_hi, a) || !number(*pair->get(1), ef, b_lo, b_hi, b))
+        return false;
       out.emplace_back(a, b);
     }
     return true;
   }
 
-  bool piecewise(const toml::table& t, std::string_view prefix, std::string_view key, double x_lo, double x_hi,
-                 double y_lo, double y_hi, double y_scale, sim::Piecewise& out) {
+  bool piecewise(const toml::table& t, std::string_view prefix, std::string_view key, double x_lo,
+                 double x_hi, double y_lo, double y_hi, double y_scale, sim::Piecewise& out) {
     std::vector<std::pair<double, double>> raw;
     const toml::node* where = nullptr;
     if (!pairs(t, prefix, key, x_lo, x_hi, y_lo, y_hi, raw, &where)) return false;
@@ -198,7 +228,8 @@ class Reader {
     return true;
   }
 
-  bool windows(const toml::table& t, std::string_view prefix, std::string_view key, std::vector<sim::TimeWindow>& out) {
+  bool windows(const toml::table& t, std::string_view prefix, std::string_view key,
+               std::vector<sim::TimeWindow>& out) {
     std::vector<std::pair<double, double>> raw;
     const toml::node* where = nullptr;
     if (!pairs(t, prefix, key, 0.0, 1e6, 0.0, 1e6, raw, &where)) return false;
@@ -281,7 +312,8 @@ const DoubleField<sim::RiderParams> kRiderFields[] = {
 };
 
 template <class P, std::size_t N>
-bool read_fields(Reader& r, const toml::table& t, std::string_view prefix, const DoubleField<P> (&fields)[N], P& out) {
+bool read_fields(Reader& r, const toml::table& t, std::string_view prefix,
+                 const DoubleField<P> (&fields)[N], P& out) {
   for (const auto& f : fields) {
     if (!r.opt_number(t, prefix, f.key, f.lo, f.hi, out.*(f.member))) return false;
   }
@@ -289,11 +321,12 @@ bool read_fields(Reader& r, const toml::table& t, std::string_view prefix, const
 }
 
 template <class P, std::size_t N>
-bool keys_ok(Reader& r, const toml::table& t, std::string_view prefix, const DoubleField<P> (&fields)[N],
-             std::initializer_list<std::string_view> extra) {
+bool keys_ok(Reader& r, const toml::table& t, std::string_view prefix,
+             const DoubleField<P> (&fields)[N], std::initializer_list<std::string_view> extra) {
   for (auto&& [k, v] : t) {
     (void)v;
-    const bool known = std::any_of(std::begin(fields), std::end(fields), [&](const auto& f) { return f.key == k.str(); }) ||
+    const bool known = std::any_of(std::begin(fields), std::end(fields),
+                                   [&](const auto& f) { return f.key == k.str(); }) ||
                        std::find(extra.begin(), extra.end(), k.str()) != extra.end();
     if (!known) return r.fail(k.source(), join(prefix, k.str()), "unknown key");
   }
@@ -309,7 +342,8 @@ bool read_bike(Reader& r, const toml::table& root, sim::Scenario& s) {
   const auto preset = sim::bike_preset(s.bike_preset);
   if (!preset) {
     return r.fail(t->get("preset")->source(), "bike.preset",
-                  "unknown preset \"" + s.bike_preset + "\" (expected ho_70kg, ho_50kg, fan_giant_suede_e, chen_el168)");
+                  "unknown preset \"" + s.bike_preset +
+                      "\" (expected ho_70kg, ho_50kg, fan_giant_suede_e, chen_el168)");
   }
   s.bike = *preset;
   if (!read_fields(r, *t, "bike", kBikeFields, s.bike)) return false;
@@ -332,8 +366,10 @@ bool read_bike(Reader& r, const toml::table& root, sim::Scenario& s) {
       return false;
     }
     if (s.bike.motor.input_max_v <= s.bike.motor.input_min_v) {
-      const toml::node* n = m->get("input_max_v") != nullptr ? m->get("input_max_v") : m->get("input_min_v");
-      return r.fail(n != nullptr ? n->source() : m->source(), "bike.motor.input_max_v", "must exceed input_min_v");
+      const toml::node* n =
+          m->get("input_max_v") != nullptr ? m->get("input_max_v") : m->get("input_min_v");
+      return r.fail(n != nullptr ? n->source() : m->source(), "bike.motor.input_max_v",
+                    "must exceed input_min_v");
     }
   }
   return true;
@@ -343,11 +379,13 @@ bool read_rider(Reader& r, const toml::table& root, sim::Scenario& s) {
   const toml::table* t = r.opt_table(root, "", "rider");
   if (r.error()) return false;
   if (t == nullptr) return true;
-  if (!keys_ok(r, *t, "rider", kRiderFields, {"model", "cadence_mode", "cadence_rpm"})) return false;
+  if (!keys_ok(r, *t, "rider", kRiderFields, {"model", "cadence_mode", "cadence_rpm"}))
+    return false;
   if (!read_fields(r, *t, "rider", kRiderFields, s.rider)) return false;
   if (const toml::node* rpm = t->get("cadence_rpm")) {
     if (t->get("cadence_rad_s") != nullptr) {
-      return r.fail(rpm->source(), "rider.cadence_rpm", "give either cadence_rpm or cadence_rad_s, not both");
+      return r.fail(rpm->source(), "rider.cadence_rpm",
+                    "give either cadence_rpm or cadence_rad_s, not both");
     }
     double v = 0.0;
     if (!r.number(*rpm, "rider.cadence_rpm", 0.0, 240.0, v)) return false;
@@ -361,25 +399,28 @@ bool read_rider(Reader& r, const toml::table& root, sim::Scenario& s) {
                                    s.rider.model)) {
     return false;
   }
-  return r.opt_enum<sim::CadenceMode>(*t, "rider", "cadence_mode",
-                                      {{"fixed", sim::CadenceMode::Fixed}, {"geared", sim::CadenceMode::Geared}},
-                                      s.rider.cadence_mode);
+  return r.opt_enum<sim::CadenceMode>(
+      *t, "rider", "cadence_mode",
+      {{"fixed", sim::CadenceMode::Fixed}, {"geared", sim::CadenceMode::Geared}},
+      s.rider.cadence_mode);
 }
 
 bool read_road_wind(Reader& r, const toml::table& root, sim::Scenario& s) {
   if (const toml::table* t = r.opt_table(root, "", "road")) {
     if (!r.check_keys(*t, "road", {"axis", "slope_deg"})) return false;
-    if (!r.opt_enum<sim::RoadAxis>(*t, "road", "axis",
-                                   {{"distance", sim::RoadAxis::Distance}, {"time", sim::RoadAxis::Time}},
-                                   s.road.axis)) {
+    if (!r.opt_enum<sim::RoadAxis>(
+            *t, "road", "axis",
+            {{"distance", sim::RoadAxis::Distance}, {"time", sim::RoadAxis::Time}}, s.road.axis)) {
       return false;
     }
-    if (!r.piecewise(*t, "road", "slope_deg", 0.0, 1e7, -30.0, 30.0, kPi / 180.0, s.road.slope_rad)) return false;
+    if (!r.piecewise(*t, "road", "slope_deg", 0.0, 1e7, -30.0, 30.0, kPi / 180.0, s.road.slope_rad))
+      return false;
   }
   if (r.error()) return false;
   if (const toml::table* t = r.opt_table(root, "", "wind")) {
     if (!r.check_keys(*t, "wind", {"headwind_mps"})) return false;
-    if (!r.piecewise(*t, "wind", "headwind_mps", 0.0, 1e6, -40.0, 40.0, 1.0, s.headwind_mps)) return false;
+    if (!r.piecewise(*t, "wind", "headwind_mps", 0.0, 1e6, -40.0, 40.0, 1.0, s.headwind_mps))
+      return false;
   }
   return !r.error();
 }
@@ -388,18 +429,22 @@ bool read_events(Reader& r, const toml::table& root, sim::Scenario& s) {
   const toml::table* t = r.opt_table(root, "", "events");
   if (r.error()) return false;
   if (t == nullptr) return true;
-  if (!r.check_keys(*t, "events", {"brake", "walk", "rider_pause", "backpedal", "rider_stop_s", "assist_level"})) {
+  if (!r.check_keys(
+          *t, "events",
+          {"brake", "walk", "rider_pause", "backpedal", "rider_stop_s", "assist_level"})) {
     return false;
   }
   sim::Events& e = s.events;
   if (!r.windows(*t, "events", "brake", e.brake) || !r.windows(*t, "events", "walk", e.walk) ||
-      !r.windows(*t, "events", "rider_pause", e.rider_pause) || !r.windows(*t, "events", "backpedal", e.backpedal)) {
+      !r.windows(*t, "events", "rider_pause", e.rider_pause) ||
+      !r.windows(*t, "events", "backpedal", e.backpedal)) {
     return false;
   }
   if (!r.opt_number(*t, "events", "rider_stop_s", 0.0, 1e6, e.rider_stop_s)) return false;
   std::vector<std::pair<double, double>> raw;
   const toml::node* where = nullptr;
-  if (!r.pairs(*t, "events", "assist_level", 0.0, 1e6, 0.0, static_cast<double>(ebike::law::kMaxAssistLevel), raw, &where)) {
+  if (!r.pairs(*t, "events", "assist_level", 0.0, 1e6, 0.0,
+               static_cast<double>(ebike::law::kMaxAssistLevel), raw, &where)) {
     return false;
   }
   e.assist_level.clear();
@@ -413,9 +458,12 @@ bool read_events(Reader& r, const toml::table& root, sim::Scenario& s) {
     if (level_node == nullptr) return false;
     const toml::node& lvl = *level_node;
     const std::string field = index_field("events.assist_level", i);
-    if (!lvl.is_integer()) return r.fail(lvl.source(), field, "assist level must be an integer 0..5");
-    if (i > 0 && raw[i].first < raw[i - 1].first) return r.fail(lvl.source(), field, "changes must be in time order");
-    e.assist_level.push_back(sim::AssistChange{raw[i].first, static_cast<std::uint8_t>(raw[i].second)});
+    if (!lvl.is_integer())
+      return r.fail(lvl.source(), field, "assist level must be an integer 0..5");
+    if (i > 0 && raw[i].first < raw[i - 1].first)
+      return r.fail(lvl.source(), field, "changes must be in time order");
+    e.assist_level.push_back(
+        sim::AssistChange{raw[i].first, static_cast<std::uint8_t>(raw[i].second)});
   }
   return true;
 }
@@ -424,8 +472,10 @@ bool read_sensors(Reader& r, const toml::table& root, sim::Scenario& s) {
   const toml::table* t = r.opt_table(root, "", "sensors");
   if (r.error()) return false;
   if (t == nullptr) return true;
-  if (!r.check_keys(*t, "sensors", {"torque", "torque_noise_v", "wheel_speed", "hall_pole_pairs", "hall_timeout_s",
-                                    "encoder_ppr", "butterworth_cutoff_hz", "pas_pulses_per_rev", "pas_timeout_s"})) {
+  if (!r.check_keys(
+          *t, "sensors",
+          {"torque", "torque_noise_v", "wheel_speed", "hall_pole_pairs", "hall_timeout_s",
+           "encoder_ppr", "butterworth_cutoff_hz", "pas_pulses_per_rev", "pas_timeout_s"})) {
     return false;
   }
   sim::SensorChoice& c = s.sensors;
@@ -452,12 +502,14 @@ LoadResult parse_root(Reader& r, const toml::table& root) {
   sim::Scenario s;
   s.bike = *sim::bike_preset(s.bike_preset);
   auto failed = [&r]() { return LoadResult(*r.error()); };
-  if (!r.check_keys(root, "", {"name", "duration_s", "dt_s", "seed", "initial_speed_mps", "bike", "rider", "road",
-                               "wind", "events", "sensors"})) {
+  if (!r.check_keys(root, "",
+                    {"name", "duration_s", "dt_s", "seed", "initial_speed_mps", "bike", "rider",
+                     "road", "wind", "events", "sensors"})) {
     return failed();
   }
   std::int64_t seed = s.seed;
-  if (!r.opt_string(root, "", "name", s.name) || !r.opt_number(root, "", "duration_s", 1e-3, 1e5, s.duration_s) ||
+  if (!r.opt_string(root, "", "name", s.name) ||
+      !r.opt_number(root, "", "duration_s", 1e-3, 1e5, s.duration_s) ||
       !r.opt_number(root, "", "dt_s", 1e-5, 0.1, s.dt_s) ||
       !r.opt_number(root, "", "initial_speed_mps", 0.0, 20.0, s.initial_speed_mps)) {
     return failed();
@@ -466,8 +518,8 @@ LoadResult parse_root(Reader& r, const toml::table& root) {
     if (!r.integer(*n, "seed", 0, std::numeric_limits<std::uint32_t>::max(), seed)) return failed();
     s.seed = static_cast<std::uint32_t>(seed);
   }
-  if (!read_bike(r, root, s) || !read_rider(r, root, s) || !read_road_wind(r, root, s) || !read_events(r, root, s) ||
-      !read_sensors(r, root, s)) {
+  if (!read_bike(r, root, s) || !read_rider(r, root, s) || !read_road_wind(r, root, s) ||
+      !read_events(r, root, s) || !read_sensors(r, root, s)) {
     return failed();
   }
   // The filter's cut-off must sit below Nyquist of the tick.

@@ -29,7 +29,8 @@ typedef struct instance {
   int32_t gain_q8_23;
 } instance;
 
-static void* create(uint32_t numeric, const double* values, uint32_t count, char* error, size_t error_size) {
+static void* create(uint32_t numeric, const double* values, uint32_t count, char* error,
+                    size_t error_size) {
   instance* self;
   (void)numeric;
   (void)count;
@@ -69,7 +70,8 @@ static int reset_q(void* p, const ebike_seed_q* seed) {
 #if defined(BAD_NO_STEP_Q)
 __attribute__((unused)) /* defined but left out of the descriptor */
 #endif
-static int step_q(void* p, const ebike_input_q* in, ebike_output_q* out) {
+static int
+step_q(void* p, const ebike_input_q* in, ebike_output_q* out) {
   const instance* self = (const instance*)p;
   int64_t q = 0;
   if (in->pedal_torque_nm_q8_23 > 0) {
@@ -119,11 +121,11 @@ static int step_q(void* p, const ebike_input_q* in, ebike_output_q* out) {
 #endif
 
 static const ebike_plugin_descriptor kDescriptor = {
-    DESC_SIZE,       DESC_MAJOR, EBIKE_PLUGIN_ABI_MINOR,
-    BAD_NAME,        "0.0.1",    "a test plugin",
-    DESC_NUMERICS,   DESC_PARAM_COUNT, kParams,
-    create,          destroy,    reset_f64,
-    step_f64,        reset_q,    DESC_STEP_Q,
+    DESC_SIZE,     DESC_MAJOR,       EBIKE_PLUGIN_ABI_MINOR,
+    BAD_NAME,      "0.0.1",          "a test plugin",
+    DESC_NUMERICS, DESC_PARAM_COUNT, kParams,
+    create,        destroy,          reset_f64,
+    step_f64,      reset_q,          DESC_STEP_Q,
 };
 
 #if defined(BAD_MISSING_SYMBOL)

@@ -10,17 +10,21 @@ namespace {
 
 int g_instance = 0;
 
-void* create(std::uint32_t /*numeric*/, const double* /*values*/, std::uint32_t /*count*/, char* /*error*/,
-             std::size_t /*error_size*/) {
+void* create(std::uint32_t /*numeric*/, const double* /*values*/, std::uint32_t /*count*/,
+             char* /*error*/, std::size_t /*error_size*/) {
   return &g_instance;
 }
 void destroy(void* /*instance*/) {}
-int reset_f64(void* /*instance*/, const ebike_seed_f64* /*seed*/) { throw std::runtime_error("reset_f64"); }
+int reset_f64(void* /*instance*/, const ebike_seed_f64* /*seed*/) {
+  throw std::runtime_error("reset_f64");
+}
 int step_f64(void* /*instance*/, const ebike_input_f64* /*in*/, ebike_output_f64* out) {
   out->motor_torque_nm = 42.0;  // written before the throw: the host must not pass it on
   throw std::runtime_error("step_f64");
 }
-int reset_q(void* /*instance*/, const ebike_seed_q* /*seed*/) { throw std::runtime_error("reset_q"); }
+int reset_q(void* /*instance*/, const ebike_seed_q* /*seed*/) {
+  throw std::runtime_error("reset_q");
+}
 int step_q(void* /*instance*/, const ebike_input_q* /*in*/, ebike_output_q* out) {
   out->motor_torque_nm_q8_23 = 42 << 23;
   throw std::runtime_error("step_q");

@@ -25,7 +25,8 @@ class BinaryAngle {
     turns -= static_cast<long double>(static_cast<std::int64_t>(turns));
     if (turns < 0.0L) turns += 1.0L;
     const long double counts = turns * 4294967296.0L + 0.5L;
-    return BinaryAngle(static_cast<std::uint32_t>(static_cast<std::uint64_t>(counts) & 0xFFFFFFFFULL));
+    return BinaryAngle(
+        static_cast<std::uint32_t>(static_cast<std::uint64_t>(counts) & 0xFFFFFFFFULL));
   }
   [[nodiscard]] constexpr std::uint32_t raw() const noexcept { return raw_; }
 

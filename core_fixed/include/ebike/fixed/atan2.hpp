@@ -34,10 +34,10 @@ namespace detail {
 
 inline constexpr int kCordicSteps = 22;
 // Radians in unsigned Q1.62 (value = raw / 2^62).
-inline constexpr std::uint64_t kPiQ62 = 0xC90FDAA22168C235ULL;           // round(pi * 2^62)
-inline constexpr std::uint64_t kHalfPiQ62 = 0x6487ED5110B4611AULL;       // round(pi/2 * 2^62)
-inline constexpr std::uint64_t kQuarterPiQ62 = 0x3243F6A8885A308DULL;    // round(pi/4 * 2^62)
-inline constexpr std::uint64_t kTwoOverPiQ64 = 0xA2F9836E4E44152AULL;    // round(2/pi * 2^64)
+inline constexpr std::uint64_t kPiQ62 = 0xC90FDAA22168C235ULL;         // round(pi * 2^62)
+inline constexpr std::uint64_t kHalfPiQ62 = 0x6487ED5110B4611AULL;     // round(pi/2 * 2^62)
+inline constexpr std::uint64_t kQuarterPiQ62 = 0x3243F6A8885A308DULL;  // round(pi/4 * 2^62)
+inline constexpr std::uint64_t kTwoOverPiQ64 = 0xA2F9836E4E44152AULL;  // round(2/pi * 2^64)
 
 // atan(2^-i) in Q1.62 for the CORDIC steps: atan(1) is pi/4; for i >= 1 the series
 // sum (-1)^k 2^(-i(2k+1)) / (2k+1) is summed in Q0.64 (each term truncated, < 2^-59 in total).
@@ -49,7 +49,8 @@ inline constexpr std::array<std::int64_t, kCordicSteps> kAtanTable = [] {
     for (int k = 0;; ++k) {
       const int e = i * (2 * k + 1);
       if (e >= 64) break;
-      const std::uint64_t term = (std::uint64_t{1} << (64 - e)) / static_cast<std::uint64_t>(2 * k + 1);
+      const std::uint64_t term =
+          (std::uint64_t{1} << (64 - e)) / static_cast<std::uint64_t>(2 * k + 1);
       if (term == 0) break;
       sum = (k % 2 == 0) ? sum + term : sum - term;
     }
@@ -130,10 +131,12 @@ constexpr BinaryAngle atan2(Q<I, F> y, Q<I, F> x) noexcept {
 template <QFormat Out, int I, int F>
 constexpr Out atan2_radians(Q<I, F> y, Q<I, F> x) noexcept {
   const detail::DirectionParts d = detail::direction(y.raw(), x.raw());
-  const std::uint64_t mag = d.x_negative ? detail::kPiQ62 - d.first_quadrant_q62 : d.first_quadrant_q62;
+  const std::uint64_t mag =
+      d.x_negative ? detail::kPiQ62 - d.first_quadrant_q62 : d.first_quadrant_q62;
   const int shift = 62 - Out::frac_bits;  // >= 31
   std::uint64_t r = (mag >> shift) + ((mag >> (shift - 1)) & 1U);
-  if (r > static_cast<std::uint64_t>(detail::kRawMax)) r = static_cast<std::uint64_t>(detail::kRawMax);
+  if (r > static_cast<std::uint64_t>(detail::kRawMax))
+    r = static_cast<std::uint64_t>(detail::kRawMax);
   const auto s = static_cast<std::int64_t>(r);
   return Out::from_raw(d.y_negative ? -s : s);
 }

@@ -32,8 +32,8 @@ constexpr Out reciprocal(Q<I, F> x) noexcept {
   // x's format (Q0_31), so the numerator is the integer 1 with the whole scale in the shift.
   if (x.raw() == 0) return Out::max();
   const bool negative = x.raw() < 0;
-  const std::uint64_t q = detail::divide_magnitude(
-      1, F + Out::frac_bits, detail::unsigned_magnitude(x.raw()));
+  const std::uint64_t q =
+      detail::divide_magnitude(1, F + Out::frac_bits, detail::unsigned_magnitude(x.raw()));
   const auto r = static_cast<std::int64_t>(q);
   return Out::from_raw(negative ? -r : r);
 }

@@ -8,7 +8,7 @@
 // __int128) and has no mutable state. See docs/fixed-point.md.
 #pragma once
 
-#include "ebike/fixed/divide.hpp"
-#include "ebike/fixed/trig.hpp"
 #include "ebike/fixed/atan2.hpp"
+#include "ebike/fixed/divide.hpp"
 #include "ebike/fixed/sqrt.hpp"
+#include "ebike/fixed/trig.hpp"

@@ -46,7 +46,8 @@ constexpr std::int32_t rescale(std::int64_t v, int shift) noexcept {
   if (shift <= 0) {
     const int left = -shift;
     if (v == 0) return 0;
-    if (left >= 32) return v > 0 ? static_cast<std::int32_t>(kRawMax) : static_cast<std::int32_t>(-kRawMax);
+    if (left >= 32)
+      return v > 0 ? static_cast<std::int32_t>(kRawMax) : static_cast<std::int32_t>(-kRawMax);
     const std::int64_t limit = kRawMax >> left;
     if (v > limit) return static_cast<std::int32_t>(kRawMax);
     if (v < -limit) return static_cast<std::int32_t>(-kRawMax);
@@ -54,8 +55,8 @@ constexpr std::int32_t rescale(std::int64_t v, int shift) noexcept {
   }
   const bool negative = v < 0;
   // |INT64_MIN| is representable as uint64.
-  const std::uint64_t magnitude = negative ? std::uint64_t{0} - static_cast<std::uint64_t>(v)
-                                           : static_cast<std::uint64_t>(v);
+  const std::uint64_t magnitude =
+      negative ? std::uint64_t{0} - static_cast<std::uint64_t>(v) : static_cast<std::uint64_t>(v);
   std::uint64_t rounded = 0;
   if (shift >= 64) {
     rounded = 0;
@@ -93,7 +94,7 @@ constexpr std::uint64_t divide_magnitude(std::uint64_t n, int shift, std::uint64
   const int rest = shift - first;  // 0..30
   if (rest > 0) {
     if (q > (raw_max >> rest)) return raw_max;  // the truncated quotient already exceeds the range
-    const std::uint64_t rs = r << rest;           // r < 2^32, rest <= 30: fits
+    const std::uint64_t rs = r << rest;         // r < 2^32, rest <= 30: fits
     q = (q << rest) + rs / d;
     r = rs % d;
   }
@@ -144,7 +145,9 @@ class Q {
   // Compile-time literal: rounds to nearest (ties away from zero); out of range fails to compile.
   consteval explicit Q(long double value) : raw_(literal_raw(value)) {}
 
-  static constexpr Q from_raw(std::int64_t raw) noexcept { return Q(detail::saturate(raw), RawTag{}); }
+  static constexpr Q from_raw(std::int64_t raw) noexcept {
+    return Q(detail::saturate(raw), RawTag{});
+  }
   static constexpr Q from_int(std::int64_t whole) noexcept {
     return Q(detail::rescale(whole, -FracBits), RawTag{});
   }

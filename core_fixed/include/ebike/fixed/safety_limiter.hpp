@@ -33,7 +33,8 @@ class SafetyLimiter {
 
   explicit SafetyLimiter(const Params& params) noexcept;
 
-  Output step(const law::AssistInput<Numerics>& in, law::AssistCommand<Numerics> requested) noexcept;
+  Output step(const law::AssistInput<Numerics>& in,
+              law::AssistCommand<Numerics> requested) noexcept;
 
   // Clears a latched hazardous fault (not kBadConfig); output restarts from zero.
   void rider_reset() noexcept;

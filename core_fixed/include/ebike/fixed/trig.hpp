@@ -90,8 +90,8 @@ constexpr Q1_30 sin(BinaryAngle a) noexcept {
   const std::uint32_t quadrant = u >> 30;
   const std::uint32_t p = u & (detail::kQuadrant - 1U);
   // Odd quadrants mirror the position, the upper half turn negates.
-  const std::uint64_t v = (quadrant & 1U) != 0U ? detail::sin_quadrant(detail::kQuadrant - p)
-                                                : detail::sin_quadrant(p);
+  const std::uint64_t v =
+      (quadrant & 1U) != 0U ? detail::sin_quadrant(detail::kQuadrant - p) : detail::sin_quadrant(p);
   const auto r = static_cast<std::int32_t>((v + (std::uint64_t{1} << 32)) >> 33);  // <= 2^30
   return Q1_30::from_raw((quadrant & 2U) != 0U ? -r : r);
 }

@@ -33,7 +33,9 @@ constexpr U128 mul_wide(std::uint64_t a, std::uint64_t b) noexcept {
 }
 
 // High 64 bits of the product: (a * b) >> 64, truncated.
-constexpr std::uint64_t mul_hi(std::uint64_t a, std::uint64_t b) noexcept { return mul_wide(a, b).hi; }
+constexpr std::uint64_t mul_hi(std::uint64_t a, std::uint64_t b) noexcept {
+  return mul_wide(a, b).hi;
+}
 
 // Product of two Q1.63u values, rounded to nearest: (a * b + 2^62) >> 63.
 constexpr std::uint64_t mul_q63(std::uint64_t a, std::uint64_t b) noexcept {

@@ -20,8 +20,8 @@ namespace ebike::eval {
 
 struct TraceSample {
   double time_s = 0.0;
-  double pedal_torque_nm = 0.0;   // true rider torque at the crank
-  double motor_torque_nm = 0.0;   // actual motor torque (after the motor's lag)
+  double pedal_torque_nm = 0.0;  // true rider torque at the crank
+  double motor_torque_nm = 0.0;  // actual motor torque (after the motor's lag)
   double wheel_speed_rad_s = 0.0;
   double wheel_accel_rad_s2 = 0.0;
   double speed_mps = 0.0;
@@ -51,6 +51,7 @@ struct MetricsOptions {
   double target_wheel_speed_rad_s = 15.0;  // Ho Table 4
 };
 
-RideMetrics compute_metrics(const std::vector<TraceSample>& trace, const MetricsOptions& options = {});
+RideMetrics compute_metrics(const std::vector<TraceSample>& trace,
+                            const MetricsOptions& options = {});
 
 }  // namespace ebike::eval

@@ -28,7 +28,8 @@ class SafetyLimiter {
   // distance above 2 m, unknown profile) put the limiter in a permanent kBadConfig state.
   explicit SafetyLimiter(const Params& params) noexcept;
 
-  Output step(const law::AssistInput<Numerics>& in, law::AssistCommand<Numerics> requested) noexcept;
+  Output step(const law::AssistInput<Numerics>& in,
+              law::AssistCommand<Numerics> requested) noexcept;
 
   // Explicit rider action (e.g. power cycle or a long button press) that clears a latched
   // hazardous fault. The output restarts from zero and assist needs pedalling again.

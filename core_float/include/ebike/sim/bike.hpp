@@ -43,11 +43,11 @@ struct BikeParams {
   double crank_to_wheel_torque_ratio = 14.0 / 44.0;
   double gravity_mps2 = 9.81;
   RollingModel rolling_model = RollingModel::HoPressure;
-  double tire_pressure_psi = 32.0;        // Ho Table 2
-  double static_rolling_coeff = 0.0029;   // Fan C_sr
-  double dynamic_rolling_n_s_m = 0.1004;  // Fan C_dr
-  double contact_friction_coeff = 0.012;  // Chen f_rc
-  double tire_width_m = 0.044;            // Chen w_r
+  double tire_pressure_psi = 32.0;            // Ho Table 2
+  double static_rolling_coeff = 0.0029;       // Fan C_sr
+  double dynamic_rolling_n_s_m = 0.1004;      // Fan C_dr
+  double contact_friction_coeff = 0.012;      // Chen f_rc
+  double tire_width_m = 0.044;                // Chen w_r
   double tire_pressure_pa = 60.0 * 6894.757;  // Chen P_r = 60 psi
   double air_density_kg_m3 = 1.2258;
   double drag_coeff = 0.4;
@@ -77,13 +77,16 @@ struct BikeParams {
 [[nodiscard]] double fan_disturbance_n(const BikeParams& p, double slope_rad) noexcept;
 
 // Coulomb part of the rolling resistance (magnitude ≥ 0, opposes motion).
-[[nodiscard]] double rolling_force_n(const BikeParams& p, double speed_mps, double slope_rad) noexcept;
+[[nodiscard]] double rolling_force_n(const BikeParams& p, double speed_mps,
+                                     double slope_rad) noexcept;
 // The same for a given normal force m g cos θ [N].
-[[nodiscard]] double rolling_force_n_normal(const BikeParams& p, double speed_mps, double normal_n) noexcept;
+[[nodiscard]] double rolling_force_n_normal(const BikeParams& p, double speed_mps,
+                                            double normal_n) noexcept;
 // Viscous part (Fan's C_dr·v), signed with v.
 [[nodiscard]] double viscous_rolling_force_n(const BikeParams& p, double speed_mps) noexcept;
 // Aero drag, positive when it resists forward motion.
-[[nodiscard]] double aero_force_n(const BikeParams& p, double speed_mps, double headwind_mps) noexcept;
+[[nodiscard]] double aero_force_n(const BikeParams& p, double speed_mps,
+                                  double headwind_mps) noexcept;
 // Gravity along the road, positive uphill.
 [[nodiscard]] double slope_force_n(const BikeParams& p, double slope_rad) noexcept;
 
@@ -96,8 +99,8 @@ struct BikeInputs {
 };
 
 struct BikeLoads {
-  double rolling_n = 0.0;        // Coulomb part actually applied (≤ magnitude when stuck)
-  double viscous_n = 0.0;        // dynamic rolling + motor friction
+  double rolling_n = 0.0;  // Coulomb part actually applied (≤ magnitude when stuck)
+  double viscous_n = 0.0;  // dynamic rolling + motor friction
   double aero_n = 0.0;
   double slope_n = 0.0;
   double brake_n = 0.0;
@@ -125,12 +128,22 @@ class Bike {
   [[nodiscard]] double distance_m() const noexcept { return distance_m_; }
   // (v_{n+1} − v_n)/dt of the last step, divided on demand (it is not needed per tick).
   [[nodiscard]] double accel_mps2() const noexcept { return last_dv_mps_ / last_dt_s_; }
-  [[nodiscard]] double wheel_speed_rad_s() const noexcept { return speed_mps_ / params_.wheel_radius_m; }
-  [[nodiscard]] double wheel_accel_rad_s2() const noexcept { return accel_mps2() / params_.wheel_radius_m; }
-  [[nodiscard]] double pedal_wheel_speed_rad_s() const noexcept { return speed_mps_ / params_.pedal_wheel_radius_m; }
+  [[nodiscard]] double wheel_speed_rad_s() const noexcept {
+    return speed_mps_ / params_.wheel_radius_m;
+  }
+  [[nodiscard]] double wheel_accel_rad_s2() const noexcept {
+    return accel_mps2() / params_.wheel_radius_m;
+  }
+  [[nodiscard]] double pedal_wheel_speed_rad_s() const noexcept {
+    return speed_mps_ / params_.pedal_wheel_radius_m;
+  }
   // Unwrapped angle of the hub-motor wheel (what its Hall sensors and encoder see).
-  [[nodiscard]] double wheel_angle_rad() const noexcept { return distance_m_ / params_.wheel_radius_m; }
-  [[nodiscard]] double kinetic_energy_j() const noexcept { return 0.5 * mass_eq_kg_ * speed_mps_ * speed_mps_; }
+  [[nodiscard]] double wheel_angle_rad() const noexcept {
+    return distance_m_ / params_.wheel_radius_m;
+  }
+  [[nodiscard]] double kinetic_energy_j() const noexcept {
+    return 0.5 * mass_eq_kg_ * speed_mps_ * speed_mps_;
+  }
   [[nodiscard]] const BikeLoads& loads() const noexcept { return loads_; }
   [[nodiscard]] const BikeEnergy& energy() const noexcept { return energy_; }
   [[nodiscard]] const BikeParams& params() const noexcept { return params_; }
@@ -142,18 +155,18 @@ class Bike {
   double mass_eq_kg_;
   // Per-tick constants, computed once from params_ with the same expressions (so the same
   // doubles) as the free functions above evaluate every call.
-  double mg_n_;                // total mass × g
-  double aero_k_;              // ½·ρ·C_d·A, as aero_force_n() groups it
-  double viscous_k_;           // dynamic rolling + motor B/r², as viscous_rolling_force_n()
-  double ho_rolling_c0_;       // 0.0085 + 0.261/P_T, the speed-free part of Ho eq (5)
-  double rolling_coeff_;       // StaticDynamic and ChenTire: the whole (speed-free) coefficient
+  double mg_n_;           // total mass × g
+  double aero_k_;         // ½·ρ·C_d·A, as aero_force_n() groups it
+  double viscous_k_;      // dynamic rolling + motor B/r², as viscous_rolling_force_n()
+  double ho_rolling_c0_;  // 0.0085 + 0.261/P_T, the speed-free part of Ho eq (5)
+  double rolling_coeff_;  // StaticDynamic and ChenTire: the whole (speed-free) coefficient
   // The slope changes rarely; its trigonometry and the forces that depend on it alone are
   // recomputed only when it does.
   double slope_cached_rad_ = 0.0;
   double cos_slope_ = 1.0;
   double sin_slope_ = 0.0;
-  double normal_n_;            // m g cos θ
-  double slope_n_;             // m g sin θ  (= slope_force_n())
+  double normal_n_;  // m g cos θ
+  double slope_n_;   // m g sin θ  (= slope_force_n())
   double speed_mps_;
   double distance_m_ = 0.0;
   double last_dv_mps_ = 0.0;
@@ -177,7 +190,7 @@ inline void Bike::step(const BikeInputs& in, double dt_s) noexcept {
   constexpr double kStoppedMps = 1e-9;
   const double v0 = speed_mps_;
   if (in.slope_rad != slope_cached_rad_) update_slope(in.slope_rad);
-  const double v_air = v0 + in.headwind_mps;  // seed notes: relative air speed
+  const double v_air = v0 + in.headwind_mps;              // seed notes: relative air speed
   const double aero = aero_k_ * v_air * std::abs(v_air);  // = aero_force_n()
   const double slope = slope_n_;                          // = slope_force_n()
   const double viscous = viscous_k_ * v0;                 // = viscous_rolling_force_n()
@@ -185,16 +198,18 @@ inline void Bike::step(const BikeInputs& in, double dt_s) noexcept {
   const double free_n = in.rider_force_n + in.motor_force_n - aero - slope - viscous;
   // Coulomb forces: rolling and brakes oppose the motion; at rest they hold up to their size.
   // = rolling_force_n_normal(params_, v0, m g cos θ)
-  const double rolling = params_.rolling_model == RollingModel::HoPressure
-                             ? normal_n_ * (ho_rolling_c0_ + 2.306e-5 * v0 * v0 / params_.tire_pressure_psi)
-                             : rolling_coeff_ * normal_n_;
+  const double rolling =
+      params_.rolling_model == RollingModel::HoPressure
+          ? normal_n_ * (ho_rolling_c0_ + 2.306e-5 * v0 * v0 / params_.tire_pressure_psi)
+          : rolling_coeff_ * normal_n_;
   const double brake_n = std::max(0.0, in.brake_force_n);
   const double coulomb_n = rolling + brake_n;
   // Without a brake force coulomb_n is rolling itself and rolling/coulomb_n is exactly 1.
   const double roll_share =
-      coulomb_n > 0.0
-          ? (brake_n == 0.0 && rolling < std::numeric_limits<double>::infinity() ? 1.0 : rolling / coulomb_n)
-          : 0.0;
+      coulomb_n > 0.0 ? (brake_n == 0.0 && rolling < std::numeric_limits<double>::infinity()
+                             ? 1.0
+                             : rolling / coulomb_n)
+                      : 0.0;
 
   double net_n = 0.0;
   double coulomb_applied_n = 0.0;  // signed, in the direction of the force

@@ -25,17 +25,17 @@ enum class MotorKind { FirstOrderLag, FanVoltageDrive };
 
 struct MotorParams {
   MotorKind kind = MotorKind::FirstOrderLag;
-  double max_torque_nm = 45.0;     // Ho Table 5 maximum torque
-  double min_torque_nm = 0.0;      // no regeneration
-  double bandwidth_rad_s = 125.0;  // W_b of Ho eq (13); not printed in the paper (our choice)
-  double max_power_w = 0.0;        // mechanical power limit, 0 = none
+  double max_torque_nm = 45.0;        // Ho Table 5 maximum torque
+  double min_torque_nm = 0.0;         // no regeneration
+  double bandwidth_rad_s = 125.0;     // W_b of Ho eq (13); not printed in the paper (our choice)
+  double max_power_w = 0.0;           // mechanical power limit, 0 = none
   double efficiency = 250.0 / 290.0;  // battery → shaft; Chen: 290 W in, 250 W out
   // FanVoltageDrive only (Fan Table 3.2).
   double resistance_ohm = 0.4;
-  double amplifier_gain = 10.0;          // K of eq (3.13)
-  double torque_constant_nm_a = 0.258;   // K_t
-  double back_emf_v_s_rad = 0.258;       // K_b (= K_t, as Fan assumes)
-  double rotor_inertia_kg_m2 = 0.0;      // J; added to the bike's equivalent mass
+  double amplifier_gain = 10.0;            // K of eq (3.13)
+  double torque_constant_nm_a = 0.258;     // K_t
+  double back_emf_v_s_rad = 0.258;         // K_b (= K_t, as Fan assumes)
+  double rotor_inertia_kg_m2 = 0.0;        // J; added to the bike's equivalent mass
   double viscous_friction_nm_s_rad = 0.0;  // B; a loss on the wheel
   double input_min_v = 0.0;
   double input_max_v = 5.0;
@@ -54,9 +54,9 @@ class Motor {
   // Advance one tick towards the command at the given wheel speed.
   void step(double torque_command_nm, double wheel_speed_rad_s) noexcept;
 
-  [[nodiscard]] double torque_nm() const noexcept { return torque_nm_; }          // on the wheel
-  [[nodiscard]] double input_voltage_v() const noexcept { return input_v_; }      // Fan drive only
-  [[nodiscard]] double current_a() const noexcept { return current_a_; }          // Fan drive only
+  [[nodiscard]] double torque_nm() const noexcept { return torque_nm_; }      // on the wheel
+  [[nodiscard]] double input_voltage_v() const noexcept { return input_v_; }  // Fan drive only
+  [[nodiscard]] double current_a() const noexcept { return current_a_; }      // Fan drive only
   [[nodiscard]] double mechanical_power_w() const noexcept { return power_w_; }
   [[nodiscard]] double battery_power_w() const noexcept {
     return power_w_ >= 0.0 ? power_w_ / params_.efficiency : power_w_ * params_.efficiency;
@@ -67,10 +67,10 @@ class Motor {
   MotorParams params_;
   // Per-tick constants, computed once from params_ with the same expressions (so the same
   // doubles) as the per-tick formulas they replace.
-  double lag_alpha_;       // 1 − exp(−W_b·dt): the exact zero-order-hold coefficient
-  double nm_per_volt_;     // K_t·K/R
-  double no_load_rad_s_;   // bus voltage / hub back-EMF constant
-  double stall_nm_;        // nm_per_volt · U_max
+  double lag_alpha_;      // 1 − exp(−W_b·dt): the exact zero-order-hold coefficient
+  double nm_per_volt_;    // K_t·K/R
+  double no_load_rad_s_;  // bus voltage / hub back-EMF constant
+  double stall_nm_;       // nm_per_volt · U_max
   double torque_nm_ = 0.0;
   double input_v_ = 0.0;
   double current_a_ = 0.0;
@@ -94,8 +94,9 @@ inline void Motor::step(double torque_command_nm, double wheel_speed_rad_s) noex
     // Steady standstill map T = K_t·K·U/R inverted: the command picks the driver voltage.
     input_v_ = std::clamp(cmd / nm_per_volt_, p.input_min_v, p.input_max_v);
     // Fan eqs (3.7), (3.12), (3.13): i = (K·U − K_b·ω)/R; the bridge cannot sink current.
-    current_a_ = std::max(0.0, (p.amplifier_gain * input_v_ - p.back_emf_v_s_rad * wheel_speed_rad_s) /
-                                   p.resistance_ohm);
+    current_a_ =
+        std::max(0.0, (p.amplifier_gain * input_v_ - p.back_emf_v_s_rad * wheel_speed_rad_s) /
+                          p.resistance_ohm);
     double torque = p.torque_constant_nm_a * current_a_;
     // Supply limit: the available torque falls to zero where the hub's back-EMF reaches the
     // bus voltage (Fan Fig. 2.14: the wheel speed saturates near 23 rad/s).

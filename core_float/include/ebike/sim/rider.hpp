@@ -32,9 +32,9 @@ enum class CadenceMode { Fixed, Geared };
 struct RiderParams {
   RiderModel model = RiderModel::RectifiedSine;
   CadenceMode cadence_mode = CadenceMode::Fixed;
-  double mean_torque_nm = 30.0;                 // RectifiedSine, Wilberts
+  double mean_torque_nm = 30.0;                                       // RectifiedSine, Wilberts
   double cadence_rad_s = 30.0 * 2.0 * 3.14159265358979323846 / 60.0;  // Fixed: 30 cpm
-  double initial_crank_angle_rad = 1.0;         // off dead centre so a geared start can push
+  double initial_crank_angle_rad = 1.0;  // off dead centre so a geared start can push
   // FanPowerLimited
   double flat_power_w = 37.3;
   double uphill_power_w = 74.6;
@@ -67,11 +67,13 @@ inline constexpr double kTwoPi = 2.0 * kPi;
 }  // namespace rider_detail
 
 // Inline: evaluated once per simulator tick.
-[[nodiscard]] inline double ho_rectified_sine_nm(double mean_torque_nm, double crank_angle_rad) noexcept {
+[[nodiscard]] inline double ho_rectified_sine_nm(double mean_torque_nm,
+                                                 double crank_angle_rad) noexcept {
   // Ho eq (1): |F·R·sin θ|; the mean of |sin| is 2/π, so peak = mean·π/2.
   return mean_torque_nm * 0.5 * rider_detail::kPi * std::abs(std::sin(crank_angle_rad));
 }
-[[nodiscard]] inline double wilberts_sine_nm(double mean_torque_nm, double crank_angle_rad) noexcept {
+[[nodiscard]] inline double wilberts_sine_nm(double mean_torque_nm,
+                                             double crank_angle_rad) noexcept {
   // Wilberts (in Heidbuchel sec. 2.1): peaks at 90° and 270°, 26 % of the mean at the dead centres.
   return mean_torque_nm * (1.0 + 0.74 * std::sin(2.0 * crank_angle_rad - 0.5 * rider_detail::kPi));
 }
@@ -124,9 +126,10 @@ inline void Rider::update(const RiderContext& ctx, double dt_s) noexcept {
     return;
   }
   // Geared: an engaged crank turns with the pedal wheel; it never turns backwards with it.
-  cadence_rad_s_ = params_.cadence_mode == CadenceMode::Fixed
-                       ? params_.cadence_rad_s
-                       : std::max(0.0, ctx.pedal_wheel_speed_rad_s * ctx.crank_to_wheel_torque_ratio);
+  cadence_rad_s_ =
+      params_.cadence_mode == CadenceMode::Fixed
+          ? params_.cadence_rad_s
+          : std::max(0.0, ctx.pedal_wheel_speed_rad_s * ctx.crank_to_wheel_torque_ratio);
 
   const double theta = crank_rad_;
   switch (params_.model) {
@@ -142,7 +145,7 @@ inline void Rider::update(const RiderContext& ctx, double dt_s) noexcept {
       // Fan sec. 5.5.1: power-limited, so torque falls as the cadence rises; below the
       // 20 rpm end of the quoted range the rider is torque-limited instead.
       const double power_w = ctx.slope_rad > params_.uphill_threshold_rad ? params_.uphill_power_w
-                                                                           : params_.flat_power_w;
+                                                                          : params_.flat_power_w;
       const double cadence = std::max(cadence_rad_s_, params_.min_cadence_for_power_rad_s);
       mean_nm_ = std::min(power_w / cadence, params_.max_mean_torque_nm);
       torque_nm_ = ho_rectified_sine_nm(mean_nm_, theta);  // one half-sine per stroke
@@ -155,7 +158,8 @@ inline void Rider::update(const RiderContext& ctx, double dt_s) noexcept {
       // error would push it further (anti-windup).
       const double trial = integral_nm_ + params_.ki_nm_per_m * error_mps * dt_s;
       const double unclamped = p_nm + trial;
-      if ((unclamped < params_.max_mean_torque_nm || error_mps < 0.0) && (unclamped > 0.0 || error_mps > 0.0)) {
+      if ((unclamped < params_.max_mean_torque_nm || error_mps < 0.0) &&
+          (unclamped > 0.0 || error_mps > 0.0)) {
         integral_nm_ = std::clamp(trial, 0.0, params_.max_mean_torque_nm);
       }
       mean_nm_ = std::clamp(p_nm + integral_nm_, 0.0, params_.max_mean_torque_nm);

@@ -71,9 +71,9 @@ struct SensorChoice {
   TorqueSensorKind torque = TorqueSensorKind::HoAdc;
   double torque_noise_v = 0.003;
   WheelSpeedSensorKind wheel_speed = WheelSpeedSensorKind::Hall;
-  int hall_pole_pairs = 20;       // not in Ho; a typical direct-drive hub (docs/models.md)
+  int hall_pole_pairs = 20;  // not in Ho; a typical direct-drive hub (docs/models.md)
   double hall_timeout_s = 0.5;
-  int encoder_ppr = 243;          // Fan sec. 2.4
+  int encoder_ppr = 243;  // Fan sec. 2.4
   double butterworth_cutoff_hz = 5.0;
   int pas_pulses_per_rev = 24;
   double pas_timeout_s = 0.5;

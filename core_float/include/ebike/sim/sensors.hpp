@@ -73,10 +73,10 @@ class GaussianNoise {
 // Linear analogue torque sensor behind an ADC: V = offset + gain·clamp(T, min, max) + noise,
 // clamped to the ADC range, quantised, then converted back to N·m with the nominal line.
 struct AnalogTorqueSensorParams {
-  double offset_v = 0.7;             // Ho: 0.7 V at 0 N·m
+  double offset_v = 0.7;              // Ho: 0.7 V at 0 N·m
   double gain_v_per_nm = 2.6 / 80.0;  // Ho: 3.3 V at 80 N·m
-  double torque_min_nm = 0.0;        // the sensor reads no backward torque
-  double torque_max_nm = 80.0;       // saturation
+  double torque_min_nm = 0.0;         // the sensor reads no backward torque
+  double torque_max_nm = 80.0;        // saturation
   int adc_bits = 12;
   double adc_min_v = 0.0;
   double adc_max_v = 3.3;
@@ -179,14 +179,16 @@ class PasSensor {
 // turn. Speed from eq (19) ω̂ = (π/3)/(t_{k−1} − t_{k−2}); position from eq (18).
 class HallWheelSensor {
  public:
-  HallWheelSensor(int pole_pairs, double wheel_radius_m, double timeout_s,
-                  double wheel_angle_rad, double time_s) noexcept;
+  HallWheelSensor(int pole_pairs, double wheel_radius_m, double timeout_s, double wheel_angle_rad,
+                  double time_s) noexcept;
   inline void update(double wheel_angle_rad, double time_s) noexcept;
 
   [[nodiscard]] int sector() const noexcept { return sector_; }  // 0..5 = positive_mod(index, 6)
-  [[nodiscard]] double electrical_angle_rad() const noexcept;       // eq (18), [0, 2π)
+  [[nodiscard]] double electrical_angle_rad() const noexcept;    // eq (18), [0, 2π)
   [[nodiscard]] double electrical_speed_rad_s() const noexcept { return omega_e_; }
-  [[nodiscard]] double wheel_speed_rad_s() const noexcept { return omega_e_ / static_cast<double>(pole_pairs_); }
+  [[nodiscard]] double wheel_speed_rad_s() const noexcept {
+    return omega_e_ / static_cast<double>(pole_pairs_);
+  }
   // = wheel_speed_rad_s() · radius, kept up to date by update() (divided once per edge while
   // no edge is overdue).
   [[nodiscard]] double wheel_speed_mps() const noexcept { return speed_mps_; }
@@ -247,8 +249,8 @@ class EncoderWheelSensor {
   EncoderWheelSensor(int pulses_per_rev, double wheel_radius_m, double cutoff_hz, double dt_s,
                      double wheel_angle_rad, double initial_speed_rad_s = 0.0) noexcept;
   void update(double wheel_angle_rad) noexcept {
-    const std::int64_t c =
-        sensor_detail::floor_index(wheel_angle_rad * static_cast<double>(ppr_) / sensor_detail::kTwoPi);
+    const std::int64_t c = sensor_detail::floor_index(wheel_angle_rad * static_cast<double>(ppr_) /
+                                                      sensor_detail::kTwoPi);
     // Fan: pure differentiation of the count, then the filter.
     raw_rad_s_ = static_cast<double>(c - count_) * rad_per_count_ / dt_s_;
     count_ = c;
@@ -305,10 +307,12 @@ inline void PasSensor::update(double crank_angle_unwrapped_rad, double time_s) n
     }
     direction_ = dir;
     // Used only when period_s_ > 0 (or NaN, which the original max() also propagates).
-    if (!(period_s_ <= 0.0)) period_cadence_rad_s_ = static_cast<double>(direction_) * edge_rad_ / period_s_;
+    if (!(period_s_ <= 0.0))
+      period_cadence_rad_s_ = static_cast<double>(direction_) * edge_rad_ / period_s_;
     last_edge_time_s_ = edge_time;
     count_ = new_count;
-    angle_rad_ = static_cast<double>(sensor_detail::positive_mod(count_, edges_per_rev_)) * edge_rad_;
+    angle_rad_ =
+        static_cast<double>(sensor_detail::positive_mod(count_, edges_per_rev_)) * edge_rad_;
   }
   last_angle_rad_ = crank_angle_unwrapped_rad;
   last_time_s_ = time_s;
@@ -335,11 +339,13 @@ inline void HallWheelSensor::update(double wheel_angle_rad, double time_s) noexc
     const std::int64_t crossed = dir > 0 ? new_index - index_ : index_ - new_index;
     const double edge_angle = static_cast<double>(dir > 0 ? new_index : new_index + 1) * kSectorRad;
     const double dt = time_s - last_time_s_;
-    const double edge_time = last_time_s_ + (edge_angle - prev_angle_e) / (angle_e - prev_angle_e) * dt;
+    const double edge_time =
+        last_time_s_ + (edge_angle - prev_angle_e) / (angle_e - prev_angle_e) * dt;
     if (crossed >= 2) {
       omega_at_edge_ = (angle_e - prev_angle_e) / dt;
     } else if (have_edge_ && last_dir_ == dir && edge_time > edge_time_s_) {
-      omega_at_edge_ = static_cast<double>(dir) * kSectorRad / (edge_time - edge_time_s_);  // eq (19)
+      omega_at_edge_ =
+          static_cast<double>(dir) * kSectorRad / (edge_time - edge_time_s_);  // eq (19)
     } else {
       omega_at_edge_ = 0.0;  // first edge or reversal: no interval yet
     }

@@ -66,7 +66,8 @@ struct Truth {
 };
 
 // Inline: called once per tick by every closed loop (harness, benchmarks, ebike-sim).
-[[nodiscard]] inline law::AssistInput<flt::Numerics> to_assist_input(const SensorFrame& f) noexcept {
+[[nodiscard]] inline law::AssistInput<flt::Numerics> to_assist_input(
+    const SensorFrame& f) noexcept {
   law::AssistInput<flt::Numerics> in{};
   in.pedal_torque_nm = f.pedal_torque_nm;
   in.crank_angle = f.crank_angle_rad;

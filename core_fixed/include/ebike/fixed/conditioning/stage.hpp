@@ -38,7 +38,8 @@ class TorqueConditioner {
  public:
   explicit TorqueConditioner(const ConditioningParams& params) noexcept;
   // Conditioned crank torque, N·m, Q8_23 (≥ 0; zero while calibrating or electrically faulty).
-  Q8_23 step(std::uint16_t counts, std::uint32_t dt_us, const CrankState& crank, law::FaultBook& book) noexcept;
+  Q8_23 step(std::uint16_t counts, std::uint32_t dt_us, const CrankState& crank,
+             law::FaultBook& book) noexcept;
   void rider_reset() noexcept;  // re-learns the zero, clears the stuck detector
 
   // The calibration table alone: counts above the zero in 1/256 count → N·m, clamped to
@@ -70,7 +71,8 @@ class TorqueConditioner {
 class CadenceConditioner {
  public:
   explicit CadenceConditioner(const ConditioningParams& params) noexcept;
-  void step(std::int32_t edge_count, std::uint32_t dt_us, Q8_23 wheel_speed_mps, law::FaultBook& book) noexcept;
+  void step(std::int32_t edge_count, std::uint32_t dt_us, Q8_23 wheel_speed_mps,
+            law::FaultBook& book) noexcept;
   void rider_reset() noexcept {}
 
   [[nodiscard]] Q8_23 cadence_rad_s() const noexcept { return cadence_rad_s_; }
@@ -78,7 +80,9 @@ class CadenceConditioner {
   // boundary at power-on (no absolute reference without an index sensor). Error bound in
   // docs/conditioning.md: lags the true angle by less than one edge (3.75° at 96 edges).
   [[nodiscard]] BinaryAngle crank_angle() const noexcept;
-  [[nodiscard]] CrankState crank() const noexcept { return {pas_.trusted(config_), pas_.turn_completed()}; }
+  [[nodiscard]] CrankState crank() const noexcept {
+    return {pas_.trusted(config_), pas_.turn_completed()};
+  }
   [[nodiscard]] const law::PasTracker& tracker() const noexcept { return pas_; }
   // The stop timeout for a wheel speed: the time to roll pas_stop_distance_m, µs.
   [[nodiscard]] std::uint32_t speed_cap_us(Q8_23 wheel_speed_mps) const noexcept;
@@ -98,7 +102,8 @@ class WheelSpeedConditioner {
   explicit WheelSpeedConditioner(const ConditioningParams& params) noexcept;
   void step(const law::RawSensorInput& raw, law::FaultBook& book) noexcept;
   // Speed loss while the rider pushes and pedals (TSDZ2 OSF E08): limp mode.
-  void check_loss(Q8_23 pedal_torque_nm, bool cadence_trusted, std::uint32_t dt_us, law::FaultBook& book) noexcept;
+  void check_loss(Q8_23 pedal_torque_nm, bool cadence_trusted, std::uint32_t dt_us,
+                  law::FaultBook& book) noexcept;
 
   [[nodiscard]] Q8_23 speed_mps() const noexcept { return speed_mps_; }
   [[nodiscard]] std::uint32_t rejected() const noexcept { return rejected_total_; }

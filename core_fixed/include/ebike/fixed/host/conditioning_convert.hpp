@@ -73,17 +73,22 @@ To convert_conditioning(const From& p, Convert&& f) noexcept {
 }
 }  // namespace detail
 
-inline law::ConditioningParams<Numerics> to_fixed(const law::ConditioningParams<flt::Numerics>& p) noexcept {
+inline law::ConditioningParams<Numerics> to_fixed(
+    const law::ConditioningParams<flt::Numerics>& p) noexcept {
   return detail::convert_conditioning<law::ConditioningParams<Numerics>>(
-      p, [](auto& out, double in) { out = detail::param_from_double<std::remove_reference_t<decltype(out)>>(in); });
+      p, [](auto& out, double in) {
+        out = detail::param_from_double<std::remove_reference_t<decltype(out)>>(in);
+      });
 }
 
-inline law::ConditioningParams<flt::Numerics> to_double(const law::ConditioningParams<Numerics>& q) noexcept {
+inline law::ConditioningParams<flt::Numerics> to_double(
+    const law::ConditioningParams<Numerics>& q) noexcept {
   return detail::convert_conditioning<law::ConditioningParams<flt::Numerics>>(
       q, [](double& out, auto in) { out = in.to_double(); });
 }
 
-inline law::ConditionedInput<flt::Numerics> to_float(const law::ConditionedInput<Numerics>& c) noexcept {
+inline law::ConditionedInput<flt::Numerics> to_float(
+    const law::ConditionedInput<Numerics>& c) noexcept {
   law::ConditionedInput<flt::Numerics> f;
   f.input.pedal_torque_nm = c.input.pedal_torque_nm.to_double();
   f.input.crank_angle = c.input.crank_angle.to_radians();

@@ -155,7 +155,8 @@ void for_each_law_pair(F&& f) {
   static_assert(flt::AllLaws::size == AllLaws::size);
   [&]<std::size_t... I>(std::index_sequence<I...>) {
     (f(LawPair<flt::AllLaws::at<I>, AllLaws::at<I>>{}), ...);
-  }(std::make_index_sequence<AllLaws::size>{});
+  }
+  (std::make_index_sequence<AllLaws::size>{});
 }
 
 }  // namespace ebike::fixed::host

@@ -94,7 +94,8 @@ inline law::LimiterParams<flt::Numerics> to_double(const law::LimiterParams<Nume
   return p;
 }
 
-inline law::LimitedCommand<flt::Numerics> to_float(const law::LimitedCommand<Numerics>& c) noexcept {
+inline law::LimitedCommand<flt::Numerics> to_float(
+    const law::LimitedCommand<Numerics>& c) noexcept {
   return {c.motor_torque_nm.to_double(), c.faults, c.latched, c.state};
 }
 

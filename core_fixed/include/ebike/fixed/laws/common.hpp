@@ -43,7 +43,9 @@ inline Torque clamp_output(Torque torque_nm, Torque rated_nm) noexcept {
 
 inline std::uint32_t crank_bin(BinaryAngle angle) noexcept { return angle.raw() >> kBinShift; }
 int bin_step(std::uint32_t from, std::uint32_t to) noexcept;
-inline bool level_on(std::uint8_t level) noexcept { return level >= 1 && level <= law::kMaxAssistLevel; }
+inline bool level_on(std::uint8_t level) noexcept {
+  return level >= 1 && level <= law::kMaxAssistLevel;
+}
 
 // T_pdl_peak of Ho et al. eq (14), by crank angle; see the float twin.
 class PeakTracker {
@@ -75,9 +77,11 @@ class Handover {
 
 class Output {
  public:
-  explicit Output(const Params& p) noexcept : rated_nm_(p.rated_torque_nm), handover_(p.handover_rate_per_s) {}
+  explicit Output(const Params& p) noexcept
+      : rated_nm_(p.rated_torque_nm), handover_(p.handover_rate_per_s) {}
   Command finish(Torque torque_nm, Numerics::Duration dt_s) noexcept {
-    return Command{clamp_output(handover_.apply(clamp_output(torque_nm, rated_nm_), dt_s), rated_nm_)};
+    return Command{
+        clamp_output(handover_.apply(clamp_output(torque_nm, rated_nm_), dt_s), rated_nm_)};
   }
   void start_handover(const Seed& seed) noexcept {
     handover_.start(clamp_output(seed.last_command.motor_torque_nm, rated_nm_));

@@ -78,9 +78,13 @@ class Sppt {
 class CrankDelayLine {
  public:
   void restart() noexcept;
-  void fill(std::uint32_t bin, Numerics::Torque torque_nm) noexcept;  // whole turn known: ready at once
-  void update(std::uint32_t bin, Numerics::Torque torque_nm, Numerics::Duration dt_s, Numerics::Duration timeout_s) noexcept;
-  [[nodiscard]] bool ready() const noexcept { return travelled_bins_ >= law_detail::kQuarterTurnBins; }
+  void fill(std::uint32_t bin,
+            Numerics::Torque torque_nm) noexcept;  // whole turn known: ready at once
+  void update(std::uint32_t bin, Numerics::Torque torque_nm, Numerics::Duration dt_s,
+              Numerics::Duration timeout_s) noexcept;
+  [[nodiscard]] bool ready() const noexcept {
+    return travelled_bins_ >= law_detail::kQuarterTurnBins;
+  }
   [[nodiscard]] Numerics::Torque delayed_nm() const noexcept {
     return sample_nm_[(bin_ - law_detail::kQuarterTurnBins) & law_detail::kBinMask];
   }

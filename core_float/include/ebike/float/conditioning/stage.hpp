@@ -37,7 +37,8 @@ class TorqueConditioner {
  public:
   explicit TorqueConditioner(const ConditioningParams& params) noexcept;
   // Conditioned crank torque, N·m (≥ 0; zero while calibrating or electrically faulty).
-  double step(std::uint16_t counts, std::uint32_t dt_us, const CrankState& crank, law::FaultBook& book) noexcept;
+  double step(std::uint16_t counts, std::uint32_t dt_us, const CrankState& crank,
+              law::FaultBook& book) noexcept;
   void rider_reset() noexcept;  // re-learns the zero, clears the stuck detector
 
   // The calibration table alone: counts above the zero in 1/256 count → N·m, clamped to
@@ -69,7 +70,8 @@ class TorqueConditioner {
 class CadenceConditioner {
  public:
   explicit CadenceConditioner(const ConditioningParams& params) noexcept;
-  void step(std::int32_t edge_count, std::uint32_t dt_us, double wheel_speed_mps, law::FaultBook& book) noexcept;
+  void step(std::int32_t edge_count, std::uint32_t dt_us, double wheel_speed_mps,
+            law::FaultBook& book) noexcept;
   void rider_reset() noexcept {}
 
   [[nodiscard]] double cadence_rad_s() const noexcept { return cadence_rad_s_; }
@@ -77,7 +79,9 @@ class CadenceConditioner {
   // boundary at power-on (no absolute reference without an index sensor). Error bound in
   // docs/conditioning.md: lags the true angle by less than one edge (3.75° at 96 edges).
   [[nodiscard]] double crank_angle_rad() const noexcept;
-  [[nodiscard]] CrankState crank() const noexcept { return {pas_.trusted(config_), pas_.turn_completed()}; }
+  [[nodiscard]] CrankState crank() const noexcept {
+    return {pas_.trusted(config_), pas_.turn_completed()};
+  }
   [[nodiscard]] const law::PasTracker& tracker() const noexcept { return pas_; }
   // The stop timeout for a wheel speed: the time to roll pas_stop_distance_m, µs.
   [[nodiscard]] std::uint32_t speed_cap_us(double wheel_speed_mps) const noexcept;
@@ -97,7 +101,8 @@ class WheelSpeedConditioner {
   explicit WheelSpeedConditioner(const ConditioningParams& params) noexcept;
   void step(const law::RawSensorInput& raw, law::FaultBook& book) noexcept;
   // Speed loss while the rider pushes and pedals (TSDZ2 OSF E08): limp mode.
-  void check_loss(double pedal_torque_nm, bool cadence_trusted, std::uint32_t dt_us, law::FaultBook& book) noexcept;
+  void check_loss(double pedal_torque_nm, bool cadence_trusted, std::uint32_t dt_us,
+                  law::FaultBook& book) noexcept;
 
   [[nodiscard]] double speed_mps() const noexcept { return speed_mps_; }
   [[nodiscard]] std::uint32_t rejected() const noexcept { return rejected_total_; }

@@ -47,12 +47,16 @@ double clamp_output(double torque_nm, double rated_nm) noexcept;
 
 // 32-bit binary-angle count of a crank angle (round to nearest, wrapped), and its bin.
 std::uint32_t angle_counts(double angle_rad) noexcept;
-inline std::uint32_t crank_bin(double angle_rad) noexcept { return angle_counts(angle_rad) >> kBinShift; }
+inline std::uint32_t crank_bin(double angle_rad) noexcept {
+  return angle_counts(angle_rad) >> kBinShift;
+}
 // Signed shortest step from bin a to bin b, in [-kCrankBins/2, kCrankBins/2).
 int bin_step(std::uint32_t from, std::uint32_t to) noexcept;
 
 // Level gate shared by every law: level 0 (and any out-of-range level) is off.
-inline bool level_on(std::uint8_t level) noexcept { return level >= 1 && level <= law::kMaxAssistLevel; }
+inline bool level_on(std::uint8_t level) noexcept {
+  return level >= 1 && level <= law::kMaxAssistLevel;
+}
 
 // T_pdl_peak of Ho et al. eq (14): the maximum pedal torque over the last crank revolution,
 // by crank angle. Each bin holds the maximum seen during the latest pass of the crank through
@@ -90,9 +94,11 @@ class Handover {
 // The tail of every law's step: clamp to [0, rated], then the hand-over blend.
 class Output {
  public:
-  explicit Output(const Params& p) noexcept : rated_nm_(p.rated_torque_nm), handover_(p.handover_rate_per_s) {}
+  explicit Output(const Params& p) noexcept
+      : rated_nm_(p.rated_torque_nm), handover_(p.handover_rate_per_s) {}
   Command finish(double torque_nm, double dt_s) noexcept {
-    return Command{clamp_output(handover_.apply(clamp_output(torque_nm, rated_nm_), dt_s), rated_nm_)};
+    return Command{
+        clamp_output(handover_.apply(clamp_output(torque_nm, rated_nm_), dt_s), rated_nm_)};
   }
   void start_handover(const Seed& seed) noexcept {
     handover_.start(clamp_output(seed.last_command.motor_torque_nm, rated_nm_));

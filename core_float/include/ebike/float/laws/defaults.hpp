@@ -27,12 +27,12 @@ constexpr AssistParams default_assist_params() noexcept {
   // also what makes sec. 4.2's "T_M = 1.83 T_pdl" hold (45 / 24.6). K_gear = 44/14 of eq (3)
   // is not reproducible (seed notes), so the self-consistent 0.82 is used.
   p.drivetrain_ratio = 0.82;
-  p.wheel_radius_m = 0.35;        // Ho et al. Table 2
-  p.power_min_speed_mps = 1.0;    // power assist: ω_wheel ≥ 1 m/s / R_w (no P/0 at start)
+  p.wheel_radius_m = 0.35;          // Ho et al. Table 2
+  p.power_min_speed_mps = 1.0;      // power assist: ω_wheel ≥ 1 m/s / R_w (no P/0 at start)
   p.cadence_threshold_rad_s = 1.0;  // ≈ 10 rpm, like the PAS start threshold of bbs-fw
   p.backpedal_cadence_rad_s = 0.5;  // ≈ 5 rpm backwards: below sensor noise, above jitter
-  p.power_factor = {0.0, 0.5, 1.0, 1.5, 2.0, 3.0};        // OSF-style power assist levels
-  p.torque_factor = {0.0, 0.5, 1.0, 1.5, 2.0, 3.0};       // OSF-style torque assist levels
+  p.power_factor = {0.0, 0.5, 1.0, 1.5, 2.0, 3.0};             // OSF-style power assist levels
+  p.torque_factor = {0.0, 0.5, 1.0, 1.5, 2.0, 3.0};            // OSF-style torque assist levels
   p.cadence_torque_fraction = {0.0, 0.2, 0.4, 0.6, 0.8, 1.0};  // bbs-fw level percentages
   // eMTB: gain = s × T_pdl; level 3 gives gain 1 at 20 N·m and 2 at 40 N·m.
   p.emtb_sensitivity_per_nm = {0.0, 0.02, 0.035, 0.05, 0.07, 0.1};

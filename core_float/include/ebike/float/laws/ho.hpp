@@ -79,7 +79,9 @@ class CrankDelayLine {
   void restart() noexcept;
   void fill(std::uint32_t bin, double torque_nm) noexcept;  // whole turn known: ready at once
   void update(std::uint32_t bin, double torque_nm, double dt_s, double timeout_s) noexcept;
-  [[nodiscard]] bool ready() const noexcept { return travelled_bins_ >= law_detail::kQuarterTurnBins; }
+  [[nodiscard]] bool ready() const noexcept {
+    return travelled_bins_ >= law_detail::kQuarterTurnBins;
+  }
   [[nodiscard]] double delayed_nm() const noexcept {
     return sample_nm_[(bin_ - law_detail::kQuarterTurnBins) & law_detail::kBinMask];
   }

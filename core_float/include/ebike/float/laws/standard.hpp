@@ -25,20 +25,20 @@ double torque_assist_nm(const Params& p, const Input& in) noexcept;
 }  // namespace law_detail
 
 // Defines a stateless law class: constructor, step and reset around one torque function.
-#define EBIKE_FLT_STATELESS_LAW(Class, law_name)                                  \
-  class Class {                                                                   \
-   public:                                                                        \
-    using numerics = Numerics;                                                    \
-    static constexpr std::string_view name = law_name;                            \
-    explicit Class(const law::AssistParams<Numerics>& params) noexcept            \
-        : params_(params), out_(params) {}                                        \
-    law::AssistCommand<Numerics> step(const law::AssistInput<Numerics>& in) noexcept; \
+#define EBIKE_FLT_STATELESS_LAW(Class, law_name)                                              \
+  class Class {                                                                               \
+   public:                                                                                    \
+    using numerics = Numerics;                                                                \
+    static constexpr std::string_view name = law_name;                                        \
+    explicit Class(const law::AssistParams<Numerics>& params) noexcept                        \
+        : params_(params), out_(params) {}                                                    \
+    law::AssistCommand<Numerics> step(const law::AssistInput<Numerics>& in) noexcept;         \
     void reset(const law::AssistSeed<Numerics>& seed) noexcept { out_.start_handover(seed); } \
-                                                                                  \
-   private:                                                                       \
-    law::AssistParams<Numerics> params_;                                          \
-    law_detail::Output out_;                                                      \
-  };                                                                              \
+                                                                                              \
+   private:                                                                                   \
+    law::AssistParams<Numerics> params_;                                                      \
+    law_detail::Output out_;                                                                  \
+  };                                                                                          \
   static_assert(law::AssistLaw<Class>)
 
 // Fan ch. 1: commercial proportional assist, motor torque at the wheel = ratio × the rider's

@@ -37,7 +37,8 @@ namespace ebike::plugincheck {
 // same numeric. Input and outputs in float numerics, as every harness::Chain.
 class PluginChain final : public harness::Chain {
  public:
-  PluginChain(std::unique_ptr<pluginhost::StrategyInstance> instance, const law::LimiterParams<flt::Numerics>& limiter);
+  PluginChain(std::unique_ptr<pluginhost::StrategyInstance> instance,
+              const law::LimiterParams<flt::Numerics>& limiter);
   ~PluginChain() override;
 
   harness::ChainOutput step(const law::AssistInput<flt::Numerics>& in) override;
@@ -68,19 +69,20 @@ struct CheckOptions {
 };
 
 struct ScenarioResult {
-  std::string scenario;           // file stem
+  std::string scenario;  // file stem
   std::size_t samples = 0;
-  double max_law_error_nm = 0.0;  // |float − fixed| of the plugin's own output
+  double max_law_error_nm = 0.0;    // |float − fixed| of the plugin's own output
   double max_motor_error_nm = 0.0;  // after the limiters
   std::size_t worst_tick = 0;       // of the motor error
   std::size_t state_mismatches = 0;
-  std::size_t out_of_range = 0;     // non-finite or outside [0, rated] law outputs (either numeric)
-  std::size_t faults = 0;           // steps that faulted (either numeric)
+  std::size_t out_of_range = 0;  // non-finite or outside [0, rated] law outputs (either numeric)
+  std::size_t faults = 0;        // steps that faulted (either numeric)
   double rated_torque_nm = 0.0;
-  std::string error;                // set when the scenario could not run (load, create)
+  std::string error;  // set when the scenario could not run (load, create)
   [[nodiscard]] bool passed(double tolerance_nm) const noexcept {
-    return error.empty() && samples > 0 && max_law_error_nm <= tolerance_nm && max_motor_error_nm <= tolerance_nm &&
-           state_mismatches == 0 && out_of_range == 0 && faults == 0;
+    return error.empty() && samples > 0 && max_law_error_nm <= tolerance_nm &&
+           max_motor_error_nm <= tolerance_nm && state_mismatches == 0 && out_of_range == 0 &&
+           faults == 0;
   }
 };
 
@@ -95,11 +97,11 @@ struct CheckReport {
 [[nodiscard]] std::vector<std::filesystem::path> scenario_files(const std::filesystem::path& dir);
 
 // The parameter values the checker gives the plugin for one scenario (see Conventions).
-[[nodiscard]] std::map<std::string, double, std::less<>> plugin_params(const pluginhost::PluginInfo& info,
-                                                                      const sim::Scenario& scenario,
-                                                                      const CheckOptions& options);
+[[nodiscard]] std::map<std::string, double, std::less<>> plugin_params(
+    const pluginhost::PluginInfo& info, const sim::Scenario& scenario, const CheckOptions& options);
 
 // Checks the loaded plugin `name` over every scenario of options.scenario_dir.
-[[nodiscard]] CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name, const CheckOptions& options);
+[[nodiscard]] CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name,
+                                       const CheckOptions& options);
 
 }  // namespace ebike::plugincheck

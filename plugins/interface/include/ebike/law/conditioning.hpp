@@ -35,11 +35,11 @@ enum class WheelSource : std::uint8_t { kHall = 0, kEncoder = 1 };
 // What the stage reads each tick. The simulator's SensorFrame maps onto it one to one
 // (tests/conditioning/conditioning_support.hpp); the daemon's backends fill it from hardware.
 struct RawSensorInput {
-  std::uint32_t dt_us = 1000;           // tick length (1 ms at 1 kHz)
-  std::uint16_t torque_adc_counts = 0;  // torque sensor ADC reading
-  std::int32_t pas_edge_count = 0;      // quadrature edge counter, forward up; wraps mod 2^32
+  std::uint32_t dt_us = 1000;                // tick length (1 ms at 1 kHz)
+  std::uint16_t torque_adc_counts = 0;       // torque sensor ADC reading
+  std::int32_t pas_edge_count = 0;           // quadrature edge counter, forward up; wraps mod 2^32
   std::uint8_t hall_sector = kNoHallSector;  // hub Hall sector 0..5 (kNoHallSector: invalid)
-  std::int32_t encoder_count = 0;       // wheel encoder counter; wraps mod 2^32
+  std::int32_t encoder_count = 0;            // wheel encoder counter; wraps mod 2^32
   std::uint8_t assist_level = 0;
   bool brake = false;
   bool walk = false;
@@ -74,9 +74,9 @@ enum class FaultSeverity : std::uint8_t {
 };
 
 enum class ClearRule : std::uint8_t {
-  kWhenAbsent = 0,  // clears when the condition has been absent for clear_ms
-  kOnPedalling = 1, // clears on a trusted forward cadence (consistent PAS edges)
-  kRiderReset = 2,  // only rider_reset() clears it
+  kWhenAbsent = 0,   // clears when the condition has been absent for clear_ms
+  kOnPedalling = 1,  // clears on a trusted forward cadence (consistent PAS edges)
+  kRiderReset = 2,   // only rider_reset() clears it
 };
 
 struct FaultSpec {
@@ -90,25 +90,34 @@ struct FaultSpec {
 };
 
 inline constexpr std::array<FaultSpec, kFaultCount> kFaultTable{{
-    {FaultCode::kTorqueCalibrating, "torque_calibrating", FaultSeverity::kZero, ClearRule::kWhenAbsent, 0},
-    {FaultCode::kTorqueOffsetDeferred, "torque_offset_deferred", FaultSeverity::kInfo, ClearRule::kWhenAbsent, 0},
+    {FaultCode::kTorqueCalibrating, "torque_calibrating", FaultSeverity::kZero,
+     ClearRule::kWhenAbsent, 0},
+    {FaultCode::kTorqueOffsetDeferred, "torque_offset_deferred", FaultSeverity::kInfo,
+     ClearRule::kWhenAbsent, 0},
     {FaultCode::kTorqueOffsetImplausible, "torque_offset_implausible", FaultSeverity::kLatched,
      ClearRule::kRiderReset, 0},
     {FaultCode::kTorqueOpen, "torque_open", FaultSeverity::kZero, ClearRule::kWhenAbsent, 3},
     {FaultCode::kTorqueShort, "torque_short", FaultSeverity::kZero, ClearRule::kWhenAbsent, 3},
-    {FaultCode::kTorqueSaturated, "torque_saturated", FaultSeverity::kInfo, ClearRule::kWhenAbsent, 0},
+    {FaultCode::kTorqueSaturated, "torque_saturated", FaultSeverity::kInfo, ClearRule::kWhenAbsent,
+     0},
     {FaultCode::kTorqueStuck, "torque_stuck", FaultSeverity::kLatched, ClearRule::kRiderReset, 0},
-    {FaultCode::kTorqueWithoutCadence, "torque_without_cadence", FaultSeverity::kZero, ClearRule::kOnPedalling, 0},
-    {FaultCode::kCadenceVibration, "cadence_vibration", FaultSeverity::kInfo, ClearRule::kWhenAbsent, 0},
+    {FaultCode::kTorqueWithoutCadence, "torque_without_cadence", FaultSeverity::kZero,
+     ClearRule::kOnPedalling, 0},
+    {FaultCode::kCadenceVibration, "cadence_vibration", FaultSeverity::kInfo,
+     ClearRule::kWhenAbsent, 0},
     {FaultCode::kBackpedal, "backpedal", FaultSeverity::kInfo, ClearRule::kWhenAbsent, 0},
-    {FaultCode::kWheelSpeedLost, "wheel_speed_lost", FaultSeverity::kReduced, ClearRule::kWhenAbsent, 0},
-    {FaultCode::kWheelImplausible, "wheel_implausible", FaultSeverity::kInfo, ClearRule::kWhenAbsent, 0},
+    {FaultCode::kWheelSpeedLost, "wheel_speed_lost", FaultSeverity::kReduced,
+     ClearRule::kWhenAbsent, 0},
+    {FaultCode::kWheelImplausible, "wheel_implausible", FaultSeverity::kInfo,
+     ClearRule::kWhenAbsent, 0},
     {FaultCode::kHallInvalid, "hall_invalid", FaultSeverity::kReduced, ClearRule::kWhenAbsent, 0},
     {FaultCode::kBadConfig, "bad_config", FaultSeverity::kLatched, ClearRule::kRiderReset, 0},
 }};
 
 constexpr std::uint32_t fault_bit(FaultCode c) noexcept { return 1u << static_cast<unsigned>(c); }
-constexpr const FaultSpec& fault_spec(FaultCode c) noexcept { return kFaultTable[static_cast<std::size_t>(c)]; }
+constexpr const FaultSpec& fault_spec(FaultCode c) noexcept {
+  return kFaultTable[static_cast<std::size_t>(c)];
+}
 
 // Bits by severity, for the limiter/daemon/telemetry.
 constexpr std::uint32_t fault_mask(FaultSeverity s) noexcept {
@@ -119,7 +128,8 @@ constexpr std::uint32_t fault_mask(FaultSeverity s) noexcept {
   return m;
 }
 inline constexpr std::uint32_t kReducedAssistMask = fault_mask(FaultSeverity::kReduced);
-inline constexpr std::uint32_t kZeroAssistMask = fault_mask(FaultSeverity::kZero) | fault_mask(FaultSeverity::kLatched);
+inline constexpr std::uint32_t kZeroAssistMask =
+    fault_mask(FaultSeverity::kZero) | fault_mask(FaultSeverity::kLatched);
 
 // Active faults, latches and per-fault occurrence counters. Detectors say each tick whether
 // their condition holds (after their own debouncing); the book applies the clearing rules
@@ -145,7 +155,9 @@ class FaultBook {
       active_ &= ~bit;
     }
   }
-  [[nodiscard]] constexpr bool active(FaultCode code) const noexcept { return (active_ & fault_bit(code)) != 0u; }
+  [[nodiscard]] constexpr bool active(FaultCode code) const noexcept {
+    return (active_ & fault_bit(code)) != 0u;
+  }
   [[nodiscard]] constexpr std::uint32_t bits() const noexcept { return active_; }
   [[nodiscard]] constexpr std::uint32_t latched_bits() const noexcept { return latched_; }
   // Occurrences since power-up (saturating): telemetry and the service log.
@@ -156,7 +168,9 @@ class FaultBook {
   [[nodiscard]] constexpr bool zero_assist() const noexcept {
     return (active_ & kZeroAssistMask) != 0u || latched_ != 0u;
   }
-  [[nodiscard]] constexpr bool reduced_assist() const noexcept { return (active_ & kReducedAssistMask) != 0u; }
+  [[nodiscard]] constexpr bool reduced_assist() const noexcept {
+    return (active_ & kReducedAssistMask) != 0u;
+  }
   // The rider's explicit reset: clears latches and the escalation counts (not the lifetime
   // counters). Detectors re-raise whatever still holds on the next tick.
   constexpr void rider_reset() noexcept {
@@ -195,7 +209,8 @@ class HoldTimer {
 // has held for set_ms, cleared once it has been absent for clear_ms.
 class Debounced {
  public:
-  constexpr bool update(bool condition, std::uint32_t dt_us, std::uint32_t set_ms, std::uint32_t clear_ms) noexcept {
+  constexpr bool update(bool condition, std::uint32_t dt_us, std::uint32_t set_ms,
+                        std::uint32_t clear_ms) noexcept {
     const bool set = on_.update(condition, dt_us, set_ms);
     const bool cleared = off_.update(!condition, dt_us, clear_ms);
     if (set) state_ = true;
@@ -233,7 +248,8 @@ class EdgeTracker {
       restart();
       direction_ = dir;
     }
-    const std::uint32_t n = delta > 0 ? static_cast<std::uint32_t>(delta) : 0u - static_cast<std::uint32_t>(delta);
+    const std::uint32_t n =
+        delta > 0 ? static_cast<std::uint32_t>(delta) : 0u - static_cast<std::uint32_t>(delta);
     index_ += n;
     head_ = (head_ + 1) % kRing;
     ring_[head_] = {index_, now_us};
@@ -265,7 +281,9 @@ class EdgeTracker {
   }
   [[nodiscard]] constexpr bool any() const noexcept { return size_ > 0; }
   [[nodiscard]] constexpr int direction() const noexcept { return direction_; }
-  [[nodiscard]] constexpr std::uint32_t last_edge_us() const noexcept { return ring_[head_].time_us; }
+  [[nodiscard]] constexpr std::uint32_t last_edge_us() const noexcept {
+    return ring_[head_].time_us;
+  }
 
  private:
   struct Entry {
@@ -278,7 +296,6 @@ class EdgeTracker {
   std::uint32_t index_ = 0;
   int direction_ = 0;
 };
-
 
 // Median of the last three samples: removes a one-sample spike (EMI on the sensor cable)
 // at the cost of one tick of delay on a step.
@@ -354,12 +371,14 @@ class ZeroTracker {
       case State::kLearnt: {
         const std::int32_t diff_x256 = counts * 256 - zero_x256_;
         const std::int32_t band_x256 = c.drift_band_counts * 256;
-        if (quiet_.update(diff_x256 <= band_x256 && diff_x256 >= -band_x256, dt_us, c.drift_quiet_ms)) {
+        if (quiet_.update(diff_x256 <= band_x256 && diff_x256 >= -band_x256, dt_us,
+                          c.drift_quiet_ms)) {
           // Bounded-rate step; the remainder carries so that slow rates work at any tick.
           rate_acc_ += std::int64_t{c.drift_rate_x256_per_s} * dt_us;
           const std::int64_t step = rate_acc_ / 1000000;
           rate_acc_ -= step * 1000000;
-          const std::int64_t move = diff_x256 > step ? step : (diff_x256 < -step ? -step : diff_x256);
+          const std::int64_t move =
+              diff_x256 > step ? step : (diff_x256 < -step ? -step : diff_x256);
           std::int64_t z = std::int64_t{zero_x256_} + move;
           const std::int64_t lo = std::int64_t{c.min_counts} * 256;
           const std::int64_t hi = std::int64_t{c.max_counts} * 256;
@@ -378,7 +397,9 @@ class ZeroTracker {
   [[nodiscard]] constexpr State state() const noexcept { return state_; }
   [[nodiscard]] constexpr std::int32_t zero_x256() const noexcept { return zero_x256_; }
   // The power-on window: no zero yet, assist unavailable.
-  [[nodiscard]] constexpr bool calibrating() const noexcept { return state_ == State::kLearning && !relearning_; }
+  [[nodiscard]] constexpr bool calibrating() const noexcept {
+    return state_ == State::kLearning && !relearning_;
+  }
   // Running on the nominal zero (deferred, or re-learning after a deferral).
   [[nodiscard]] constexpr bool deferred() const noexcept {
     return state_ == State::kDeferred || (state_ == State::kLearning && relearning_);
@@ -410,7 +431,8 @@ class PasTracker {
     std::uint32_t stop_floor_ms, stop_max_ms;
   };
 
-  constexpr void update(std::int32_t count, std::uint32_t dt_us, std::uint32_t speed_cap_us, const Config& c) noexcept {
+  constexpr void update(std::int32_t count, std::uint32_t dt_us, std::uint32_t speed_cap_us,
+                        const Config& c) noexcept {
     now_us_ += dt_us;
     turn_completed_ = false;
     vibration_event_ = false;
@@ -418,7 +440,8 @@ class PasTracker {
       last_count_ = count;
       initialised_ = true;
     }
-    const auto delta = static_cast<std::int32_t>(static_cast<std::uint32_t>(count) - static_cast<std::uint32_t>(last_count_));
+    const auto delta = static_cast<std::int32_t>(static_cast<std::uint32_t>(count) -
+                                                 static_cast<std::uint32_t>(last_count_));
     last_count_ = count;
     net_edges_ += delta;
     if (delta != 0) {
@@ -429,7 +452,8 @@ class PasTracker {
         run_dir_ = dir;
         turn_edges_ = 0;
       }
-      const std::uint32_t n = delta > 0 ? static_cast<std::uint32_t>(delta) : 0u - static_cast<std::uint32_t>(delta);
+      const std::uint32_t n =
+          delta > 0 ? static_cast<std::uint32_t>(delta) : 0u - static_cast<std::uint32_t>(delta);
       run_ = run_ + n > 0xFFFFu ? 0xFFFFu : run_ + n;
       tracker_.update(delta, now_us_);
       if (dir > 0) {
@@ -461,10 +485,14 @@ class PasTracker {
   }
   constexpr void restart() noexcept { *this = PasTracker{}; }
 
-  [[nodiscard]] constexpr bool trusted(const Config& c) const noexcept { return run_dir_ > 0 && run_ >= c.trust_edges; }
+  [[nodiscard]] constexpr bool trusted(const Config& c) const noexcept {
+    return run_dir_ > 0 && run_ >= c.trust_edges;
+  }
   [[nodiscard]] constexpr bool backward() const noexcept { return run_dir_ < 0; }
   [[nodiscard]] constexpr bool moving() const noexcept { return run_dir_ != 0; }
-  [[nodiscard]] constexpr EdgeTracker::Span span(const Config& c) const noexcept { return tracker_.span(c.rate_edges); }
+  [[nodiscard]] constexpr EdgeTracker::Span span(const Config& c) const noexcept {
+    return tracker_.span(c.rate_edges);
+  }
   [[nodiscard]] constexpr std::uint32_t since_edge_us() const noexcept { return since_us_; }
   [[nodiscard]] constexpr std::uint32_t stop_after_us() const noexcept { return stop_after_us_; }
   [[nodiscard]] constexpr bool turn_completed() const noexcept { return turn_completed_; }
@@ -497,12 +525,14 @@ class WheelEdgeDecoder {
     bool skipped = false;
     bool invalid = false;
   };
-  constexpr Result update(WheelSource source, std::uint8_t hall_sector, std::int32_t encoder_count) noexcept {
+  constexpr Result update(WheelSource source, std::uint8_t hall_sector,
+                          std::int32_t encoder_count) noexcept {
     Result r;
     if (source == WheelSource::kEncoder) {
       if (!initialised_) last_encoder_ = encoder_count;
       initialised_ = true;
-      r.delta = static_cast<std::int32_t>(static_cast<std::uint32_t>(encoder_count) - static_cast<std::uint32_t>(last_encoder_));
+      r.delta = static_cast<std::int32_t>(static_cast<std::uint32_t>(encoder_count) -
+                                          static_cast<std::uint32_t>(last_encoder_));
       last_encoder_ = encoder_count;
       return r;
     }
@@ -548,10 +578,12 @@ constexpr bool integer_params_valid(const P& p) noexcept {
     if (p.calibration[i].counts_above_zero <= p.calibration[i - 1].counts_above_zero) return false;
   }
   if (p.open_below_counts >= p.short_above_counts) return false;
-  if (p.zero_min_counts > p.nominal_zero_counts || p.nominal_zero_counts > p.zero_max_counts) return false;
+  if (p.zero_min_counts > p.nominal_zero_counts || p.nominal_zero_counts > p.zero_max_counts)
+    return false;
   if (p.zero_min_counts < p.open_below_counts) return false;
   if (p.pas_edges_per_rev == 0 || p.pas_trust_edges == 0 || p.pas_rate_edges == 0) return false;
-  if (p.pas_rate_edges >= EdgeTracker::kRing || p.wheel_rate_edges >= EdgeTracker::kRing) return false;
+  if (p.pas_rate_edges >= EdgeTracker::kRing || p.wheel_rate_edges >= EdgeTracker::kRing)
+    return false;
   if (p.wheel_edges_per_rev == 0 || p.wheel_rate_edges == 0) return false;
   if (p.filter_tau_us > 1000000u) return false;
   return true;
@@ -584,34 +616,34 @@ struct ConditioningParams {
   std::uint32_t electrical_clear_ms = 500;  // back in window this long before assist resumes
 
   // --- Zero offset ---
-  std::int32_t nominal_zero_counts = 573;   // 0.7 V: used while deferred
-  std::int32_t zero_min_counts = 491;       // 0.6 V: plausibility window of the learnt zero
-  std::int32_t zero_max_counts = 655;       // 0.8 V (a foot resting adds more than this)
-  std::uint32_t zero_learn_ms = 200;        // start-up window: zero = its minimum
+  std::int32_t nominal_zero_counts = 573;  // 0.7 V: used while deferred
+  std::int32_t zero_min_counts = 491;      // 0.6 V: plausibility window of the learnt zero
+  std::int32_t zero_max_counts = 655;      // 0.8 V (a foot resting adds more than this)
+  std::uint32_t zero_learn_ms = 200;       // start-up window: zero = its minimum
   // Drift tracking: while not pushing (reading within drift_band of the zero, or no cadence)
   // for drift_quiet_ms, the zero follows the reading at ≤ drift_rate_x256_per_s.
-  std::int32_t drift_band_counts = 25;       // ≈ 0.94 N·m
+  std::int32_t drift_band_counts = 25;  // ≈ 0.94 N·m
   std::uint32_t drift_quiet_ms = 2000;
   std::int32_t drift_rate_x256_per_s = 512;  // 2 counts/s ≈ 0.075 N·m/s
 
   // --- Calibration: counts above zero → N·m, increasing, first point {0, 0} ---
-  std::array<CalibrationPoint<N>, kMaxCalibrationPoints> calibration{{
-      {0, Torque{0.0}}, {1065, Torque{40.0}}, {2129, Torque{80.0}}}};
+  std::array<CalibrationPoint<N>, kMaxCalibrationPoints> calibration{
+      {{0, Torque{0.0}}, {1065, Torque{40.0}}, {2129, Torque{80.0}}}};
   std::uint8_t calibration_points = 3;
 
   // --- Filter: median of 3 (one-sample spikes) then a first-order low-pass ---
   std::uint32_t filter_tau_us = 2000;
 
   // --- Torque plausibility against the crank ---
-  Torque stuck_torque_nm{8.0};           // "pushing": above this
-  std::uint32_t no_cadence_ms = 3000;    // torque with no crank motion → zero assist
-  Torque stuck_ripple_nm{1.0};           // a rider's torque varies more than this per turn
-  std::uint8_t stuck_turns = 3;          // flat over this many whole turns → stuck (latched)
+  Torque stuck_torque_nm{8.0};         // "pushing": above this
+  std::uint32_t no_cadence_ms = 3000;  // torque with no crank motion → zero assist
+  Torque stuck_ripple_nm{1.0};         // a rider's torque varies more than this per turn
+  std::uint8_t stuck_turns = 3;        // flat over this many whole turns → stuck (latched)
 
   // --- PAS ---
-  std::uint16_t pas_edges_per_rev = 96;   // 24 pulses × 4 quadrature edges
-  std::uint8_t pas_trust_edges = 2;       // assist from the 2nd consistent forward edge
-  std::uint8_t pas_rate_edges = 4;        // cadence over 4 edges = one quadrature cycle
+  std::uint16_t pas_edges_per_rev = 96;  // 24 pulses × 4 quadrature edges
+  std::uint8_t pas_trust_edges = 2;      // assist from the 2nd consistent forward edge
+  std::uint8_t pas_rate_edges = 4;       // cadence over 4 edges = one quadrature cycle
   std::uint32_t pas_stop_floor_ms = 10;
   std::uint32_t pas_stop_max_ms = 500;
   std::uint8_t pas_stop_period_factor = 2;
@@ -623,15 +655,15 @@ struct ConditioningParams {
   WheelSource wheel_source = WheelSource::kHall;
   std::uint16_t wheel_edges_per_rev = 120;  // 6 sectors × 20 pole pairs (Hall), or encoder ppr
   Length wheel_radius_m{0.35};
-  std::uint8_t wheel_rate_edges = 12;       // two electrical turns (tick quantisation ≤ 3 % at 5 m/s)
+  std::uint8_t wheel_rate_edges = 12;  // two electrical turns (tick quantisation ≤ 3 % at 5 m/s)
   std::uint32_t wheel_stop_max_ms = 500;
   std::uint8_t wheel_stop_period_factor = 4;
-  Speed max_accel_mps2{15.0};              // faster changes are rejected (≈ 1.5 g)
+  Speed max_accel_mps2{15.0};  // faster changes are rejected (≈ 1.5 g)
   // A reading is a jump when it differs from the last by more than
   // max_accel × elapsed + jump_margin + |v|/8 (the eighth covers the tick quantisation of the span).
   Speed jump_margin_mps{0.5};
-  std::uint8_t jump_accept_after = 3;       // consistent rejected readings: accept them
-  std::uint32_t wheel_lost_ms = 2000;       // pedalling and pushing, no wheel edge
+  std::uint8_t jump_accept_after = 3;  // consistent rejected readings: accept them
+  std::uint32_t wheel_lost_ms = 2000;  // pedalling and pushing, no wheel edge
   Torque wheel_lost_torque_nm{10.0};
   std::uint32_t wheel_clear_ms = 1000;
   std::uint32_t hall_invalid_set_ms = 10;
@@ -644,12 +676,12 @@ struct ConditioningParams {
 // The stage's output for one tick.
 template <Numerics N>
 struct ConditionedInput {
-  AssistInput<N> input{};               // for the law and the limiter
-  std::uint32_t faults = 0;             // FaultCode bits active this tick
-  typename N::Ratio assist_scale{};     // 1 full, (0, 1) limp, 0 zero
-  bool cadence_trusted = false;         // enough consistent forward edges
-  std::int32_t zero_x256 = 0;           // learnt torque zero, 1/256 count
-  std::int64_t crank_edges = 0;         // net PAS edges since power-up (crank angle source)
+  AssistInput<N> input{};            // for the law and the limiter
+  std::uint32_t faults = 0;          // FaultCode bits active this tick
+  typename N::Ratio assist_scale{};  // 1 full, (0, 1) limp, 0 zero
+  bool cadence_trusted = false;      // enough consistent forward edges
+  std::int32_t zero_x256 = 0;        // learnt torque zero, 1/256 count
+  std::int64_t crank_edges = 0;      // net PAS edges since power-up (crank angle source)
 };
 
 }  // namespace ebike::law

@@ -71,10 +71,13 @@ struct AssistSeed {
 // A law: constructed from its core's parameter struct, stepped once per tick, re-seeded on
 // hand-over. step() and reset() never allocate, block or throw.
 template <class L>
-concept AssistLaw = Numerics<typename L::numerics> && requires(
-    L law, const AssistInput<typename L::numerics>& in, const AssistSeed<typename L::numerics>& seed) {
-  { law.step(in) } noexcept -> std::same_as<AssistCommand<typename L::numerics>>;
-  { law.reset(seed) } noexcept;
+concept AssistLaw = Numerics<typename L::numerics> &&
+    requires(L law, const AssistInput<typename L::numerics>& in,
+             const AssistSeed<typename L::numerics>& seed) {
+  { law.step(in) }
+  noexcept->std::same_as<AssistCommand<typename L::numerics>>;
+  { law.reset(seed) }
+  noexcept;
   { L::name } -> std::convertible_to<std::string_view>;
 };
 

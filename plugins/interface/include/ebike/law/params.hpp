@@ -37,26 +37,26 @@ struct AssistParams {
   using Duration = typename N::Duration;
 
   // --- Motor (Ho et al. Table 5: 36 V, 45 N·m maximum, 250 W) ---
-  Torque rated_torque_nm{};      // every law clamps its output to [0, rated_torque_nm]
-  Power rated_power_w{};         // cap of the power-based modes (power, hybrid)
+  Torque rated_torque_nm{};  // every law clamps its output to [0, rated_torque_nm]
+  Power rated_power_w{};     // cap of the power-based modes (power, hybrid)
 
   // --- Ho et al. sec. 4 ---
-  Torque ct_torque_nm{};          // CT, sec. 4.2: the rated torque, constant while pedalling
-  Torque pedal_peak_floor_nm{};   // SPPT/DPPT/CGPT: T_pdl_peak never below this (no 0/0)
-  Torque cgpt_ref_torque_nm{};    // CGPT eq (17): T_ref, 25 N·m in sec. 5.3
+  Torque ct_torque_nm{};            // CT, sec. 4.2: the rated torque, constant while pedalling
+  Torque pedal_peak_floor_nm{};     // SPPT/DPPT/CGPT: T_pdl_peak never below this (no 0/0)
+  Torque cgpt_ref_torque_nm{};      // CGPT eq (17): T_ref, 25 N·m in sec. 5.3
   Duration standstill_timeout_s{};  // DPPT: crank still this long = a new start (quarter turn off)
 
   // --- Fan ch. 1: commercial proportional assist ---
-  Ratio proportional_ratio{};    // motor : rider at the wheel, 1:1 in commercial EPBs
+  Ratio proportional_ratio{};  // motor : rider at the wheel, 1:1 in commercial EPBs
 
   // --- Drivetrain and wheel ---
-  Ratio drivetrain_ratio{};      // wheel torque per crank torque of the rider
-  Length wheel_radius_m{};       // Ho et al. Table 2: R_w = 0.35 m
-  Speed power_min_speed_mps{};   // power assist: ω_wheel bounded below by this speed / R_w
+  Ratio drivetrain_ratio{};     // wheel torque per crank torque of the rider
+  Length wheel_radius_m{};      // Ho et al. Table 2: R_w = 0.35 m
+  Speed power_min_speed_mps{};  // power assist: ω_wheel bounded below by this speed / R_w
 
   // --- Pedalling detection ---
-  AngularSpeed cadence_threshold_rad_s{};   // "pedalling forward" above this (CT, cadence PAS)
-  AngularSpeed backpedal_cadence_rad_s{};   // cadence below minus this = pedalling backwards
+  AngularSpeed cadence_threshold_rad_s{};  // "pedalling forward" above this (CT, cadence PAS)
+  AngularSpeed backpedal_cadence_rad_s{};  // cadence below minus this = pedalling backwards
 
   // --- Standard modes (TSDZ2 OSF / bbs-fw / VESC PAS style), per assist level ---
   LevelTable<N> power_factor{};             // power assist: P_motor = factor × P_rider
@@ -66,10 +66,10 @@ struct AssistParams {
   Ratio emtb_max_gain{};                    // eMTB: gain bounded above
 
   // --- Walk assist ---
-  Torque walk_torque_nm{};       // fixed torque while the walk button is held (limiter: 6 km/h)
+  Torque walk_torque_nm{};  // fixed torque while the walk button is held (limiter: 6 km/h)
 
   // --- Hand-over (AssistSeed) ---
-  Ratio handover_rate_per_s{};   // blend weight rate after reset(): full hand-over in 1/rate s
+  Ratio handover_rate_per_s{};  // blend weight rate after reset(): full hand-over in 1/rate s
 };
 
 // A compile-time list of law types, in a fixed order shared by the two cores.

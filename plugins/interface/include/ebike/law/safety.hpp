@@ -23,7 +23,7 @@ namespace ebike::law {
 // Maximum assistance speed profiles. EN 15194 (EU pedelec) is the default; the US class
 // profiles are for markets where the 20 mph (class 1/2) or 28 mph (class 3) rule applies.
 enum class SpeedProfile : std::uint8_t {
-  kEn15194_25kmh = 0,  // 25 km/h = 6.9444 m/s
+  kEn15194_25kmh = 0,   // 25 km/h = 6.9444 m/s
   kUsClass1_20mph = 1,  // 20 mph = 8.9408 m/s
   kUsClass3_28mph = 2,  // 28 mph = 12.51712 m/s
 };
@@ -94,12 +94,12 @@ struct LimiterParams {
 
   // --- Plausibility ranges: outside them an input is implausible (hazardous, latched) ---
   // Chosen well inside the fixed-point ranges so that a saturated Q value is out of range.
-  Torque max_pedal_torque_nm{200.0};       // |pedal torque|
-  AngularSpeed max_cadence_rad_s{30.0};    // |cadence|, ≈ 290 rpm
-  Speed max_wheel_speed_mps{30.0};         // |wheel speed|, 108 km/h
-  Duration max_dt_s{0.05};                 // 0 < dt ≤ this
-  Torque max_command_nm{200.0};            // |requested torque| from the law
-  Torque max_estimate_torque_nm{200.0};    // |est_rider_torque_nm| when estimate_valid
+  Torque max_pedal_torque_nm{200.0};                    // |pedal torque|
+  AngularSpeed max_cadence_rad_s{30.0};                 // |cadence|, ≈ 290 rpm
+  Speed max_wheel_speed_mps{30.0};                      // |wheel speed|, 108 km/h
+  Duration max_dt_s{0.05};                              // 0 < dt ≤ this
+  Torque max_command_nm{200.0};                         // |requested torque| from the law
+  Torque max_estimate_torque_nm{200.0};                 // |est_rider_torque_nm| when estimate_valid
   typename N::Gradient max_estimate_gradient_rad{1.0};  // |est_gradient_rad| when estimate_valid
 };
 
@@ -160,9 +160,9 @@ enum class LimiterState : std::uint8_t {
 // The limiter's output for one tick.
 template <Numerics N>
 struct LimitedCommand {
-  typename N::Torque motor_torque_nm{};  // what goes to the motor, in [0, max_torque_nm]
+  typename N::Torque motor_torque_nm{};     // what goes to the motor, in [0, max_torque_nm]
   SafetyFault faults = SafetyFault::kNone;  // conditions and faults active this tick
-  bool latched = false;                  // a hazardous fault is latched (zero until reset)
+  bool latched = false;                     // a hazardous fault is latched (zero until reset)
   LimiterState state = LimiterState::kCutoff;
 
   [[nodiscard]] constexpr AssistCommand<N> command() const noexcept { return {motor_torque_nm}; }

@@ -44,12 +44,15 @@ class Instance {
 
   // Distinct names rather than overloads: an override of one numeric does not hide the other.
   virtual int reset_f64(const ebike_seed_f64& /*seed*/) { return kNotProvided; }
-  virtual int step_f64(const ebike_input_f64& /*in*/, ebike_output_f64& /*out*/) { return kNotProvided; }
+  virtual int step_f64(const ebike_input_f64& /*in*/, ebike_output_f64& /*out*/) {
+    return kNotProvided;
+  }
   virtual int reset_q(const ebike_seed_q& /*seed*/) { return kNotProvided; }
   virtual int step_q(const ebike_input_q& /*in*/, ebike_output_q& /*out*/) { return kNotProvided; }
 };
 
-using Factory = std::unique_ptr<Instance> (*)(std::uint32_t numeric, const double* values, std::uint32_t count);
+using Factory = std::unique_ptr<Instance> (*)(std::uint32_t numeric, const double* values,
+                                              std::uint32_t count);
 
 namespace detail {
 
@@ -119,8 +122,9 @@ struct Callbacks {
 // A complete descriptor for a C++ plugin. `params` (param_count entries) must have static
 // storage: the host reads it for the library's life.
 template <Factory Make>
-constexpr ebike_plugin_descriptor make_descriptor(const char* name, const char* version, const char* description,
-                                                  std::uint32_t numerics, const ebike_param_desc* params,
+constexpr ebike_plugin_descriptor make_descriptor(const char* name, const char* version,
+                                                  const char* description, std::uint32_t numerics,
+                                                  const ebike_param_desc* params,
                                                   std::uint32_t param_count) noexcept {
   using C = detail::Callbacks<Make>;
   return ebike_plugin_descriptor{
@@ -144,16 +148,17 @@ constexpr ebike_plugin_descriptor make_descriptor(const char* name, const char* 
 
 // The same with a static C array of parameters.
 template <Factory Make, std::size_t ParamCount>
-constexpr ebike_plugin_descriptor make_descriptor(const char* name, const char* version, const char* description,
-                                                  std::uint32_t numerics,
-                                                  const ebike_param_desc (&params)[ParamCount]) noexcept {
+constexpr ebike_plugin_descriptor make_descriptor(
+    const char* name, const char* version, const char* description, std::uint32_t numerics,
+    const ebike_param_desc (&params)[ParamCount]) noexcept {
   return make_descriptor<Make>(name, version, description, numerics, params,
                                static_cast<std::uint32_t>(ParamCount));
 }
 
 // The same for a plugin without parameters.
 template <Factory Make>
-constexpr ebike_plugin_descriptor make_descriptor(const char* name, const char* version, const char* description,
+constexpr ebike_plugin_descriptor make_descriptor(const char* name, const char* version,
+                                                  const char* description,
                                                   std::uint32_t numerics) noexcept {
   return make_descriptor<Make>(name, version, description, numerics, nullptr, 0u);
 }

@@ -22,14 +22,14 @@ struct BackendFrame {
   double wheel_speed_mps = 0.0;
   bool brake = false;
   bool walk = false;
-  bool valid = true;             // false: no fresh data this tick (link timeout, end of replay)
+  bool valid = true;  // false: no fresh data this tick (link timeout, end of replay)
 };
 
 struct BackendStatus {
   bool ok = true;
-  bool finished = false;          // replay reached its end
-  std::uint64_t errors = 0;       // CRC / sequence / I/O errors seen
-  std::string description;        // human-readable, for status (management thread only)
+  bool finished = false;     // replay reached its end
+  std::uint64_t errors = 0;  // CRC / sequence / I/O errors seen
+  std::string description;   // human-readable, for status (management thread only)
 };
 
 class Backend {

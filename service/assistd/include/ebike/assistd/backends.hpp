@@ -75,7 +75,9 @@ class SimBackend final : public Backend {
   [[nodiscard]] BackendStatus status() const override;
   [[nodiscard]] const char* name() const noexcept override { return "sim"; }
 
-  [[nodiscard]] std::uint64_t laps() const noexcept { return laps_.load(std::memory_order_relaxed); }
+  [[nodiscard]] std::uint64_t laps() const noexcept {
+    return laps_.load(std::memory_order_relaxed);
+  }
 
  private:
   sim::Simulator pristine_;
@@ -116,7 +118,9 @@ class ReplayBackend final : public Backend {
   [[nodiscard]] BackendStatus status() const override;
   [[nodiscard]] const char* name() const noexcept override { return "replay"; }
 
-  [[nodiscard]] double last_written_nm() const noexcept { return last_written_nm_.load(std::memory_order_relaxed); }
+  [[nodiscard]] double last_written_nm() const noexcept {
+    return last_written_nm_.load(std::memory_order_relaxed);
+  }
 
  private:
   [[nodiscard]] double lap_duration_s() const noexcept;

@@ -37,9 +37,9 @@ struct DaemonConfig {
   std::map<std::string, double, std::less<>> strategy_params;  // [strategy.params]
   std::string fallback = "noassist";
   std::filesystem::path socket = "/run/assistd/assistd.sock";
-  double duration_s = 0.0;  // > 0: run this long, then shut down (tests, demos)
-  LoopConfig loop{};        // loop.*, limiter.*, assist_level, numeric
-  BackendConfig backend{};  // backend.*
+  double duration_s = 0.0;              // > 0: run this long, then shut down (tests, demos)
+  LoopConfig loop{};                    // loop.*, limiter.*, assist_level, numeric
+  BackendConfig backend{};              // backend.*
   std::filesystem::path telemetry_csv;  // empty: no CSV log
   std::size_t subscriber_capacity = 8192;
 
@@ -50,7 +50,7 @@ struct ConfigError {
   std::string file;
   unsigned line = 0;  // 1-based; 0 when unknown
   unsigned column = 0;
-  std::string key;    // dotted path: "loop.period_us"
+  std::string key;  // dotted path: "loop.period_us"
   std::string message;
   // "file:line:column: key: message"
   [[nodiscard]] std::string to_string() const;

@@ -39,8 +39,8 @@ class ControlHandler {
   virtual ControlReply load_plugin(const std::string& file) = 0;
   // Create an instance of `strategy` (with parameter overrides) off the loop thread and hot-swap
   // to it at the next cycle boundary.
-  virtual ControlReply switch_strategy(const std::string& strategy,
-                                       const std::map<std::string, double, std::less<>>& params) = 0;
+  virtual ControlReply switch_strategy(
+      const std::string& strategy, const std::map<std::string, double, std::less<>>& params) = 0;
   // Change one parameter of the running strategy (a new instance, swapped in bumplessly).
   virtual ControlReply set_param(const std::string& name, double value) = 0;
   virtual ControlReply set_assist_level(int level) = 0;

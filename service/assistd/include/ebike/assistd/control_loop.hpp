@@ -42,13 +42,13 @@
 namespace ebike::assistd {
 
 struct LoopConfig {
-  std::uint32_t period_us = 1000;   // 1 kHz
+  std::uint32_t period_us = 1000;  // 1 kHz
   Numeric numeric = Numeric::kFixed;
-  std::uint32_t overrun_limit = 3;  // consecutive overruns before the deadline fault
-  bool sched_fifo = true;           // try SCHED_FIFO (warn and run SCHED_OTHER if refused)
-  int rt_priority = 50;             // SCHED_FIFO priority, 1..99
-  bool lock_memory = true;          // try mlockall(MCL_CURRENT | MCL_FUTURE)
-  std::uint8_t assist_level = 2;    // initial level, 0..kMaxAssistLevel
+  std::uint32_t overrun_limit = 3;         // consecutive overruns before the deadline fault
+  bool sched_fifo = true;                  // try SCHED_FIFO (warn and run SCHED_OTHER if refused)
+  int rt_priority = 50;                    // SCHED_FIFO priority, 1..99
+  bool lock_memory = true;                 // try mlockall(MCL_CURRENT | MCL_FUTURE)
+  std::uint8_t assist_level = 2;           // initial level, 0..kMaxAssistLevel
   std::size_t telemetry_capacity = 16384;  // records, power of two
   law::LimiterParams<flt::Numerics> limiter{};  // converted to Q formats for the fixed core
   // Called once on the loop thread before the first tick and once after the last (never on the
@@ -86,10 +86,10 @@ enum class SwapReason : std::uint8_t { kRequest = 0, kFallback = 1 };
 
 // One strategy change, recorded by the loop at the cycle the new strategy first ran.
 struct SwapEvent {
-  std::uint64_t cycle = 0;        // first cycle of the new strategy
-  std::uint32_t generation = 0;   // its generation
+  std::uint64_t cycle = 0;       // first cycle of the new strategy
+  std::uint32_t generation = 0;  // its generation
   SwapReason reason = SwapReason::kRequest;
-  std::int64_t cost_ns = 0;       // time the loop spent on the swap (take + reset + retire)
+  std::int64_t cost_ns = 0;  // time the loop spent on the swap (take + reset + retire)
 };
 
 // Everything status needs, read from the loop's atomics (management thread).
@@ -98,10 +98,10 @@ struct LoopStatus {
   Numeric numeric = Numeric::kFixed;
   std::uint32_t period_us = 0;
   std::uint64_t cycles = 0;
-  std::uint64_t overruns = 0;            // ticks that ended after their deadline
-  std::uint64_t skipped_deadlines = 0;   // grid points dropped when realigning after overruns
+  std::uint64_t overruns = 0;           // ticks that ended after their deadline
+  std::uint64_t skipped_deadlines = 0;  // grid points dropped when realigning after overruns
   std::uint32_t consecutive_overruns = 0;
-  std::int64_t max_work_ns = 0;          // longest tick (wake-up to end of work): the loop's own cost
+  std::int64_t max_work_ns = 0;  // longest tick (wake-up to end of work): the loop's own cost
   std::uint64_t swaps = 0;
   std::uint64_t last_swap_cycle = 0;
   std::int64_t last_swap_cost_ns = 0;
@@ -115,13 +115,13 @@ struct LoopStatus {
   std::uint32_t daemon_fault_bits = 0;   // DaemonFault bits of the last tick
   std::uint32_t limiter_fault_bits = 0;  // law::SafetyFault bits of the last tick
   bool limiter_latched = false;
-  std::uint8_t limiter_state = 0;        // law::LimiterState
+  std::uint8_t limiter_state = 0;  // law::LimiterState
   std::uint8_t assist_level = 0;
-  double motor_torque_nm = 0.0;          // last torque written to the backend
-  std::uint64_t telemetry_dropped = 0;   // records the ring had no room for
+  double motor_torque_nm = 0.0;         // last torque written to the backend
+  std::uint64_t telemetry_dropped = 0;  // records the ring had no room for
   std::uint64_t fault_resets = 0;
   LatencyHistogram::Summary wake_latency{};
-  std::vector<std::string> warnings;     // real-time set-up refused (SCHED_FIFO, mlockall)
+  std::vector<std::string> warnings;  // real-time set-up refused (SCHED_FIFO, mlockall)
 };
 
 class ControlLoop {
@@ -166,7 +166,9 @@ class ControlLoop {
   [[nodiscard]] const Strategy& fallback_strategy() const noexcept { return *fallback_; }
 
   [[nodiscard]] LoopStatus status() const;
-  [[nodiscard]] std::uint64_t cycles() const noexcept { return cycles_.load(std::memory_order_relaxed); }
+  [[nodiscard]] std::uint64_t cycles() const noexcept {
+    return cycles_.load(std::memory_order_relaxed);
+  }
   [[nodiscard]] bool running() const noexcept { return running_.load(std::memory_order_acquire); }
   [[nodiscard]] const LoopConfig& config() const noexcept { return config_; }
   // The ring the telemetry hub drains (one consumer).
@@ -174,7 +176,9 @@ class ControlLoop {
 
   // Test hook: adds this many ns of busy work to every tick (after the write), to force
   // overruns without a misbehaving strategy. 0 = off. Any thread.
-  void set_extra_tick_work_ns(std::int64_t ns) noexcept { extra_work_ns_.store(ns, std::memory_order_relaxed); }
+  void set_extra_tick_work_ns(std::int64_t ns) noexcept {
+    extra_work_ns_.store(ns, std::memory_order_relaxed);
+  }
 
  private:
   struct ChainOut {

@@ -66,14 +66,17 @@ class Daemon final : public ControlHandler {
   [[nodiscard]] pluginhost::PluginHost& plugins() { return *host_; }
   [[nodiscard]] Backend& backend() { return *backend_; }
   [[nodiscard]] const DaemonConfig& config() const noexcept { return config_; }
-  [[nodiscard]] bool stop_requested() const noexcept { return stop_requested_.load(std::memory_order_relaxed); }
+  [[nodiscard]] bool stop_requested() const noexcept {
+    return stop_requested_.load(std::memory_order_relaxed);
+  }
 
   // One management pass (what run() does every few ms): collect retired strategies, record
   // swap events. Public for tests that drive the daemon without run().
   void service();
 
  private:
-  ControlReply do_switch(const std::string& strategy, const std::map<std::string, double, std::less<>>& params);
+  ControlReply do_switch(const std::string& strategy,
+                         const std::map<std::string, double, std::less<>>& params);
   void drain_swap_events();  // caller holds state_mutex_
   [[nodiscard]] std::string status_line();
 
@@ -84,7 +87,7 @@ class Daemon final : public ControlHandler {
   std::unique_ptr<TelemetryHub> hub_;
   std::mutex switch_mutex_;
   std::mutex state_mutex_;
-  std::deque<SwapEvent> swap_history_;  // the last kSwapHistory swaps, under state_mutex_
+  std::deque<SwapEvent> swap_history_;      // the last kSwapHistory swaps, under state_mutex_
   std::uint64_t requested_swaps_seen_ = 0;  // kRequest events drained, under state_mutex_
   std::atomic<bool> stop_requested_{false};
   std::chrono::steady_clock::time_point started_at_{};

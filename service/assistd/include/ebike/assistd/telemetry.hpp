@@ -21,16 +21,16 @@ namespace ebike::assistd {
 
 struct TelemetryRecord {
   std::uint64_t cycle = 0;
-  std::uint64_t time_us = 0;          // monotonic time of the tick's wake-up
-  std::int64_t wake_latency_ns = 0;   // actual wake-up − deadline
+  std::uint64_t time_us = 0;         // monotonic time of the tick's wake-up
+  std::int64_t wake_latency_ns = 0;  // actual wake-up − deadline
   double pedal_torque_nm = 0.0;
   double cadence_rad_s = 0.0;
   double wheel_speed_mps = 0.0;
-  double strategy_torque_nm = 0.0;    // what the strategy asked for
-  double motor_torque_nm = 0.0;       // what the limiter let through
-  std::uint32_t fault_bits = 0;       // law::SafetyFault bits | daemon fault bits
+  double strategy_torque_nm = 0.0;        // what the strategy asked for
+  double motor_torque_nm = 0.0;           // what the limiter let through
+  std::uint32_t fault_bits = 0;           // law::SafetyFault bits | daemon fault bits
   std::uint32_t strategy_generation = 0;  // increments at every swap
-  std::uint8_t limiter_state = 0;     // law::LimiterState
+  std::uint8_t limiter_state = 0;         // law::LimiterState
   std::uint8_t assist_level = 0;
 };
 
@@ -77,7 +77,9 @@ class SpscRing {
     return true;
   }
 
-  [[nodiscard]] std::uint64_t dropped() const noexcept { return dropped_.load(std::memory_order_relaxed); }
+  [[nodiscard]] std::uint64_t dropped() const noexcept {
+    return dropped_.load(std::memory_order_relaxed);
+  }
   [[nodiscard]] std::size_t capacity() const noexcept { return mask_ + 1; }
 
  private:

@@ -38,7 +38,7 @@ class TelemetrySubscription {
   bool pop(TelemetryRecord& out);
   // Waits until at least one record is queued (or the timeout passes, or the hub stopped).
   bool wait(std::chrono::milliseconds timeout);
-  [[nodiscard]] std::uint64_t dropped() const;   // records this subscriber had no room for
+  [[nodiscard]] std::uint64_t dropped() const;    // records this subscriber had no room for
   [[nodiscard]] std::uint64_t delivered() const;  // records queued for it so far
   [[nodiscard]] std::size_t capacity() const noexcept { return buffer_.size(); }
   [[nodiscard]] std::uint32_t every_nth() const noexcept { return every_nth_; }
@@ -65,9 +65,9 @@ class TelemetrySubscription {
 using TelemetrySubscriptionHandle = std::shared_ptr<TelemetrySubscription>;
 
 struct TelemetryHubStats {
-  std::uint64_t records = 0;            // drained from the ring
-  std::uint64_t ring_dropped = 0;       // the loop found the ring full
-  std::uint64_t subscriber_dropped = 0; // summed over current and past subscribers
+  std::uint64_t records = 0;             // drained from the ring
+  std::uint64_t ring_dropped = 0;        // the loop found the ring full
+  std::uint64_t subscriber_dropped = 0;  // summed over current and past subscribers
   std::uint64_t subscribers = 0;
   std::uint64_t csv_rows = 0;
   std::uint64_t last_cycle = 0;

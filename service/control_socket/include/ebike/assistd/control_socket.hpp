@@ -77,11 +77,11 @@ class RingTelemetrySource final : public TelemetrySource {
 struct ControlSocketConfig {
   std::string path = kDefaultControlSocketPath;
   std::size_t max_clients = 16;
-  std::size_t max_line_bytes = 64 * 1024;         // request line, newline excluded
-  std::size_t max_output_bytes = 256 * 1024;      // queued replies beyond this: disconnect
-  std::size_t telemetry_output_bytes = 64 * 1024; // queued output above this: drop telemetry
+  std::size_t max_line_bytes = 64 * 1024;          // request line, newline excluded
+  std::size_t max_output_bytes = 256 * 1024;       // queued replies beyond this: disconnect
+  std::size_t telemetry_output_bytes = 64 * 1024;  // queued output above this: drop telemetry
   std::chrono::milliseconds telemetry_poll_interval{5};
-  std::chrono::milliseconds close_linger{1000};   // flushing a last reply before close
+  std::chrono::milliseconds close_linger{1000};  // flushing a last reply before close
   // Connection events (accepted, refused, closed and why), on the server thread, without a
   // prefix (the daemon adds its own). Optional.
   std::function<void(std::string_view)> log;
@@ -89,16 +89,16 @@ struct ControlSocketConfig {
 
 // Counters, readable from any thread while the server runs.
 struct ControlSocketStats {
-  std::uint64_t clients = 0;               // connected now
+  std::uint64_t clients = 0;  // connected now
   std::uint64_t accepted = 0;
   std::uint64_t refused_max_clients = 0;
-  std::uint64_t requests = 0;              // lines handled (valid or not)
+  std::uint64_t requests = 0;  // lines handled (valid or not)
   std::uint64_t error_replies = 0;
-  std::uint64_t disconnected_oversize = 0; // line longer than max_line_bytes
-  std::uint64_t disconnected_overflow = 0; // reply queue over max_output_bytes
-  std::uint64_t telemetry_records = 0;     // taken from the source
-  std::uint64_t telemetry_sent = 0;        // lines queued to subscribers
-  std::uint64_t telemetry_dropped = 0;     // per-subscriber drops (slow reader), summed
+  std::uint64_t disconnected_oversize = 0;  // line longer than max_line_bytes
+  std::uint64_t disconnected_overflow = 0;  // reply queue over max_output_bytes
+  std::uint64_t telemetry_records = 0;      // taken from the source
+  std::uint64_t telemetry_sent = 0;         // lines queued to subscribers
+  std::uint64_t telemetry_dropped = 0;      // per-subscriber drops (slow reader), summed
 };
 
 // One record as the protocol streams it (field names as TelemetryRecord).

@@ -68,7 +68,8 @@ struct EquivalenceReport {
 // Runs `law` in float closed-loop over the scenario (with quantised(config), so that both
 // chains hold the same parameter values), replays the inputs into the fixed chain and
 // compares every sample.
-[[nodiscard]] EquivalenceReport compare_float_fixed(const sim::Scenario& scenario, std::string_view law,
-                                                    const ChainConfig& config, const Tolerance& tolerance);
+[[nodiscard]] EquivalenceReport compare_float_fixed(const sim::Scenario& scenario,
+                                                    std::string_view law, const ChainConfig& config,
+                                                    const Tolerance& tolerance);
 
 }  // namespace ebike::harness

@@ -50,7 +50,7 @@ inline constexpr std::uint16_t kFault = 1u << 2;  // motor-controller fault (dri
 // Slave → master, word 10. Bits 8–15: deadline cut events since boot, modulo 256.
 namespace slave_status {
 inline constexpr std::uint16_t kTorqueZeroedDeadline = 1u << 0;  // master missed real time
-inline constexpr std::uint16_t kAwaitingMaster = 1u << 1;  // no command accepted since boot
+inline constexpr std::uint16_t kAwaitingMaster = 1u << 1;        // no command accepted since boot
 inline constexpr std::uint16_t kLastFrameRejected = 1u << 2;  // the previous master frame was bad
 inline constexpr std::uint16_t kEnabled = 1u << 3;  // the accepted command had kEnable set
 inline constexpr unsigned kCutCountShift = 8;
@@ -64,7 +64,7 @@ struct MasterFrame {
 };
 
 struct SlaveFrame {
-  std::uint16_t echoed_sequence = 0;   // of the last master frame the slave accepted
+  std::uint16_t echoed_sequence = 0;  // of the last master frame the slave accepted
   double pedal_torque_nm = 0.0;
   std::uint16_t pedal_torque_adc = 0;  // raw counts, for calibration checks
   double crank_angle_rad = 0.0;        // [0, 2π)

@@ -45,8 +45,8 @@ struct PeerConfig {
 
 struct PeerSnapshot {
   bool connected = false;
-  bool awaiting_master = true;     // no valid frame since start
-  bool torque_zeroed = false;      // cut by the deadline, not yet resumed
+  bool awaiting_master = true;  // no valid frame since start
+  bool torque_zeroed = false;   // cut by the deadline, not yet resumed
   bool fault = false;
   double applied_torque_nm = 0.0;
   double commanded_torque_nm = 0.0;  // of the last valid frame
@@ -54,7 +54,7 @@ struct PeerSnapshot {
   std::uint64_t frames_rejected = 0;
   std::uint64_t deadline_cuts = 0;
   std::uint64_t resumes = 0;
-  std::uint64_t interrupts = 0;             // since start
+  std::uint64_t interrupts = 0;  // since start
   std::uint32_t last_interrupts_between_frames = 0;
   std::uint32_t max_interrupts_between_frames = 0;  // between valid frames while not cut
   std::int64_t last_valid_frame_ns = 0;
@@ -108,7 +108,7 @@ struct StopProbeResult {
   double cut_after_stop_s = 0.0;        // SIGSTOP sent → peer zeroed torque
   double cut_after_last_frame_s = 0.0;  // last valid frame → cut (what the deadline bounds)
   bool resumed = false;
-  double resume_after_cont_s = 0.0;     // SIGCONT sent → peer applying commands again
+  double resume_after_cont_s = 0.0;  // SIGCONT sent → peer applying commands again
 };
 [[nodiscard]] StopProbeResult probe_master_stop(SimulatedMotorController& peer, pid_t master,
                                                 double timeout_s);

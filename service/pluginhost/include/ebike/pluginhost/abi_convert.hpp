@@ -70,10 +70,18 @@ inline FloatInput from_c(const ebike_input_f64& in) noexcept {
   return o;
 }
 
-inline ebike_output_f64 to_c(const FloatCommand& c) noexcept { return ebike_output_f64{c.motor_torque_nm}; }
-inline FloatCommand from_c(const ebike_output_f64& c) noexcept { return FloatCommand{c.motor_torque_nm}; }
-inline ebike_seed_f64 to_c(const FloatSeed& s) noexcept { return ebike_seed_f64{to_c(s.last_command), to_c(s.last_input)}; }
-inline FloatSeed from_c(const ebike_seed_f64& s) noexcept { return FloatSeed{from_c(s.last_command), from_c(s.last_input)}; }
+inline ebike_output_f64 to_c(const FloatCommand& c) noexcept {
+  return ebike_output_f64{c.motor_torque_nm};
+}
+inline FloatCommand from_c(const ebike_output_f64& c) noexcept {
+  return FloatCommand{c.motor_torque_nm};
+}
+inline ebike_seed_f64 to_c(const FloatSeed& s) noexcept {
+  return ebike_seed_f64{to_c(s.last_command), to_c(s.last_input)};
+}
+inline FloatSeed from_c(const ebike_seed_f64& s) noexcept {
+  return FloatSeed{from_c(s.last_command), from_c(s.last_input)};
+}
 
 // --- fixed ---
 inline ebike_input_q to_c(const FixedInput& in) noexcept {
@@ -109,11 +117,17 @@ inline FixedInput from_c(const ebike_input_q& in) noexcept {
   return o;
 }
 
-inline ebike_output_q to_c(const FixedCommand& c) noexcept { return ebike_output_q{c.motor_torque_nm.raw()}; }
+inline ebike_output_q to_c(const FixedCommand& c) noexcept {
+  return ebike_output_q{c.motor_torque_nm.raw()};
+}
 inline FixedCommand from_c(const ebike_output_q& c) noexcept {
   return FixedCommand{fixed::Numerics::Torque::from_raw(c.motor_torque_nm_q8_23)};
 }
-inline ebike_seed_q to_c(const FixedSeed& s) noexcept { return ebike_seed_q{to_c(s.last_command), to_c(s.last_input)}; }
-inline FixedSeed from_c(const ebike_seed_q& s) noexcept { return FixedSeed{from_c(s.last_command), from_c(s.last_input)}; }
+inline ebike_seed_q to_c(const FixedSeed& s) noexcept {
+  return ebike_seed_q{to_c(s.last_command), to_c(s.last_input)};
+}
+inline FixedSeed from_c(const ebike_seed_q& s) noexcept {
+  return FixedSeed{from_c(s.last_command), from_c(s.last_input)};
+}
 
 }  // namespace ebike::pluginhost::abi

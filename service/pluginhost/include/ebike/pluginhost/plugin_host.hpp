@@ -65,8 +65,10 @@ class StrategyInstance {
   StrategyInstance& operator=(const StrategyInstance&) = delete;
 
   // Control thread. A plugin returning non-zero or throwing gives kFault and a zero command.
-  StepStatus step(const law::AssistInput<flt::Numerics>& in, law::AssistCommand<flt::Numerics>& out) noexcept;
-  StepStatus step(const law::AssistInput<fixed::Numerics>& in, law::AssistCommand<fixed::Numerics>& out) noexcept;
+  StepStatus step(const law::AssistInput<flt::Numerics>& in,
+                  law::AssistCommand<flt::Numerics>& out) noexcept;
+  StepStatus step(const law::AssistInput<fixed::Numerics>& in,
+                  law::AssistCommand<fixed::Numerics>& out) noexcept;
   StepStatus reset(const law::AssistSeed<flt::Numerics>& seed) noexcept;
   StepStatus reset(const law::AssistSeed<fixed::Numerics>& seed) noexcept;
 
@@ -111,8 +113,9 @@ class PluginHost {
 
   // Creates an instance; parameters not named keep their defaults; an unknown name or an
   // out-of-range value is an error naming the parameter and its range.
-  Result<std::unique_ptr<StrategyInstance>> create(std::string_view name, Numeric numeric,
-                                                   const std::map<std::string, double, std::less<>>& params = {});
+  Result<std::unique_ptr<StrategyInstance>> create(
+      std::string_view name, Numeric numeric,
+      const std::map<std::string, double, std::less<>>& params = {});
 
  private:
   struct Impl;

@@ -18,9 +18,9 @@ namespace ebike::scenario {
 
 struct LoadError {
   std::string file;
-  unsigned line = 0;    // 1-based; 0 when unknown (e.g. the file cannot be opened)
+  unsigned line = 0;  // 1-based; 0 when unknown (e.g. the file cannot be opened)
   unsigned column = 0;
-  std::string field;    // dotted path, e.g. "rider.mean_torque_nm" or "road.slope_deg[2]"
+  std::string field;  // dotted path, e.g. "rider.mean_torque_nm" or "road.slope_deg[2]"
   std::string message;
   // "file:line:column: field: message"
   [[nodiscard]] std::string to_string() const;

@@ -37,8 +37,8 @@ struct ParamSpec {
   const char* description;
   double min_value;
   double max_value;
-  double Params::* scalar = nullptr;
-  Table Params::* table = nullptr;
+  double Params::*scalar = nullptr;
+  Table Params::*table = nullptr;
   std::size_t level = 0;
 
   [[nodiscard]] constexpr double get(const Params& p) const noexcept {
@@ -54,79 +54,118 @@ struct ParamSpec {
 };
 
 enum class Id : std::uint8_t {
-  kRatedTorque, kRatedPower, kCtTorque, kPeakFloor, kCgptRef, kStandstill, kProportional,
-  kDrivetrain, kWheelRadius, kPowerMinSpeed, kCadenceThreshold, kBackpedal,
-  kPowerFactor1, kPowerFactor2, kPowerFactor3, kPowerFactor4, kPowerFactor5,
-  kTorqueFactor1, kTorqueFactor2, kTorqueFactor3, kTorqueFactor4, kTorqueFactor5,
-  kCadenceFraction1, kCadenceFraction2, kCadenceFraction3, kCadenceFraction4, kCadenceFraction5,
-  kEmtbSensitivity1, kEmtbSensitivity2, kEmtbSensitivity3, kEmtbSensitivity4, kEmtbSensitivity5,
-  kEmtbMaxGain, kWalkTorque, kHandoverRate, kCount
+  kRatedTorque,
+  kRatedPower,
+  kCtTorque,
+  kPeakFloor,
+  kCgptRef,
+  kStandstill,
+  kProportional,
+  kDrivetrain,
+  kWheelRadius,
+  kPowerMinSpeed,
+  kCadenceThreshold,
+  kBackpedal,
+  kPowerFactor1,
+  kPowerFactor2,
+  kPowerFactor3,
+  kPowerFactor4,
+  kPowerFactor5,
+  kTorqueFactor1,
+  kTorqueFactor2,
+  kTorqueFactor3,
+  kTorqueFactor4,
+  kTorqueFactor5,
+  kCadenceFraction1,
+  kCadenceFraction2,
+  kCadenceFraction3,
+  kCadenceFraction4,
+  kCadenceFraction5,
+  kEmtbSensitivity1,
+  kEmtbSensitivity2,
+  kEmtbSensitivity3,
+  kEmtbSensitivity4,
+  kEmtbSensitivity5,
+  kEmtbMaxGain,
+  kWalkTorque,
+  kHandoverRate,
+  kCount
 };
 
 // Ranges: torques within ±256 N·m (Q8_23) with headroom, durations below 1 s (Q0_31), lengths
 // and speeds bounded away from zero where a law divides by them.
 inline constexpr std::array<ParamSpec, static_cast<std::size_t>(Id::kCount)> kCatalog{{
-    {"rated_torque_nm", "motor rated torque at the wheel: every output is clamped to [0, rated]", 0.0, 200.0,
-     &Params::rated_torque_nm},
-    {"rated_power_w", "cap of the motor power in the power-based modes", 0.0, 2000.0, &Params::rated_power_w},
+    {"rated_torque_nm", "motor rated torque at the wheel: every output is clamped to [0, rated]",
+     0.0, 200.0, &Params::rated_torque_nm},
+    {"rated_power_w", "cap of the motor power in the power-based modes", 0.0, 2000.0,
+     &Params::rated_power_w},
     {"ct_torque_nm", "constant torque while pedalling forward (Ho et al. sec. 4.2)", 0.0, 200.0,
      &Params::ct_torque_nm},
-    {"pedal_peak_floor_nm", "lower bound of the tracked pedal-torque peak (bounds the gain rated/peak)", 1.0,
-     200.0, &Params::pedal_peak_floor_nm},
+    {"pedal_peak_floor_nm",
+     "lower bound of the tracked pedal-torque peak (bounds the gain rated/peak)", 1.0, 200.0,
+     &Params::pedal_peak_floor_nm},
     {"cgpt_ref_torque_nm", "reference pedal torque T_ref of CGPT (Ho et al. eq 17)", 0.0, 200.0,
      &Params::cgpt_ref_torque_nm},
-    {"standstill_timeout_s", "crank still this long = a new start (DPPT quarter turn without assist)", 0.01,
-     0.99, &Params::standstill_timeout_s},
+    {"standstill_timeout_s",
+     "crank still this long = a new start (DPPT quarter turn without assist)", 0.01, 0.99,
+     &Params::standstill_timeout_s},
     {"proportional_ratio", "motor torque per rider torque at the wheel (1 = 1:1)", 0.0, 10.0,
      &Params::proportional_ratio},
-    {"drivetrain_ratio", "wheel torque per crank torque of the rider", 0.1, 10.0, &Params::drivetrain_ratio},
-    {"wheel_radius_m", "wheel radius (wheel angular speed = speed / radius)", 0.1, 1.0, &Params::wheel_radius_m},
+    {"drivetrain_ratio", "wheel torque per crank torque of the rider", 0.1, 10.0,
+     &Params::drivetrain_ratio},
+    {"wheel_radius_m", "wheel radius (wheel angular speed = speed / radius)", 0.1, 1.0,
+     &Params::wheel_radius_m},
     {"power_min_speed_mps", "lower bound of the speed used to turn power into torque", 0.1, 10.0,
      &Params::power_min_speed_mps},
     {"cadence_threshold_rad_s", "cadence above which the rider pedals forward", 0.0, 20.0,
      &Params::cadence_threshold_rad_s},
-    {"backpedal_cadence_rad_s", "cadence below minus this = pedalling backwards (no assist)", 0.0, 20.0,
-     &Params::backpedal_cadence_rad_s},
-    {"power_factor_level1", "motor power per rider power, level 1", 0.0, 10.0, nullptr, &Params::power_factor, 1},
-    {"power_factor_level2", "motor power per rider power, level 2", 0.0, 10.0, nullptr, &Params::power_factor, 2},
-    {"power_factor_level3", "motor power per rider power, level 3", 0.0, 10.0, nullptr, &Params::power_factor, 3},
-    {"power_factor_level4", "motor power per rider power, level 4", 0.0, 10.0, nullptr, &Params::power_factor, 4},
-    {"power_factor_level5", "motor power per rider power, level 5", 0.0, 10.0, nullptr, &Params::power_factor, 5},
-    {"torque_factor_level1", "motor torque per rider torque at the wheel, level 1", 0.0, 10.0, nullptr,
-     &Params::torque_factor, 1},
-    {"torque_factor_level2", "motor torque per rider torque at the wheel, level 2", 0.0, 10.0, nullptr,
-     &Params::torque_factor, 2},
-    {"torque_factor_level3", "motor torque per rider torque at the wheel, level 3", 0.0, 10.0, nullptr,
-     &Params::torque_factor, 3},
-    {"torque_factor_level4", "motor torque per rider torque at the wheel, level 4", 0.0, 10.0, nullptr,
-     &Params::torque_factor, 4},
-    {"torque_factor_level5", "motor torque per rider torque at the wheel, level 5", 0.0, 10.0, nullptr,
-     &Params::torque_factor, 5},
-    {"cadence_torque_fraction_level1", "fraction of the rated torque while pedalling, level 1", 0.0, 1.0,
-     nullptr, &Params::cadence_torque_fraction, 1},
-    {"cadence_torque_fraction_level2", "fraction of the rated torque while pedalling, level 2", 0.0, 1.0,
-     nullptr, &Params::cadence_torque_fraction, 2},
-    {"cadence_torque_fraction_level3", "fraction of the rated torque while pedalling, level 3", 0.0, 1.0,
-     nullptr, &Params::cadence_torque_fraction, 3},
-    {"cadence_torque_fraction_level4", "fraction of the rated torque while pedalling, level 4", 0.0, 1.0,
-     nullptr, &Params::cadence_torque_fraction, 4},
-    {"cadence_torque_fraction_level5", "fraction of the rated torque while pedalling, level 5", 0.0, 1.0,
-     nullptr, &Params::cadence_torque_fraction, 5},
-    {"emtb_sensitivity_per_nm_level1", "eMTB gain per N·m of pedal torque, level 1", 0.0, 1.0, nullptr,
-     &Params::emtb_sensitivity_per_nm, 1},
-    {"emtb_sensitivity_per_nm_level2", "eMTB gain per N·m of pedal torque, level 2", 0.0, 1.0, nullptr,
-     &Params::emtb_sensitivity_per_nm, 2},
-    {"emtb_sensitivity_per_nm_level3", "eMTB gain per N·m of pedal torque, level 3", 0.0, 1.0, nullptr,
-     &Params::emtb_sensitivity_per_nm, 3},
-    {"emtb_sensitivity_per_nm_level4", "eMTB gain per N·m of pedal torque, level 4", 0.0, 1.0, nullptr,
-     &Params::emtb_sensitivity_per_nm, 4},
-    {"emtb_sensitivity_per_nm_level5", "eMTB gain per N·m of pedal torque, level 5", 0.0, 1.0, nullptr,
-     &Params::emtb_sensitivity_per_nm, 5},
+    {"backpedal_cadence_rad_s", "cadence below minus this = pedalling backwards (no assist)", 0.0,
+     20.0, &Params::backpedal_cadence_rad_s},
+    {"power_factor_level1", "motor power per rider power, level 1", 0.0, 10.0, nullptr,
+     &Params::power_factor, 1},
+    {"power_factor_level2", "motor power per rider power, level 2", 0.0, 10.0, nullptr,
+     &Params::power_factor, 2},
+    {"power_factor_level3", "motor power per rider power, level 3", 0.0, 10.0, nullptr,
+     &Params::power_factor, 3},
+    {"power_factor_level4", "motor power per rider power, level 4", 0.0, 10.0, nullptr,
+     &Params::power_factor, 4},
+    {"power_factor_level5", "motor power per rider power, level 5", 0.0, 10.0, nullptr,
+     &Params::power_factor, 5},
+    {"torque_factor_level1", "motor torque per rider torque at the wheel, level 1", 0.0, 10.0,
+     nullptr, &Params::torque_factor, 1},
+    {"torque_factor_level2", "motor torque per rider torque at the wheel, level 2", 0.0, 10.0,
+     nullptr, &Params::torque_factor, 2},
+    {"torque_factor_level3", "motor torque per rider torque at the wheel, level 3", 0.0, 10.0,
+     nullptr, &Params::torque_factor, 3},
+    {"torque_factor_level4", "motor torque per rider torque at the wheel, level 4", 0.0, 10.0,
+     nullptr, &Params::torque_factor, 4},
+    {"torque_factor_level5", "motor torque per rider torque at the wheel, level 5", 0.0, 10.0,
+     nullptr, &Params::torque_factor, 5},
+    {"cadence_torque_fraction_level1", "fraction of the rated torque while pedalling, level 1", 0.0,
+     1.0, nullptr, &Params::cadence_torque_fraction, 1},
+    {"cadence_torque_fraction_level2", "fraction of the rated torque while pedalling, level 2", 0.0,
+     1.0, nullptr, &Params::cadence_torque_fraction, 2},
+    {"cadence_torque_fraction_level3", "fraction of the rated torque while pedalling, level 3", 0.0,
+     1.0, nullptr, &Params::cadence_torque_fraction, 3},
+    {"cadence_torque_fraction_level4", "fraction of the rated torque while pedalling, level 4", 0.0,
+     1.0, nullptr, &Params::cadence_torque_fraction, 4},
+    {"cadence_torque_fraction_level5", "fraction of the rated torque while pedalling, level 5", 0.0,
+     1.0, nullptr, &Params::cadence_torque_fraction, 5},
+    {"emtb_sensitivity_per_nm_level1", "eMTB gain per N·m of pedal torque, level 1", 0.0, 1.0,
+     nullptr, &Params::emtb_sensitivity_per_nm, 1},
+    {"emtb_sensitivity_per_nm_level2", "eMTB gain per N·m of pedal torque, level 2", 0.0, 1.0,
+     nullptr, &Params::emtb_sensitivity_per_nm, 2},
+    {"emtb_sensitivity_per_nm_level3", "eMTB gain per N·m of pedal torque, level 3", 0.0, 1.0,
+     nullptr, &Params::emtb_sensitivity_per_nm, 3},
+    {"emtb_sensitivity_per_nm_level4", "eMTB gain per N·m of pedal torque, level 4", 0.0, 1.0,
+     nullptr, &Params::emtb_sensitivity_per_nm, 4},
+    {"emtb_sensitivity_per_nm_level5", "eMTB gain per N·m of pedal torque, level 5", 0.0, 1.0,
+     nullptr, &Params::emtb_sensitivity_per_nm, 5},
     {"emtb_max_gain", "upper bound of the eMTB gain", 0.0, 10.0, &Params::emtb_max_gain},
     {"walk_torque_nm", "torque while the walk button is held (the limiter caps 6 km/h)", 0.0, 50.0,
      &Params::walk_torque_nm},
-    {"handover_rate_per_s", "hand-over blend rate: a switch to this law completes in 1/rate s", 0.1, 200.0,
-     &Params::handover_rate_per_s},
+    {"handover_rate_per_s", "hand-over blend rate: a switch to this law completes in 1/rate s", 0.1,
+     200.0, &Params::handover_rate_per_s},
 }};
 
 constexpr const ParamSpec& spec(Id id) noexcept { return kCatalog[static_cast<std::size_t>(id)]; }
@@ -191,7 +230,8 @@ constexpr const char* description_of(std::string_view law) noexcept {
   if (law == "nmt") return "Ho et al. sec. 4.1: no motor torque (reference)";
   if (law == "ct") return "Ho et al. sec. 4.2: constant torque while pedalling forward";
   if (law == "sppt") return "Ho et al. eq 14: torque proportional to pedal torque over its peak";
-  if (law == "dppt") return "Ho et al. eqs 15-16: SPPT on the pedal torque delayed by 90 degrees of crank";
+  if (law == "dppt")
+    return "Ho et al. eqs 15-16: SPPT on the pedal torque delayed by 90 degrees of crank";
   if (law == "cgpt") return "Ho et al. eq 17: torque filling the gap to a reference pedal torque";
   if (law == "proportional") return "Fan ch. 1: motor torque = ratio x rider torque at the wheel";
   if (law == "power") return "power assist: motor power = factor[level] x rider power";
@@ -267,17 +307,19 @@ struct LawPlugin {
   // The law's parameters: the defaults with the plugin's parameters set from `values`.
   static Params to_params(const double* values, std::uint32_t count) {
     if (count != fields.count || (count > 0 && values == nullptr)) {
-      throw std::invalid_argument("expected " + std::to_string(fields.count) + " parameter values, got " +
-                                  std::to_string(count));
+      throw std::invalid_argument("expected " + std::to_string(fields.count) +
+                                  " parameter values, got " + std::to_string(count));
     }
     Params p = flt::default_assist_params();
     for (std::size_t i = 0; i < fields.count; ++i) spec(fields.ids[i]).set(p, values[i]);
     return p;
   }
 
-  static std::unique_ptr<plugin::Instance> make(std::uint32_t numeric, const double* values, std::uint32_t count) {
+  static std::unique_ptr<plugin::Instance> make(std::uint32_t numeric, const double* values,
+                                                std::uint32_t count) {
     const Params p = to_params(values, count);
-    if (numeric == EBIKE_NUMERIC_FLOAT) return std::make_unique<FloatInstance<typename Pair::float_law>>(p);
+    if (numeric == EBIKE_NUMERIC_FLOAT)
+      return std::make_unique<FloatInstance<typename Pair::float_law>>(p);
     if (numeric == EBIKE_NUMERIC_FIXED) {
       return std::make_unique<FixedInstance<typename Pair::fixed_law>>(fixed::host::to_fixed(p));
     }
@@ -285,8 +327,9 @@ struct LawPlugin {
   }
 
   static constexpr ebike_plugin_descriptor descriptor = plugin::make_descriptor<&make>(
-      Pair::name.data(), EBIKE_BUILTIN_VERSION, description_of(Pair::name), EBIKE_NUMERIC_FLOAT | EBIKE_NUMERIC_FIXED,
-      params.data(), static_cast<std::uint32_t>(fields.count));
+      Pair::name.data(), EBIKE_BUILTIN_VERSION, description_of(Pair::name),
+      EBIKE_NUMERIC_FLOAT | EBIKE_NUMERIC_FIXED, params.data(),
+      static_cast<std::uint32_t>(fields.count));
 };
 
 }  // namespace ebike::builtin
