@@ -18,7 +18,13 @@ function(ebike_test_folder folder)
   add_executable(${target} ${sources})
   target_link_libraries(${target} PRIVATE ebike_test_support GTest::gtest_main ${ARGN})
   ebike_apply_warnings(${target})
-  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${folder})
+  # The daemon, link and end-to-end tests run real-time loops and peers: ctest runs them one
+  # at a time, not beside the CPU-heavy equivalence runs.
+  if(folder MATCHES "^(daemon|link|e2e)$")
+    gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${folder} RUN_SERIAL TRUE)
+  else()
+    gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${folder})
+  endif()
 endfunction()
 
 ebike_test_folder(fixed ebike::core_fixed)

@@ -2,12 +2,14 @@
 // replaced by a counting version; the loop thread marks itself through LoopConfig's
 // on_thread_start hook, so only allocations made on the loop thread while it runs are counted.
 // The runs include strategy swaps (built-in plugins), a plugin fault with the fallback switch,
-// fault resets, forced overruns and the simulator's laps.
+// fault resets, forced overruns and the simulator's laps, with the input-conditioning stage
+// off (the default) and on.
 #include <gtest/gtest.h>
 
 #include <atomic>
 #include <cstdlib>
 #include <new>
+#include <tuple>
 
 #include "daemon_test_support.hpp"
 #include "ebike/assistd/daemon.hpp"
@@ -66,16 +68,18 @@ void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::f
 namespace ebike::assistd {
 namespace {
 
-class LoopAllocationTest : public ::testing::TestWithParam<Numeric> {};
+// (numeric, conditioning.enabled)
+class LoopAllocationTest : public ::testing::TestWithParam<std::tuple<Numeric, bool>> {};
 
 TEST_P(LoopAllocationTest, TickPathNeverAllocatesThroughSwapsFaultsOverrunsAndLaps) {
-  // GIVEN the real daemon (sim backend, built-in plugins) WHEN thousands of ticks run with swaps, a plugin fault, resets, overruns and sim laps THEN the loop thread allocated nothing
+  // GIVEN the real daemon (sim backend, built-in plugins; conditioning off and on) WHEN thousands of ticks run with swaps, a plugin fault, resets, overruns and sim laps THEN the loop thread allocated nothing
   const auto dir = test::make_plugin_dir("alloc", {"noassist", "proportional", "torque", "power"},
                                          {"misbehave"});
   DaemonConfig config;
   config.plugin_dir = dir;
   config.strategy = "proportional";
-  config.loop = test::test_loop_config(250, GetParam());
+  config.loop = test::test_loop_config(250, std::get<0>(GetParam()));
+  config.loop.conditioning_enabled = std::get<1>(GetParam());
   config.loop.on_thread_start = [] { t_count_allocations = true; };
   config.loop.on_thread_exit = [] { t_count_allocations = false; };
   config.backend.sim.duration_s = 0.2;  // 800 ticks per lap: several laps per run
@@ -113,9 +117,11 @@ TEST_P(LoopAllocationTest, TickPathNeverAllocatesThroughSwapsFaultsOverrunsAndLa
 }
 
 INSTANTIATE_TEST_SUITE_P(Numerics, LoopAllocationTest,
-                         ::testing::Values(Numeric::kFloat, Numeric::kFixed),
+                         ::testing::Combine(::testing::Values(Numeric::kFloat, Numeric::kFixed),
+                                            ::testing::Bool()),
                          [](const auto& param_info) {
-                           return std::string(to_string(param_info.param));
+                           return std::string(to_string(std::get<0>(param_info.param))) +
+                                  (std::get<1>(param_info.param) ? "_conditioning" : "");
                          });
 
 TEST(AllocationCounterTest, CountsAllocationsOfAMarkedThread) {

@@ -17,6 +17,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <ostream>
 #include <map>
 #include <string>
 #include <vector>
@@ -52,6 +53,9 @@ struct Case {
   std::filesystem::path file;
   std::string law;
 };
+
+// Readable parameter in test output and ctest names (instead of the raw bytes).
+void PrintTo(const Case& c, std::ostream* os) { *os << c.file.stem().string() << "/" << c.law; }
 
 std::vector<Case> all_cases() {
   std::vector<Case> cases;

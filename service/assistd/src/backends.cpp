@@ -152,6 +152,18 @@ void SimBackend::read(BackendFrame& frame) noexcept {
   frame.brake = s.brake;
   frame.walk = s.walk;
   frame.valid = !finished_.load(std::memory_order_relaxed);
+  // The raw sensor readings, as tests/conditioning maps them: the simulator's ADC counts are
+  // on a 5 V scale, the stage's on the MCU's 3.3 V one.
+  frame.has_raw = true;
+  frame.raw.dt_us = static_cast<std::uint32_t>(std::lround(s.dt_s * 1e6));
+  frame.raw.torque_adc_counts =
+      static_cast<std::uint16_t>(std::lround(static_cast<double>(s.torque_adc_counts) * 3.3 / 5.0));
+  frame.raw.pas_edge_count = static_cast<std::int32_t>(s.pas_edge_count);
+  frame.raw.hall_sector = static_cast<std::uint8_t>(s.hall_sector);
+  frame.raw.encoder_count = static_cast<std::int32_t>(s.encoder_count);
+  frame.raw.assist_level = s.assist_level;
+  frame.raw.brake = s.brake;
+  frame.raw.walk = s.walk;
 }
 
 void SimBackend::write(double motor_torque_nm) noexcept {

@@ -290,6 +290,14 @@ void read_limiter(Reader& r, const toml::table& t, DaemonConfig& c) {
   });
 }
 
+void read_conditioning(Reader& r, const toml::table& t, DaemonConfig& c) {
+  r.keys(t, "conditioning",
+         [&](const std::string& key, const std::string& path, const toml::node& v) {
+           if (key == "enabled") return r.boolean(v, path, c.loop.conditioning_enabled), true;
+           return false;
+         });
+}
+
 }  // namespace
 
 ConfigResult parse_config(std::string_view toml_text, std::string_view source_name) {
@@ -308,7 +316,7 @@ ConfigResult parse_config(std::string_view toml_text, std::string_view source_na
   r.keys(root, "", [&](const std::string& key, const std::string& path, const toml::node& v) {
     const toml::table* t = nullptr;
     if (key != "daemon" && key != "strategy" && key != "loop" && key != "backend" &&
-        key != "telemetry" && key != "limiter")
+        key != "telemetry" && key != "limiter" && key != "conditioning")
       return false;
     t = r.table(v, path);
     if (t == nullptr) return true;
@@ -322,6 +330,8 @@ ConfigResult parse_config(std::string_view toml_text, std::string_view source_na
       read_backend(r, *t, config);
     else if (key == "telemetry")
       read_telemetry(r, *t, config);
+    else if (key == "conditioning")
+      read_conditioning(r, *t, config);
     else
       read_limiter(r, *t, config);
     return true;

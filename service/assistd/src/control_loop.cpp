@@ -10,6 +10,7 @@
 #include <ctime>
 #include <stdexcept>
 
+#include "ebike/fixed/host/conditioning_convert.hpp"
 #include "ebike/fixed/host/law_convert.hpp"
 #include "ebike/fixed/host/limiter_convert.hpp"
 
@@ -120,6 +121,8 @@ ControlLoop::ControlLoop(LoopConfig config, Backend& backend, std::unique_ptr<St
       fallback_(std::move(fallback)),
       float_limiter_(config_.limiter),
       fixed_limiter_(fixed::host::to_fixed(config_.limiter)),
+      float_conditioning_(config_.conditioning),
+      fixed_conditioning_(fixed::host::to_fixed(config_.conditioning)),
       period_ns_(static_cast<std::int64_t>(config_.period_us) * 1000),
       dt_s_(static_cast<double>(config_.period_us) * 1e-6),
       telemetry_(config_.telemetry_capacity),
@@ -264,6 +267,8 @@ LoopStatus ControlLoop::status() const {
   s.deadline_fault_cycle = deadline_fault_cycle_.load(std::memory_order_relaxed);
   s.daemon_fault_bits = daemon_bits_.load(std::memory_order_relaxed);
   s.limiter_fault_bits = limiter_bits_.load(std::memory_order_relaxed);
+  s.conditioning_enabled = config_.conditioning_enabled;
+  s.conditioning_fault_bits = conditioning_bits_.load(std::memory_order_relaxed);
   s.limiter_latched = limiter_latched_.load(std::memory_order_relaxed);
   s.limiter_state = limiter_state_.load(std::memory_order_relaxed);
   s.assist_level = assist_level_.load(std::memory_order_relaxed);
@@ -343,6 +348,8 @@ void ControlLoop::handle_requests() noexcept {
     reset_seen_ = requested;
     float_limiter_.rider_reset();
     fixed_limiter_.rider_reset();
+    float_conditioning_.rider_reset();
+    fixed_conditioning_.rider_reset();
     deadline_fault_ = false;
     strategy_fault_latched_ = false;
     consecutive_ = 0;
@@ -405,7 +412,7 @@ void ControlLoop::switch_to_fallback() noexcept {
 }
 
 ControlLoop::ChainOut ControlLoop::run_float(const law::AssistInput<flt::Numerics>& in,
-                                             bool step_strategy) noexcept {
+                                             bool step_strategy, const double* scale) noexcept {
   ChainOut out;
   law::AssistCommand<flt::Numerics> cmd{};
   if (step_strategy && active_->step_float(in, cmd) == StrategyStatus::kFault) {
@@ -413,6 +420,12 @@ ControlLoop::ChainOut ControlLoop::run_float(const law::AssistInput<flt::Numeric
     cmd.motor_torque_nm = 0.0;
   }
   out.strategy_torque_nm = cmd.motor_torque_nm;
+  // Before the limiter: its slew smooths limp and zero-assist on and off. A command the
+  // limiter rejects (NaN, ±inf, beyond max_command_nm) goes to it unscaled: a zero scale must
+  // not hide a strategy fault.
+  if (scale != nullptr && std::isfinite(cmd.motor_torque_nm) &&
+      std::fabs(cmd.motor_torque_nm) <= float_limiter_.params().max_command_nm)
+    cmd.motor_torque_nm *= *scale;
   const bool bad_before =
       law::any_of(float_limiter_.latched_faults(), law::SafetyFault::kBadCommand);
   const law::LimitedCommand<flt::Numerics> limited = float_limiter_.step(in, cmd);
@@ -428,16 +441,18 @@ ControlLoop::ChainOut ControlLoop::run_float(const law::AssistInput<flt::Numeric
   return out;
 }
 
-ControlLoop::ChainOut ControlLoop::run_fixed(const law::AssistInput<flt::Numerics>& in_float,
-                                             bool step_strategy) noexcept {
+ControlLoop::ChainOut ControlLoop::run_fixed(const law::AssistInput<fixed::Numerics>& in,
+                                             bool step_strategy,
+                                             const fixed::Numerics::Ratio* scale) noexcept {
   ChainOut out;
-  const law::AssistInput<fixed::Numerics> in = fixed::host::to_fixed(in_float);
   law::AssistCommand<fixed::Numerics> cmd{};
   if (step_strategy && active_->step_fixed(in, cmd) == StrategyStatus::kFault) {
     out.strategy_fault = true;
     cmd.motor_torque_nm = fixed::Numerics::Torque::zero();
   }
   out.strategy_torque_nm = cmd.motor_torque_nm.to_double();
+  if (scale != nullptr && fixed::abs(cmd.motor_torque_nm) <= fixed_limiter_.params().max_command_nm)
+    cmd.motor_torque_nm = fixed::mul<fixed::Numerics::Torque>(cmd.motor_torque_nm, *scale);
   const bool bad_before =
       law::any_of(fixed_limiter_.latched_faults(), law::SafetyFault::kBadCommand);
   const law::LimitedCommand<fixed::Numerics> limited = fixed_limiter_.step(in, cmd);
@@ -473,6 +488,38 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
   in.brake = frame.brake;
   in.walk = frame.walk;
 
+  // Input conditioning: the raw readings replace the frame's SI fields (in the loop's numeric).
+  const bool conditioned = config_.conditioning_enabled && frame.has_raw && frame.valid;
+  law::AssistInput<fixed::Numerics> in_fixed{};
+  double scale_float = 1.0;
+  fixed::Numerics::Ratio scale_fixed = fixed::Numerics::Ratio::one();
+  std::uint32_t conditioning_bits = 0;
+  if (conditioned) {
+    law::RawSensorInput raw = frame.raw;
+    raw.dt_us = config_.period_us;  // nominal tick, as in.dt_s
+    raw.assist_level = level;       // the daemon owns the level
+    if (config_.numeric == Numeric::kFixed) {
+      const law::ConditionedInput<fixed::Numerics> c = fixed_conditioning_.step(raw);
+      in_fixed = c.input;
+      scale_fixed = c.assist_scale;
+      conditioning_bits = c.faults;
+      // SI copy for telemetry and the seed.
+      in.pedal_torque_nm = c.input.pedal_torque_nm.to_double();
+      in.crank_angle = c.input.crank_angle.to_radians();
+      in.cadence_rad_s = c.input.cadence_rad_s.to_double();
+      in.wheel_speed_mps = c.input.wheel_speed_mps.to_double();
+    } else {
+      const law::ConditionedInput<flt::Numerics> c = float_conditioning_.step(raw);
+      in = c.input;
+      scale_float = c.assist_scale;
+      conditioning_bits = c.faults;
+    }
+    in.dt_s = dt_s_;
+    in.assist_level = level;
+  } else if (config_.numeric == Numeric::kFixed) {
+    in_fixed = fixed::host::to_fixed(in);
+  }
+
   std::uint32_t daemon_bits = 0;
   ChainOut out;
   if (!frame.valid) {
@@ -484,8 +531,9 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
     // After a deadline fault the strategy is not stepped (it may be what is slow); the
     // limiter still runs so its pedalling and distance state stay current.
     const bool step_strategy = !deadline_fault_;
-    out = config_.numeric == Numeric::kFixed ? run_fixed(in, step_strategy)
-                                             : run_float(in, step_strategy);
+    out = config_.numeric == Numeric::kFixed
+              ? run_fixed(in_fixed, step_strategy, conditioned ? &scale_fixed : nullptr)
+              : run_float(in, step_strategy, conditioned ? &scale_float : nullptr);
   }
   if (out.strategy_fault) {
     strategy_faults_.store(strategy_faults_.load(std::memory_order_relaxed) + 1,
@@ -518,19 +566,21 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
   rec.cycle = cycle_;
   rec.time_us = static_cast<std::uint64_t>(wake_ns / 1000);
   rec.wake_latency_ns = latency_ns;
-  rec.pedal_torque_nm = frame.pedal_torque_nm;
-  rec.cadence_rad_s = frame.cadence_rad_s;
-  rec.wheel_speed_mps = frame.wheel_speed_mps;
+  rec.pedal_torque_nm = in.pedal_torque_nm;  // the frame's, or the conditioned input
+  rec.cadence_rad_s = in.cadence_rad_s;
+  rec.wheel_speed_mps = in.wheel_speed_mps;
   rec.strategy_torque_nm = out.strategy_torque_nm;
   rec.motor_torque_nm = motor_nm;
   rec.fault_bits = out.limiter_faults | daemon_bits;
   rec.strategy_generation = ran_generation;  // a fallback switch above counts from next cycle
   rec.limiter_state = out.state;
   rec.assist_level = level;
+  rec.conditioning_faults = conditioning_bits;
   telemetry_.push(rec);
 
   daemon_bits_.store(daemon_bits, std::memory_order_relaxed);
   limiter_bits_.store(out.limiter_faults, std::memory_order_relaxed);
+  conditioning_bits_.store(conditioning_bits, std::memory_order_relaxed);
   limiter_latched_.store(out.latched, std::memory_order_relaxed);
   limiter_state_.store(out.state, std::memory_order_relaxed);
   ++cycle_;

@@ -42,6 +42,15 @@ Json latency_json(const LatencyHistogram::Summary& s) {
               {"mean_us", s.mean_ns * 1e-3}};
 }
 
+// Names of the input-conditioning stage's law::FaultCode bits (docs/faults.md).
+std::vector<std::string> conditioning_fault_names(std::uint32_t bits) {
+  std::vector<std::string> names;
+  for (const law::FaultSpec& f : law::kFaultTable) {
+    if ((bits & law::fault_bit(f.code)) != 0u) names.emplace_back(f.name);
+  }
+  return names;
+}
+
 Json params_json(const ParamValues& params) {
   Json j = Json::object();
   for (const auto& [name, value] : params) j[name] = value;
@@ -156,6 +165,10 @@ std::string Daemon::status_line() {
   if (s.deadline_fault) o << ", DEADLINE FAULT";
   if (s.fallback_active) o << ", fallback active";
   if (s.limiter_latched) o << ", limiter latched";
+  if (s.conditioning_fault_bits != 0u) {
+    o << ", conditioning faults";
+    for (const auto& name : conditioning_fault_names(s.conditioning_fault_bits)) o << ' ' << name;
+  }
   return o.str();
 }
 
@@ -252,6 +265,9 @@ ControlReply Daemon::status() {
                       {"latched", s.limiter_latched},
                       {"fault_bits", s.limiter_fault_bits},
                       {"faults", fault_names(s.limiter_fault_bits)}};
+  j["conditioning"] = Json{{"enabled", s.conditioning_enabled},
+                           {"fault_bits", s.conditioning_fault_bits},
+                           {"faults", conditioning_fault_names(s.conditioning_fault_bits)}};
   const BackendStatus b = backend_->status();
   j["backend"] = Json{{"name", backend_->name()},
                       {"ok", b.ok},

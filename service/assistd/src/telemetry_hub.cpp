@@ -80,7 +80,8 @@ TelemetryHub::TelemetryHub(SpscRing<TelemetryRecord>& ring, const std::filesyste
     std::fputs(
         "cycle,time_us,wake_latency_ns,pedal_torque_nm,cadence_rad_s,wheel_speed_mps,strategy_"
         "torque_nm,"
-        "motor_torque_nm,fault_bits,strategy_generation,limiter_state,assist_level\n",
+        "motor_torque_nm,fault_bits,strategy_generation,limiter_state,assist_level,conditioning_"
+        "faults\n",
         csv_);
   }
 }
@@ -137,11 +138,11 @@ void TelemetryHub::drain_once() {
 void TelemetryHub::write_csv(const TelemetryRecord& r) {
   std::fprintf(csv_,
                "%" PRIu64 ",%" PRIu64 ",%" PRId64 ",%.6f,%.6f,%.6f,%.6f,%.6f,0x%08" PRIx32
-               ",%" PRIu32 ",%u,%u\n",
+               ",%" PRIu32 ",%u,%u,0x%08" PRIx32 "\n",
                r.cycle, r.time_us, r.wake_latency_ns, r.pedal_torque_nm, r.cadence_rad_s,
                r.wheel_speed_mps, r.strategy_torque_nm, r.motor_torque_nm, r.fault_bits,
                r.strategy_generation, static_cast<unsigned>(r.limiter_state),
-               static_cast<unsigned>(r.assist_level));
+               static_cast<unsigned>(r.assist_level), r.conditioning_faults);
   csv_rows_.fetch_add(1, std::memory_order_relaxed);
 }
 

@@ -12,6 +12,8 @@
 #include <cstdint>
 #include <string>
 
+#include "ebike/law/conditioning.hpp"
+
 namespace ebike::assistd {
 
 struct BackendFrame {
@@ -23,6 +25,11 @@ struct BackendFrame {
   bool brake = false;
   bool walk = false;
   bool valid = true;  // false: no fresh data this tick (link timeout, end of replay)
+  // The raw readings behind the SI fields, for the input-conditioning stage
+  // (LoopConfig::conditioning_enabled). Only backends that see the sensors fill them (the
+  // simulator); has_raw false: the loop uses the SI fields as they are.
+  bool has_raw = false;
+  law::RawSensorInput raw{};
 };
 
 struct BackendStatus {

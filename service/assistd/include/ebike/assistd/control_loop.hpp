@@ -20,6 +20,11 @@
 //   back through the retired slot and is destroyed by the management thread.
 // - Numerics: float (flt::SafetyLimiter, step_float) or fixed (fixed::host::to_fixed inputs,
 //   fixed::SafetyLimiter, step_fixed). The backend always sees SI doubles.
+// - Input conditioning (issue 4, docs/conditioning.md): with conditioning_enabled and a frame
+//   that carries raw readings (BackendFrame::has_raw), the loop's numeric's ConditioningStage
+//   turns them into the strategy's and the limiter's input, the strategy's command is scaled
+//   by the stage's assist_scale before the limiter, and the stage's fault word goes to
+//   telemetry and status. Otherwise the frame's SI fields are used as they are.
 #pragma once
 
 #include <array>
@@ -35,7 +40,9 @@
 #include "ebike/assistd/conditioning.hpp"
 #include "ebike/assistd/strategy.hpp"
 #include "ebike/assistd/telemetry.hpp"
+#include "ebike/fixed/conditioning/stage.hpp"
 #include "ebike/fixed/safety_limiter.hpp"
+#include "ebike/float/conditioning/stage.hpp"
 #include "ebike/float/safety_limiter.hpp"
 #include "ebike/law/safety.hpp"
 
@@ -51,6 +58,8 @@ struct LoopConfig {
   std::uint8_t assist_level = 2;           // initial level, 0..kMaxAssistLevel
   std::size_t telemetry_capacity = 16384;  // records, power of two
   law::LimiterParams<flt::Numerics> limiter{};  // converted to Q formats for the fixed core
+  bool conditioning_enabled = false;            // conditioning.enabled
+  law::ConditioningParams<flt::Numerics> conditioning{};  // converted for the fixed core
   // Called once on the loop thread before the first tick and once after the last (never on the
   // tick path). Tests use them to mark the thread; production leaves them empty.
   std::function<void()> on_thread_start;
@@ -114,6 +123,8 @@ struct LoopStatus {
   std::uint64_t deadline_fault_cycle = 0;
   std::uint32_t daemon_fault_bits = 0;   // DaemonFault bits of the last tick
   std::uint32_t limiter_fault_bits = 0;  // law::SafetyFault bits of the last tick
+  bool conditioning_enabled = false;
+  std::uint32_t conditioning_fault_bits = 0;  // law::FaultCode bits of the last tick
   bool limiter_latched = false;
   std::uint8_t limiter_state = 0;  // law::LimiterState
   std::uint8_t assist_level = 0;
@@ -197,8 +208,12 @@ class ControlLoop {
   void take_pending() noexcept;
   void switch_to_fallback() noexcept;
   bool retire(Strategy* old) noexcept;
-  ChainOut run_float(const law::AssistInput<flt::Numerics>& in, bool step_strategy) noexcept;
-  ChainOut run_fixed(const law::AssistInput<flt::Numerics>& in, bool step_strategy) noexcept;
+  // scale: the conditioning stage's assist scale, applied to the strategy's command before
+  // the limiter (nullptr: conditioning off, the command goes to the limiter unchanged).
+  ChainOut run_float(const law::AssistInput<flt::Numerics>& in, bool step_strategy,
+                     const double* scale) noexcept;
+  ChainOut run_fixed(const law::AssistInput<fixed::Numerics>& in, bool step_strategy,
+                     const fixed::Numerics::Ratio* scale) noexcept;
   [[nodiscard]] StrategyStatus reset_with_seed(Strategy& strategy, double command_nm) noexcept;
 
   LoopConfig config_;
@@ -207,6 +222,8 @@ class ControlLoop {
   InputConditioner conditioner_{};
   flt::SafetyLimiter float_limiter_;
   fixed::SafetyLimiter fixed_limiter_;
+  flt::ConditioningStage float_conditioning_;
+  fixed::ConditioningStage fixed_conditioning_;
   std::int64_t period_ns_;
   double dt_s_;
   std::vector<std::string> warnings_;
@@ -254,6 +271,7 @@ class ControlLoop {
   std::atomic<std::uint64_t> deadline_fault_cycle_{0};
   std::atomic<std::uint32_t> daemon_bits_{0};
   std::atomic<std::uint32_t> limiter_bits_{0};
+  std::atomic<std::uint32_t> conditioning_bits_{0};
   std::atomic<bool> limiter_latched_{false};
   std::atomic<std::uint8_t> limiter_state_{0};
   std::atomic<double> motor_torque_nm_{0.0};

@@ -32,6 +32,7 @@ struct TelemetryRecord {
   std::uint32_t strategy_generation = 0;  // increments at every swap
   std::uint8_t limiter_state = 0;         // law::LimiterState
   std::uint8_t assist_level = 0;
+  std::uint32_t conditioning_faults = 0;  // law::FaultCode bits (0 with conditioning off)
 };
 
 // The daemon's fault and condition bits, in the top bits of TelemetryRecord::fault_bits (the
