@@ -94,7 +94,6 @@ constexpr std::uint32_t kStrategyFaultBit = 1u << 29;
 constexpr std::uint32_t kDeadlineFaultBit = 1u << 30;
 constexpr std::uint32_t kDaemonMask = 0xFC000000u;
 
-
 std::int64_t monotonic_us() {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);

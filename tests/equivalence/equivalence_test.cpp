@@ -17,8 +17,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
-#include <ostream>
 #include <map>
+#include <ostream>
 #include <string>
 #include <vector>
 
