@@ -4,9 +4,9 @@
 // shutdown. Nothing of the daemon is linked in: what is tested is what ships.
 //
 // Conventions
-// - Every child process (assistd, ebike-link-peer) is owned by a ChildProcess: its destructor
-//   SIGKILLs and reaps it, so a failing assertion never leaks a process; PR_SET_PDEATHSIG
-//   covers a crash of the test binary itself.
+// - Every child process (assistd, ebike-link-peer) is owned by a ChildProcess
+//   (tests/support/child_process.hpp): its destructor SIGKILLs and reaps it, so a failing
+//   assertion never leaks a process; PR_SET_PDEATHSIG covers a crash of the test binary itself.
 // - The daemon asks for SCHED_FIFO as in production (sched_fifo = true; lock_memory = false, ASan
 //   cannot lock its shadow memory anyway). Where it is granted (root, LimitRTPRIO) the loop
 //   meets a 500 µs period on a loaded 2-core machine; where it is refused (an ordinary user) the
@@ -24,13 +24,10 @@
 //   place its own requests on the daemon's timeline.
 #include <gtest/gtest.h>
 
-#include <fcntl.h>
 #include <pthread.h>
 #include <sched.h>
 #include <signal.h>
-#include <sys/prctl.h>
 #include <sys/stat.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -57,6 +54,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "child_process.hpp"
 #include "ebike/assistd/control_client.hpp"
 #include "ebike/link/simulated_motor_controller.hpp"
 
@@ -65,6 +63,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
+using ebike::test::ChildProcess;
 using namespace std::chrono_literals;
 
 // --- Constants the assertions depend on (also written into every test's config file) ---------
@@ -161,68 +160,6 @@ fs::path make_plugin_dir(const fs::path& parent, const std::vector<std::string>&
   for (const auto& o : others) install_plugin(o, dir);
   return dir;
 }
-
-// --- A child process, killed and reaped by its destructor ------------------------------------
-
-class ChildProcess {
- public:
-  // fork + exec argv[0] with stdout and stderr into log. Only async-signal-safe calls happen
-  // between fork and exec (everything the child needs is prepared before the fork).
-  ChildProcess(const std::vector<std::string>& argv, const fs::path& log) {
-    std::vector<char*> args;
-    args.reserve(argv.size() + 1);
-    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-    args.push_back(nullptr);
-    const std::string log_path = log.string();
-    const pid_t parent = ::getpid();
-    pid_ = ::fork();
-    if (pid_ < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
-    if (pid_ == 0) {
-      // Dies with the test binary, even if the test binary is killed.
-      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
-      if (::getppid() != parent) ::_exit(126);
-      const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
-      if (fd >= 0) {
-        ::dup2(fd, STDOUT_FILENO);
-        ::dup2(fd, STDERR_FILENO);
-      }
-      ::execv(args[0], args.data());
-      ::_exit(127);
-    }
-  }
-  ~ChildProcess() {
-    if (!exited()) {
-      ::kill(pid_, SIGKILL);
-      int status = 0;
-      ::waitpid(pid_, &status, 0);
-    }
-  }
-  ChildProcess(const ChildProcess&) = delete;
-  ChildProcess& operator=(const ChildProcess&) = delete;
-
-  [[nodiscard]] pid_t pid() const { return pid_; }
-  void signal(int sig) const { ::kill(pid_, sig); }
-
-  // True once the child has exited (reaps it).
-  bool exited() {
-    if (exit_code_) return true;
-    int status = 0;
-    if (::waitpid(pid_, &status, WNOHANG) == pid_) {
-      exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-      return true;
-    }
-    return false;
-  }
-  // The exit code (128 + signal for a killed child), nullopt if it is still running.
-  std::optional<int> wait_exit(std::chrono::milliseconds timeout) {
-    wait_until([&] { return exited(); }, timeout, 5ms);
-    return exit_code_;
-  }
-
- private:
-  pid_t pid_ = -1;
-  std::optional<int> exit_code_;
-};
 
 // --- The telemetry CSV -----------------------------------------------------------------------
 

@@ -9,22 +9,19 @@
 // (tests/e2e/e2e_tests.cmake).
 //
 // Conventions
-// - The daemon is a child process owned by a ChildProcess (SIGKILL + reap in its destructor,
-//   PR_SET_PDEATHSIG for a crash of the test binary); the notify socket's reader thread is
-//   joined by its owner's destructor. The environment of the child is built before the fork.
+// - The daemon is a child process owned by a ChildProcess (tests/support/child_process.hpp:
+//   SIGKILL + reap in its destructor, PR_SET_PDEATHSIG for a crash of the test binary); the
+//   notify socket's reader thread is joined by its owner's destructor. The environment of the
+//   child is built before the fork.
 // - Times: steady_clock (CLOCK_MONOTONIC on Linux), the clock of the daemon's telemetry
 //   time_us, so datagram arrival times can be placed against the loop's cycles in the CSV.
 // - Timing figures are printed as "[systemd] ..." lines; the bounds asserted are the ones
 //   systemd itself applies (a ping gap over WATCHDOG_USEC is a kill) with the slack noted.
 #include <gtest/gtest.h>
 
-#include <fcntl.h>
 #include <poll.h>
-#include <signal.h>
-#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/un.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -48,16 +45,16 @@
 
 #include <nlohmann/json.hpp>
 
+#include "child_process.hpp"
 #include "ebike/assistd/control_client.hpp"
 #include "ebike/assistd/notify.hpp"
-
-extern char** environ;
 
 namespace ebike::assistd {
 namespace {
 
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
+using ebike::test::ChildProcess;
 using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
 
@@ -227,74 +224,6 @@ class NotifySocket {
   std::thread reader_;
 };
 
-// --- A child process with its own environment, killed and reaped by its destructor ----------
-
-class ChildProcess {
- public:
-  // env: variables set (or replaced) on top of the test's environment; names in `drop` and
-  // those in env are removed from the inherited one first. Everything is prepared before the
-  // fork: only async-signal-safe calls happen between fork and exec.
-  ChildProcess(const std::vector<std::string>& argv, const std::map<std::string, std::string>& env,
-               const std::vector<std::string>& drop, const fs::path& log) {
-    for (char** e = environ; *e != nullptr; ++e) {
-      const std::string entry(*e);
-      const std::string name = entry.substr(0, entry.find('='));
-      if (env.count(name) != 0 || std::find(drop.begin(), drop.end(), name) != drop.end()) continue;
-      env_storage_.push_back(entry);
-    }
-    for (const auto& [name, value] : env) env_storage_.push_back(name + "=" + value);
-    std::vector<char*> envp;
-    for (auto& e : env_storage_) envp.push_back(e.data());
-    envp.push_back(nullptr);
-    std::vector<char*> args;
-    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-    args.push_back(nullptr);
-    const std::string log_path = log.string();
-    const pid_t parent = ::getpid();
-    pid_ = ::fork();
-    if (pid_ < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
-    if (pid_ == 0) {
-      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
-      if (::getppid() != parent) ::_exit(126);
-      const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
-      if (fd >= 0) {
-        ::dup2(fd, STDOUT_FILENO);
-        ::dup2(fd, STDERR_FILENO);
-      }
-      ::execve(args[0], args.data(), envp.data());
-      ::_exit(127);
-    }
-  }
-  ~ChildProcess() {
-    if (!exited()) {
-      ::kill(pid_, SIGKILL);
-      int status = 0;
-      ::waitpid(pid_, &status, 0);
-    }
-  }
-  ChildProcess(const ChildProcess&) = delete;
-  ChildProcess& operator=(const ChildProcess&) = delete;
-
-  bool exited() {
-    if (exit_code_) return true;
-    int status = 0;
-    if (::waitpid(pid_, &status, WNOHANG) == pid_) {
-      exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-      return true;
-    }
-    return false;
-  }
-  std::optional<int> wait_exit(std::chrono::milliseconds timeout) {
-    wait_until([&] { return exited(); }, timeout);
-    return exit_code_;
-  }
-
- private:
-  std::vector<std::string> env_storage_;
-  pid_t pid_ = -1;
-  std::optional<int> exit_code_;
-};
-
 // Wake times (CLOCK_MONOTONIC µs) by cycle from the telemetry CSV (columns: docs/daemon.md).
 std::vector<std::pair<std::uint64_t, std::int64_t>> read_cycle_times(const fs::path& csv) {
   std::vector<std::pair<std::uint64_t, std::int64_t>> rows;
@@ -378,11 +307,10 @@ class AssistdSystemdTest : public ::testing::Test {
     const auto usec = std::chrono::duration_cast<std::chrono::microseconds>(kWatchdog).count();
     started_at_ = Clock::now();
     process_ = std::make_unique<ChildProcess>(
-        std::vector<std::string>{EBIKE_ASSISTD_PATH, "--config", config.string()},
+        std::vector<std::string>{EBIKE_ASSISTD_PATH, "--config", config.string()}, log_,
         std::map<std::string, std::string>{{"NOTIFY_SOCKET", notify_->path().string()},
                                            {"WATCHDOG_USEC", std::to_string(usec)}},
-        std::vector<std::string>{"WATCHDOG_PID", "LISTEN_FDS", "LISTEN_PID", "LISTEN_FDNAMES"},
-        log_);
+        std::vector<std::string>{"WATCHDOG_PID", "LISTEN_FDS", "LISTEN_PID", "LISTEN_FDNAMES"});
   }
 
   Json ok(ControlClient& client, const Json& req, std::chrono::milliseconds timeout = 5s) {
