@@ -474,7 +474,6 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
 
   BackendFrame frame;
   backend_.read(frame);
-  conditioner_(frame, dt_s_);
   // (estimator, issue 5: fills in.estimate_valid / est_* here)
 
   const std::uint8_t level = assist_level_.load(std::memory_order_relaxed);

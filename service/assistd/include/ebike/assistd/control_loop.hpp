@@ -37,7 +37,6 @@
 #include <vector>
 
 #include "ebike/assistd/backend.hpp"
-#include "ebike/assistd/conditioning.hpp"
 #include "ebike/assistd/strategy.hpp"
 #include "ebike/assistd/telemetry.hpp"
 #include "ebike/fixed/conditioning/stage.hpp"
@@ -219,7 +218,6 @@ class ControlLoop {
   LoopConfig config_;
   Backend& backend_;
   std::unique_ptr<Strategy> fallback_;
-  InputConditioner conditioner_{};
   flt::SafetyLimiter float_limiter_;
   fixed::SafetyLimiter fixed_limiter_;
   flt::ConditioningStage float_conditioning_;
