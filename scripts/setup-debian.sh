@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs every build and test dependency on a fresh Debian 12 machine (as root or with sudo).
-# Usage: scripts/setup-debian.sh [--cross]   (--cross adds the aarch64 cross compiler + qemu-user)
+# Usage: scripts/setup-debian.sh
 #        scripts/setup-debian.sh --bench     also the optional benchmark tools (scripts/bench-daemon.sh)
 set -euo pipefail
 SUDO=""
@@ -10,6 +10,9 @@ packages=(
   libeigen3-dev libgtest-dev libgmock-dev libbenchmark-dev libfmt-dev
   libcli11-dev libtomlplusplus-dev nlohmann-json3-dev libsystemd-dev
   g++-aarch64-linux-gnu binutils-aarch64-linux-gnu
+  g++-arm-linux-gnueabihf binutils-arm-linux-gnueabihf
+  gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-user
+  coinor-csdp
 )
 # Optional: only the daemon benchmarks need them (rt-tests: cyclictest, the latency baseline;
 # it pulls in python3, which the benchmark scripts use too).

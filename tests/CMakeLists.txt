@@ -34,6 +34,10 @@ ebike_test_folder(laws ebike::core_float ebike::core_fixed)
 ebike_test_folder(equivalence ebike::harness ebike::scenario_io)
 ebike_test_folder(scenario ebike::harness ebike::scenario_io)
 ebike_test_folder(conditioning ebike::harness ebike::scenario_io)
+# Issue 5: the CVT plant, its estimator and its control law (float and fixed).
+ebike_test_folder(cvt ebike::core_float ebike::core_fixed ebike::scenario_io)
+# Issue 6: observer-based and robust laws (Fan DOB / repetitive control, Chen LMI).
+ebike_test_folder(observer ebike::harness ebike::scenario_io)
 # Daemon-side folders: each links what exists (targets appear as the service grows).
 foreach(folder plugins link daemon)
   set(libs)
@@ -57,6 +61,9 @@ if(TARGET ebike_daemon_tests)
   endif()
 endif()
 include(${CMAKE_CURRENT_SOURCE_DIR}/e2e/e2e_tests.cmake)
+
+# Issue 7: the test suite cross-built and run under qemu-user (tests/cross/).
+include(${CMAKE_CURRENT_SOURCE_DIR}/cross/cross_tests.cmake OPTIONAL)
 
 add_subdirectory(compile_fail)
 if(EBIKE_BUILD_BENCHMARKS)

@@ -13,7 +13,7 @@ foreach(src ${sources})
   # The harness is for chain_bench's harness/* variants (virtual Chain, SI doubles in and out);
   # the other programs use the cores directly and only pay a link.
   target_link_libraries(ebike_${name} PRIVATE ebike::harness ebike::core_float ebike::core_fixed
-                        benchmark::benchmark_main)
+                        Eigen3::Eigen benchmark::benchmark_main)
   ebike_apply_warnings(ebike_${name})
   add_dependencies(ebike_benchmarks ebike_${name})
 endforeach()
