@@ -29,6 +29,9 @@ bool conditioning_params_valid(const ConditioningParams& p) noexcept {
     return false;
   if (p.jump_margin_mps < Q8_23::zero()) return false;
   if (p.limp_scale < Q8_23::zero() || Q8_23::one() < p.limp_scale) return false;
+  if (!(Q8_23::zero() < p.max_wheel_per_crank) ||
+      Q8_23::from_raw(std::int32_t{20} << 23) < p.max_wheel_per_crank)
+    return false;
   return p.calibration[0].torque_nm == Q8_23::zero();
 }
 
@@ -195,7 +198,22 @@ BinaryAngle CadenceConditioner::crank_angle() const noexcept {
   std::int64_t cell = pas_.net_edges() % epr;
   if (cell < 0) cell += epr;
   // cell / epr of a turn, rounded to the nearest count of 2^-32 turn.
-  const auto raw = static_cast<std::uint64_t>(round_div(cell << 32, epr));
+  auto raw = static_cast<std::uint64_t>(round_div(cell << 32, epr));
+  if (params_.crank_interpolate && pas_.trusted(config_)) {
+    // Float twin: θ_edge + (since · edges / time) of one edge, bounded by the next edge.
+    // A trusted run has an edge within the stop timeout (≤ 10 s = 10^7 µs < 2^24; clamped
+    // anyway), edges < 16: since · edges · 2^32 < 2^24 · 2^4 · 2^32 = 2^60, no overflow.
+    const law::EdgeTracker::Span s = pas_.span(config_);
+    if (s.edges != 0) {
+      const std::int64_t since = pas_.since_edge_us() < 10000000u ? pas_.since_edge_us() : 10000000;
+      const std::int64_t num = (since * static_cast<std::int64_t>(s.edges)) << 32;
+      const std::int64_t den = static_cast<std::int64_t>(s.time_us) * epr;
+      const std::int64_t edge_units = round_div(std::int64_t{1} << 32, epr);
+      std::int64_t add = round_div(num, den);
+      add = add < edge_units ? add : edge_units;
+      raw += static_cast<std::uint64_t>(add);
+    }
+  }
   return BinaryAngle::from_raw(static_cast<std::uint32_t>(raw & 0xFFFFFFFFu));
 }
 
@@ -326,6 +344,13 @@ ConditioningStage::Output ConditioningStage::step(const law::RawSensorInput& raw
   law::AssistInput<Numerics>& in = out.input;
   in.pedal_torque_nm = torque_nm;
   in.crank_angle = cadence_.crank_angle();
+  if (params_.crank_abs_counts_per_rev != 0) {
+    const std::int64_t cpr = params_.crank_abs_counts_per_rev;
+    std::int64_t c = (std::int64_t{raw.crank_abs_counts} - params_.crank_abs_zero_counts) % cpr;
+    if (c < 0) c += cpr;
+    in.crank_angle = BinaryAngle::from_raw(static_cast<std::uint32_t>(
+        static_cast<std::uint64_t>(round_div(c << 32, cpr)) & 0xFFFFFFFFu));
+  }
   in.cadence_rad_s = cadence_.cadence_rad_s();
   in.wheel_speed_mps = wheel_.speed_mps();
   in.dt_s = dt_seconds(raw.dt_us);
@@ -337,7 +362,21 @@ ConditioningStage::Output ConditioningStage::step(const law::RawSensorInput& raw
   out.cadence_trusted = crank.trusted;
   out.zero_x256 = torque_.zero().zero_x256();
   out.crank_edges = cadence_.tracker().net_edges();
-  if (book_.zero_assist()) {
+  // Limp speed bound (float twin: same rule, docs/faults.md). Rounded twice to Q8_23:
+  // cadence × ratio (≤ 80 rad/s), then × the wheel radius.
+  const bool speed_fault =
+      book_.active(FaultCode::kWheelSpeedLost) || book_.active(FaultCode::kHallInvalid);
+  bool zero = book_.zero_assist();
+  if (crank.trusted && (speed_fault || in.wheel_speed_mps == Q8_23::zero())) {
+    const Q8_23 bound = mul<Q8_23>(mul<Q8_23>(in.cadence_rad_s, params_.max_wheel_per_crank),
+                                   params_.wheel_radius_m);
+    const Q8_23 measured = abs(in.wheel_speed_mps);
+    in.wheel_speed_mps = bound < measured ? measured : bound;
+    out.speed_bounded = true;
+  } else if (speed_fault) {
+    zero = true;
+  }
+  if (zero) {
     out.assist_scale = Q8_23::zero();
     in.pedal_torque_nm = Q8_23::zero();
     in.cadence_rad_s = Q8_23::zero();

@@ -24,6 +24,9 @@ bool conditioning_params_valid(const ConditioningParams& p) noexcept {
   }
   if (!std::isfinite(p.jump_margin_mps) || p.jump_margin_mps < 0.0) return false;
   if (!std::isfinite(p.limp_scale) || p.limp_scale < 0.0 || p.limp_scale > 1.0) return false;
+  if (!std::isfinite(p.max_wheel_per_crank) || p.max_wheel_per_crank <= 0.0 ||
+      p.max_wheel_per_crank > 20.0)
+    return false;
   return p.calibration[0].torque_nm == 0.0;
 }
 
@@ -185,7 +188,21 @@ double CadenceConditioner::crank_angle_rad() const noexcept {
   const std::int64_t epr = params_.pas_edges_per_rev;
   std::int64_t cell = pas_.net_edges() % epr;
   if (cell < 0) cell += epr;
-  return static_cast<double>(cell) * kTwoPi / static_cast<double>(epr);
+  double angle = static_cast<double>(cell) * kTwoPi / static_cast<double>(epr);
+  if (params_.crank_interpolate && pas_.trusted(config_)) {
+    // Ho eq (18) on the crank: θ = θ_edge + ω̂·(t − t_edge), ω̂ = edges / time over the last
+    // rate window, bounded below the next edge (a late edge must not be anticipated).
+    const law::EdgeTracker::Span s = pas_.span(config_);
+    if (s.edges != 0) {
+      const double frac =
+          std::min(static_cast<double>(pas_.since_edge_us()) * static_cast<double>(s.edges) /
+                       static_cast<double>(s.time_us),
+                   1.0);
+      angle += frac * kTwoPi / static_cast<double>(epr);
+      if (angle >= kTwoPi) angle -= kTwoPi;
+    }
+  }
+  return angle;
 }
 
 // ---------------------------------------------------------------- wheel
@@ -304,6 +321,15 @@ ConditioningStage::Output ConditioningStage::step(const law::RawSensorInput& raw
   law::AssistInput<Numerics>& in = out.input;
   in.pedal_torque_nm = torque_nm;
   in.crank_angle = cadence_.crank_angle_rad();
+  if (params_.crank_abs_counts_per_rev != 0) {
+    // Absolute crank sensor: its count from TDC, [0, cpr), one count of resolution.
+    const std::int32_t cpr = params_.crank_abs_counts_per_rev;
+    std::int32_t c = (static_cast<std::int32_t>(raw.crank_abs_counts) -
+                      static_cast<std::int32_t>(params_.crank_abs_zero_counts)) %
+                     cpr;
+    if (c < 0) c += cpr;
+    in.crank_angle = static_cast<double>(c) * kTwoPi / static_cast<double>(cpr);
+  }
   in.cadence_rad_s = cadence_.cadence_rad_s();
   in.wheel_speed_mps = wheel_.speed_mps();
   in.dt_s = static_cast<double>(raw.dt_us) / kUsPerS;
@@ -314,7 +340,24 @@ ConditioningStage::Output ConditioningStage::step(const law::RawSensorInput& raw
   out.cadence_trusted = crank.trusted;
   out.zero_x256 = torque_.zero().zero_x256();
   out.crank_edges = cadence_.tracker().net_edges();
-  if (book_.zero_assist()) {
+  // Limp speed bound: the wheel speed is unknown while its fault is active, or while the wheel
+  // reads zero with the crank turning forward (the 2 s before wheel_speed_lost confirms; at
+  // 24 km/h the Hall stop timeout zeroes the reading within ~11 ms). A trusted forward cadence
+  // means the chain is engaged: v ≤ cadence × max_wheel_per_crank × wheel_radius, the larger
+  // of that and any reading goes to the limiter (a higher speed only ever fades more). With
+  // the speed fault active and no trusted cadence nothing bounds the speed (walk assist, the
+  // torque start): zero assist.
+  const bool speed_fault =
+      book_.active(FaultCode::kWheelSpeedLost) || book_.active(FaultCode::kHallInvalid);
+  bool zero = book_.zero_assist();
+  if (crank.trusted && (speed_fault || in.wheel_speed_mps == 0.0)) {
+    const double bound = in.cadence_rad_s * params_.max_wheel_per_crank * params_.wheel_radius_m;
+    in.wheel_speed_mps = std::max(std::fabs(in.wheel_speed_mps), bound);
+    out.speed_bounded = true;
+  } else if (speed_fault) {
+    zero = true;
+  }
+  if (zero) {
     out.assist_scale = 0.0;
     in.pedal_torque_nm = 0.0;
     in.cadence_rad_s = 0.0;

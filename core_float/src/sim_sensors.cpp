@@ -42,7 +42,24 @@ double GaussianNoise::next_pair() noexcept {
 
 // ---------------------------------------------------------------- analogue torque sensors
 
-AnalogTorqueSensorParams ho_torque_sensor() noexcept { return AnalogTorqueSensorParams{}; }
+AnalogTorqueSensorParams analog_torque_sensor(const flt::TorqueSensorSpec& spec,
+                                              double noise_std_v) noexcept {
+  AnalogTorqueSensorParams p;
+  p.offset_v = spec.zero_v;
+  p.gain_v_per_nm = spec.gain_v_per_nm;
+  p.torque_min_nm = 0.0;
+  p.torque_max_nm = spec.max_torque_nm;
+  p.adc_bits = spec.adc_bits;
+  p.adc_min_v = 0.0;
+  p.adc_max_v = spec.adc_ref_v;
+  p.noise_std_v = noise_std_v;
+  p.front_end_gain = spec.front_end_gain;
+  return p;
+}
+
+AnalogTorqueSensorParams ho_torque_sensor() noexcept {
+  return analog_torque_sensor(flt::ho_lab_torque_sensor(), 0.003);
+}
 
 AnalogTorqueSensorParams fan_gmm_sensor() noexcept {
   AnalogTorqueSensorParams p;
@@ -67,7 +84,8 @@ AnalogTorqueSensor::AnalogTorqueSensor(const AnalogTorqueSensorParams& params,
       noise_(seed) {}
 
 double AnalogTorqueSensor::lsb_nm() const noexcept {
-  return (params_.adc_max_v - params_.adc_min_v) / full_scale_counts_ / params_.gain_v_per_nm;
+  return (params_.adc_max_v - params_.adc_min_v) / full_scale_counts_ / params_.front_end_gain /
+         params_.gain_v_per_nm;
 }
 
 // AnalogTorqueSensor::measure is inline in sensors.hpp.

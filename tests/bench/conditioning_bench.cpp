@@ -1,7 +1,8 @@
 // ns per tick of the conditioning stage, float and fixed (issue 4). The raw stream is a
-// steady ride (60 rpm PAS, 5 m/s Hall wheel, a rectified-sine torque with ±3 counts noise),
-// precomputed so that only the stage is timed. The fixed/float ratio is printed by
-// scripts/bench.sh from the two results.
+// steady ride (60 rpm PAS, 5 m/s Hall wheel, a rectified-sine torque with −1..+2 counts of noise) on
+// the product's torque front end (flt::product_torque_sensor, the stage's defaults),
+// precomputed so that only the stage is timed; the crank angle is interpolated (default).
+// The fixed/float ratio is printed by scripts/bench.sh from the two results.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -11,6 +12,7 @@
 #include "ebike/fixed/conditioning/stage.hpp"
 #include "ebike/fixed/host/conditioning_convert.hpp"
 #include "ebike/float/conditioning/stage.hpp"
+#include "ebike/float/conditioning/torque_sensor.hpp"
 
 namespace {
 
@@ -18,6 +20,7 @@ using namespace ebike;
 
 std::vector<law::RawSensorInput> stream() {
   constexpr double kPi = 3.14159265358979323846;
+  const flt::TorqueSensorSpec sensor = flt::product_torque_sensor();
   std::vector<law::RawSensorInput> out;
   std::uint32_t noise = 1;
   double crank = 0.0;
@@ -28,8 +31,8 @@ std::vector<law::RawSensorInput> stream() {
     noise = noise * 1664525u + 1013904223u;
     const double torque = i < 300 ? 0.0 : 30.0 * std::fabs(std::sin(crank));
     law::RawSensorInput r;
-    r.torque_adc_counts = static_cast<std::uint16_t>(
-        std::lround((0.7 + torque * 2.6 / 80.0) * 819.0) + static_cast<long>(noise >> 30) - 1);
+    r.torque_adc_counts = static_cast<std::uint16_t>(sensor.counts(sensor.volts_at(torque)) +
+                                                     static_cast<std::int32_t>(noise >> 30) - 1);
     r.pas_edge_count = static_cast<std::int32_t>(std::floor(crank / (2.0 * kPi / 96.0)));
     r.hall_sector = static_cast<std::uint8_t>(
         static_cast<std::int64_t>(std::floor(wheel * 20.0 / (kPi / 3.0))) % 6);

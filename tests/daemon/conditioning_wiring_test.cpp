@@ -8,6 +8,7 @@
 #include <cmath>
 #include <numbers>
 #include <string>
+#include <thread>
 #include <variant>
 #include <vector>
 
@@ -94,6 +95,7 @@ TEST_P(ConditioningWiringTest, SimRideAssistsAfterTheStartUpCalibration) {
   auto sub = daemon.telemetry().subscribe(1 << 14);
   ASSERT_TRUE(test::wait_for([&] { return daemon.loop().cycles() > 3000; }, 20s));
   const LoopStatus s = daemon.loop().status();
+  const ControlReply status = daemon.status();
   daemon.shutdown();
   ASSERT_EQ(daemon.run(), 0);
   std::vector<TelemetryRecord> records;
@@ -115,6 +117,63 @@ TEST_P(ConditioningWiringTest, SimRideAssistsAfterTheStartUpCalibration) {
   }
   EXPECT_GT(max_nm, 1.0);
   EXPECT_GT(assisting, 100u);
+  // The counters in the status JSON: one start-up calibration, no electrical fault (the stage
+  // reads the simulator's own ADC: the sensor description comes from the backend).
+  ASSERT_TRUE(status.ok);
+  const auto& counts = status.result.at("conditioning").at("fault_counts");
+  EXPECT_EQ(counts.size(), law::kFaultCount);
+  EXPECT_EQ(counts.at("torque_calibrating").get<int>(), 1);
+  EXPECT_EQ(counts.at("torque_open").get<int>(), 0);
+  EXPECT_EQ(counts.at("torque_offset_deferred").get<int>(), 0);
+  EXPECT_EQ(counts.at("torque_offset_implausible").get<int>(), 0);
+}
+
+TEST_P(ConditioningWiringTest, FaultCountersCountEachOccurrence) {
+  // GIVEN conditioning enabled and a rider being assisted WHEN the torque wire opens, recovers
+  // for longer than the 500 ms clearing time, and opens again THEN torque_open counts 2 in
+  // status and in telemetry (1 between the two), and a fault reset does not clear the counters
+  RawRiderBackend backend(500);
+  LoopConfig config = test::test_loop_config(500, GetParam());
+  config.overrun_limit = 1'000'000;
+  config.conditioning_enabled = true;
+  ControlLoop loop(config, backend,
+                   std::make_unique<test::ScriptedStrategy>("ten", 10.0, GetParam()),
+                   std::make_unique<test::ScriptedStrategy>("none", 0.0, GetParam()));
+  constexpr auto kOpenIndex = static_cast<std::size_t>(law::FaultCode::kTorqueOpen);
+  loop.start();
+  ASSERT_TRUE(test::wait_for([&] { return backend.last_nm_.load() > 5.0; }, 10s));
+  auto open_for = [&](std::uint64_t cycles) {
+    const std::uint64_t from = loop.cycles();
+    backend.open_circuit_.store(true);
+    EXPECT_TRUE(test::wait_for([&] { return loop.cycles() > from + cycles; }, 10s));
+    backend.open_circuit_.store(false);
+  };
+  open_for(40);  // 20 ms: well past the 3 ms debounce
+  EXPECT_TRUE(
+      test::wait_for([&] { return loop.status().conditioning_fault_counts[kOpenIndex] == 1; }));
+  const std::uint64_t closed = loop.cycles();
+  ASSERT_TRUE(test::wait_for([&] { return loop.cycles() > closed + 1400; }, 10s));  // 700 ms
+  EXPECT_EQ(loop.status().conditioning_fault_bits & kOpen, 0u) << "cleared after 500 ms";
+  open_for(40);
+  EXPECT_TRUE(
+      test::wait_for([&] { return loop.status().conditioning_fault_counts[kOpenIndex] == 2; }));
+  const std::uint64_t ticket = loop.request_fault_reset();
+  ASSERT_TRUE(test::wait_for([&] { return loop.fault_reset_done(ticket); }));
+  loop.stop();
+  EXPECT_EQ(loop.status().conditioning_fault_counts[kOpenIndex], 2u);
+  std::vector<TelemetryRecord> records;
+  test::drain(loop.telemetry(), records);
+  ASSERT_FALSE(records.empty());
+  bool saw_one = false;
+  std::uint16_t last = 0;
+  for (const TelemetryRecord& r : records) {
+    const std::uint16_t n = r.conditioning_fault_counts[kOpenIndex];
+    EXPECT_GE(n, last) << "counters never go down (cycle " << r.cycle << ")";
+    last = n;
+    saw_one = saw_one || n == 1;
+  }
+  EXPECT_TRUE(saw_one);
+  EXPECT_EQ(last, 2u);
 }
 
 TEST_P(ConditioningWiringTest, OpenTorqueSensorGivesZeroTorqueAndTheFault) {

@@ -118,5 +118,132 @@ TEST_F(ConfigTest, ShippedConfigurationParsesAndSelectsFixed) {
   EXPECT_EQ(validate(c), "");
 }
 
+TEST_F(ConfigTest, ConditioningKeysReachTheStageParameters) {
+  // GIVEN one key of each conditioning group WHEN parsed THEN each lands in
+  // LoopConfig::conditioning with its value, untouched keys keep the defaults
+  const DaemonConfig c = parsed(R"(
+[conditioning]
+enabled = true
+electrical_set_ms = 5
+zero_learn_ms = 300
+filter_tau_us = 4000
+stuck_torque_nm = 9.5
+stuck_turns = 4
+pas_edges_per_rev = 48
+pas_rate_edges = 8
+pas_stop_distance_m = 0.4
+wheel_source = "encoder"
+wheel_edges_per_rev = 243
+wheel_radius_m = 0.33
+max_accel_mps2 = 12.0
+wheel_lost_ms = 2500
+limp_scale = 0.25
+max_wheel_per_crank = 3.5
+info_clear_ms = 800
+crank_interpolate = false
+crank_abs_counts_per_rev = 4096
+crank_abs_zero_counts = 17
+)");
+  const law::ConditioningParams<flt::Numerics>& p = c.loop.conditioning;
+  EXPECT_TRUE(c.loop.conditioning_enabled);
+  EXPECT_EQ(p.electrical_set_ms, 5u);
+  EXPECT_EQ(p.zero_learn_ms, 300u);
+  EXPECT_EQ(p.filter_tau_us, 4000u);
+  EXPECT_EQ(p.stuck_torque_nm, 9.5);
+  EXPECT_EQ(p.stuck_turns, 4);
+  EXPECT_EQ(p.pas_edges_per_rev, 48);
+  EXPECT_EQ(p.pas_rate_edges, 8);
+  EXPECT_EQ(p.pas_stop_distance_m, 0.4);
+  EXPECT_EQ(p.wheel_source, law::WheelSource::kEncoder);
+  EXPECT_EQ(p.wheel_edges_per_rev, 243);
+  EXPECT_EQ(p.wheel_radius_m, 0.33);
+  EXPECT_EQ(p.max_accel_mps2, 12.0);
+  EXPECT_EQ(p.wheel_lost_ms, 2500u);
+  EXPECT_EQ(p.limp_scale, 0.25);
+  EXPECT_EQ(p.max_wheel_per_crank, 3.5);
+  EXPECT_EQ(p.info_clear_ms, 800u);
+  EXPECT_FALSE(p.crank_interpolate);
+  EXPECT_EQ(p.crank_abs_counts_per_rev, 4096);
+  EXPECT_EQ(p.crank_abs_zero_counts, 17);
+  EXPECT_EQ(p.no_cadence_ms, law::ConditioningParams<flt::Numerics>{}.no_cadence_ms);
+  EXPECT_FALSE(c.torque_sensor_set);
+  EXPECT_EQ(validate(c), "");
+}
+
+TEST_F(ConfigTest, ConditioningErrorsNameTheKeyAndWhy) {
+  // GIVEN out-of-range, mistyped and unknown conditioning keys WHEN parsed THEN each error
+  // names the dotted key, its line, and the rule
+  ConfigError e = error_of("[conditioning]\nlimp_scale = 1.5\n");
+  EXPECT_EQ(e.key, "conditioning.limp_scale");
+  EXPECT_EQ(e.line, 2u);
+  EXPECT_NE(e.message.find("[0, 1]"), std::string::npos) << e.message;
+  e = error_of("[conditioning]\npas_rate_edges = 16\n");  // the edge ring holds 16
+  EXPECT_EQ(e.key, "conditioning.pas_rate_edges");
+  EXPECT_NE(e.message.find("[1, 15]"), std::string::npos) << e.message;
+  e = error_of("[conditioning]\nwheel_source = \"radar\"\n");
+  EXPECT_EQ(e.key, "conditioning.wheel_source");
+  EXPECT_EQ(e.message, "must be \"hall\" or \"encoder\"");
+  e = error_of("[conditioning]\nstuck_turns = 2.5\n");
+  EXPECT_EQ(e.key, "conditioning.stuck_turns");
+  EXPECT_EQ(e.message, "must be an integer");
+  e = error_of("[conditioning]\nopen_below_counts = 400\n");  // windows are set in volts
+  EXPECT_EQ(e.key, "conditioning.open_below_counts");
+  EXPECT_EQ(e.message, "unknown key");
+  e = error_of("[conditioning.torque_sensor]\nshort_above_v = 3.0\n");  // below the 3.3 V top
+  EXPECT_EQ(e.key, "conditioning.torque_sensor");
+  EXPECT_NE(e.message.find("short_above_v"), std::string::npos) << e.message;
+  e = error_of("[conditioning.torque_sensor]\npreset = \"tsdz2\"\n");
+  EXPECT_EQ(e.key, "conditioning.torque_sensor.preset");
+  e = error_of("[conditioning.torque_sensor]\ncalibration = [[0.7, 0.0]]\n");
+  EXPECT_EQ(e.key, "conditioning.torque_sensor.calibration");
+  EXPECT_NE(e.message.find("2..8"), std::string::npos) << e.message;
+  e = error_of("[conditioning.torque_sensor]\ncalibration = [[0.7, 0.0], [\"x\", 5.0]]\n");
+  EXPECT_EQ(e.key, "conditioning.torque_sensor.calibration[1]");
+  // Cross-key rule: checked by validate() (after the command line).
+  const DaemonConfig c = parsed("[conditioning]\npas_stop_floor_ms = 600\npas_stop_max_ms = 500\n");
+  EXPECT_NE(validate(c).find("conditioning.pas_stop_floor_ms"), std::string::npos);
+  const DaemonConfig abs =
+      parsed("[conditioning]\ncrank_abs_counts_per_rev = 1024\ncrank_abs_zero_counts = 1024\n");
+  EXPECT_NE(validate(abs).find("conditioning.crank_abs_zero_counts"), std::string::npos);
+}
+
+TEST_F(ConfigTest, TorqueSensorTableDerivesTheCountWindows) {
+  // GIVEN [conditioning.torque_sensor] with the Ho lab preset and a 3-point calibration WHEN
+  // resolved THEN the counts follow the described ADC (4095/3.3 = 1241 counts/V): zero
+  // round(0.68 · 1241) = 844, open round(0.5 · 1241) = 620, the points (V − 0.68) · 1241
+  // above the zero, and a backend's own sensor does not override the table
+  const DaemonConfig c = parsed(R"(
+[conditioning.torque_sensor]
+preset = "ho_lab"
+calibration = [[0.68, 0.0], [1.9, 37.5], [3.2, 78.0]]
+)");
+  ASSERT_TRUE(c.torque_sensor_set);
+  EXPECT_EQ(c.torque_sensor.front_end_gain, 1.0);
+  law::ConditioningParams<flt::Numerics> p;
+  ASSERT_EQ(resolve_conditioning(c, flt::product_torque_sensor(), p), "");
+  EXPECT_EQ(p.nominal_zero_counts, 844);
+  EXPECT_EQ(p.open_below_counts, 620);
+  EXPECT_EQ(p.calibration_points, 3);
+  EXPECT_EQ(p.calibration[1].counts_above_zero, 1514);  // 1.22 V · 1240.9 = 1513.9
+  EXPECT_EQ(p.calibration[2].counts_above_zero, 3127);  // 2.52 V · 1240.9 = 3127.1
+  EXPECT_EQ(p.calibration[2].torque_nm, 78.0);
+  law::ConditioningParams<flt::Numerics> from_backend;
+  ASSERT_EQ(resolve_conditioning(c, flt::ho_lab_torque_sensor(), from_backend), "");
+  EXPECT_EQ(from_backend.nominal_zero_counts, 844);
+}
+
+TEST_F(ConfigTest, WithoutATorqueSensorTableTheBackendsSensorIsUsed) {
+  // GIVEN no [conditioning.torque_sensor] WHEN resolved with the simulator's sensor (Ho lab)
+  // THEN the stage reads the simulator's counts (zero 869 = round(0.7 · 1241)); with no
+  // backend sensor it is the product default (the stage's defaults, zero 573 = 0.7 · 819)
+  const DaemonConfig c = parsed("[conditioning]\nenabled = true\n");
+  law::ConditioningParams<flt::Numerics> p;
+  ASSERT_EQ(resolve_conditioning(c, flt::ho_lab_torque_sensor(), p), "");
+  EXPECT_EQ(p.nominal_zero_counts, 869);
+  ASSERT_EQ(resolve_conditioning(c, std::nullopt, p), "");
+  EXPECT_EQ(p.nominal_zero_counts, 573);
+  EXPECT_EQ(p.short_above_counts, law::ConditioningParams<flt::Numerics>{}.short_above_counts);
+}
+
 }  // namespace
 }  // namespace ebike::assistd

@@ -263,6 +263,60 @@ TEST_F(ReplayBackendRealtimeTest, ControlLoopWritesZeroTorqueOnceARealtimeReplay
   EXPECT_TRUE(backend.status().finished);
 }
 
+TEST_F(ReplayBackendTest, RawColumnsReachTheFrame) {
+  // GIVEN a file with the optional raw columns (Hall sector, PAS counter, torque ADC) WHEN
+  // played THEN each frame carries them with has_raw, the SI fields unchanged; a file without
+  // them gives has_raw false
+  ReplayParse p = parse_replay_csv(
+      "time_s,pedal_torque_nm,crank_angle_rad,cadence_rad_s,wheel_speed_mps,brake,walk,"
+      "torque_adc_counts,pas_edge_count,hall_sector\n"
+      "0.000,10.0,0.0,6.0,3.0,0,0,839,-3,4\n"
+      "0.001,11.0,0.1,6.0,3.1,1,0,866,-2,255\n",
+      "r.csv");
+  ASSERT_EQ(p.error, "");
+  ReplayBackend b(std::move(p.samples), false, false, "r.csv");
+  BackendFrame f;
+  b.read(f);
+  EXPECT_TRUE(f.has_raw);
+  EXPECT_EQ(f.raw.torque_adc_counts, 839);
+  EXPECT_EQ(f.raw.pas_edge_count, -3);
+  EXPECT_EQ(f.raw.hall_sector, 4);
+  EXPECT_DOUBLE_EQ(f.pedal_torque_nm, 10.0);
+  b.read(f);
+  EXPECT_EQ(f.raw.torque_adc_counts, 866);
+  EXPECT_EQ(f.raw.hall_sector, law::kNoHallSector);
+  EXPECT_TRUE(f.raw.brake);
+  ReplayParse plain = parse_replay_csv(kGood, "r.csv");
+  ASSERT_EQ(plain.error, "");
+  ReplayBackend b2(std::move(plain.samples), false, false, "r.csv");
+  b2.read(f);
+  EXPECT_FALSE(f.has_raw);
+}
+
+TEST_F(ReplayBackendTest, RawColumnErrorsNameTheColumnAndRule) {
+  // GIVEN raw columns that are incomplete or out of range WHEN parsed THEN the error names
+  // the line, column and rule
+  const std::string si =
+      "time_s,pedal_torque_nm,crank_angle_rad,cadence_rad_s,wheel_speed_mps,brake,walk";
+  EXPECT_NE(parse_replay_csv(si + ",torque_adc_counts,hall_sector\n0,1,0,1,1,0,0,800,1\n", "r.csv")
+                .error.find("(pas_edge_count): missing column"),
+            std::string::npos);
+  EXPECT_NE(
+      parse_replay_csv(si + ",torque_adc_counts,pas_edge_count\n0,1,0,1,1,0,0,800,1\n", "r.csv")
+          .error.find("hall_sector or encoder_count"),
+      std::string::npos);
+  const std::string raw = si + ",torque_adc_counts,pas_edge_count,hall_sector\n";
+  EXPECT_NE(parse_replay_csv(raw + "0,1,0,1,1,0,0,800,1,6\n", "r.csv")
+                .error.find("r.csv:2:10 (hall_sector): must be a sector 0..5 or 255"),
+            std::string::npos);
+  EXPECT_NE(parse_replay_csv(raw + "0,1,0,1,1,0,0,70000,1,2\n", "r.csv")
+                .error.find("(torque_adc_counts): must be an integer"),
+            std::string::npos);
+  EXPECT_NE(parse_replay_csv(raw + "0,1,0,1,1,0,0,800.5,1,2\n", "r.csv")
+                .error.find("(torque_adc_counts): must be an integer"),
+            std::string::npos);
+}
+
 TEST_F(ReplayBackendTest, FactoryReportsAMissingFile) {
   // GIVEN the replay backend with a file that does not exist WHEN made THEN the error names backend.replay.file and the path
   BackendConfig c;

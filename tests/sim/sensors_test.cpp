@@ -33,6 +33,46 @@ TEST_F(SensorsTest, HoTorqueSensorQuantisesAndSaturates) {
   EXPECT_EQ(s.measure(40.0), s.measure(40.0 + 0.2 * lsb));
 }
 
+TEST_F(SensorsTest, ProductFrontEndDividesIntoTheAdcAndReadsTheSameTorque) {
+  // GIVEN the product's description (5 V-supplied Ho sensor, 3.3/5 divider, 12-bit 3.3 V ADC)
+  // without noise WHEN 0, 40 and 80 N·m are applied and the sensor is driven to 5 V THEN the
+  // counts are volts × 0.66 × 4095/3.3 = 819/V (573, 1638, 2703), the readings follow the line
+  // within half an LSB (3.3/4095/0.66/0.0325 = 0.0376 N·m), and 5 V reads full scale.
+  AnalogTorqueSensorParams p = analog_torque_sensor(flt::product_torque_sensor(), 0.0);
+  EXPECT_DOUBLE_EQ(p.front_end_gain, 3.3 / 5.0);
+  EXPECT_DOUBLE_EQ(p.adc_max_v, 3.3);
+  AnalogTorqueSensor s(p, 1);
+  const double lsb = s.lsb_nm();
+  EXPECT_NEAR(lsb, 5.0 / 4095.0 / (2.6 / 80.0), 1e-12);
+  EXPECT_NEAR(s.measure(0.0), 0.0, 0.5 * lsb + 1e-12);
+  EXPECT_EQ(s.last_counts(), 573u);  // round(0.7 · 819)
+  EXPECT_NEAR(s.measure(40.0), 40.0, 0.5 * lsb + 1e-12);
+  EXPECT_EQ(s.last_counts(), 1638u);  // round(2.0 · 819)
+  EXPECT_NEAR(s.measure(80.0), 80.0, 0.5 * lsb + 1e-12);
+  EXPECT_EQ(s.last_counts(), 2703u);  // round(3.3 · 819): room above for the short window
+  // A short to the 5 V supply: offset + gain · T ≥ 5 V never happens on the line, so drive the
+  // sensor model past its top with a larger gain.
+  p.gain_v_per_nm = 5.0 / 80.0;
+  p.offset_v = 0.0;
+  AnalogTorqueSensor shorted(p, 1);
+  static_cast<void>(shorted.measure(80.0));
+  EXPECT_EQ(shorted.last_counts(), 4095u);
+}
+
+TEST_F(SensorsTest, HoTorqueSensorIsTheHoLabDescription) {
+  // GIVEN ho_torque_sensor() WHEN compared with the description it is built from THEN it is
+  // Ho's direct 12-bit 3.3 V ADC (front end 1) with 3 mV noise, as in Ho sec. 5
+  const AnalogTorqueSensorParams p = ho_torque_sensor();
+  const flt::TorqueSensorSpec d = flt::ho_lab_torque_sensor();
+  EXPECT_DOUBLE_EQ(p.front_end_gain, 1.0);
+  EXPECT_DOUBLE_EQ(p.adc_max_v, d.adc_ref_v);
+  EXPECT_DOUBLE_EQ(p.adc_max_v, 3.3);
+  EXPECT_EQ(p.adc_bits, 12);
+  EXPECT_DOUBLE_EQ(p.offset_v, 0.7);
+  EXPECT_DOUBLE_EQ(p.gain_v_per_nm, 2.6 / 80.0);
+  EXPECT_DOUBLE_EQ(p.noise_std_v, 0.003);
+}
+
 TEST_F(SensorsTest, NoiseIsDeterministicPerSeed) {
   // GIVEN two noisy sensors with the same seed and one with another WHEN read 100 times THEN the first two agree and the third differs
   AnalogTorqueSensor a(ho_torque_sensor(), 42);

@@ -1,5 +1,6 @@
 #include "ebike/assistd/backends.hpp"
 
+#include <algorithm>
 #include <array>
 #include <charconv>
 #include <cmath>
@@ -152,12 +153,12 @@ void SimBackend::read(BackendFrame& frame) noexcept {
   frame.brake = s.brake;
   frame.walk = s.walk;
   frame.valid = !finished_.load(std::memory_order_relaxed);
-  // The raw sensor readings, as tests/conditioning maps them: the simulator's ADC counts are
-  // on a 5 V scale, the stage's on the MCU's 3.3 V one.
+  // The raw sensor readings as the simulated sensors produce them; the stage's thresholds come
+  // from the same sensor description (torque_sensor()).
   frame.has_raw = true;
   frame.raw.dt_us = static_cast<std::uint32_t>(std::lround(s.dt_s * 1e6));
   frame.raw.torque_adc_counts =
-      static_cast<std::uint16_t>(std::lround(static_cast<double>(s.torque_adc_counts) * 3.3 / 5.0));
+      static_cast<std::uint16_t>(std::min<std::uint32_t>(s.torque_adc_counts, 0xFFFFu));
   frame.raw.pas_edge_count = static_cast<std::int32_t>(s.pas_edge_count);
   frame.raw.hall_sector = static_cast<std::uint8_t>(s.hall_sector);
   frame.raw.encoder_count = static_cast<std::int32_t>(s.encoder_count);
@@ -182,6 +183,11 @@ void SimBackend::write(double motor_torque_nm) noexcept {
   }
 }
 
+std::optional<flt::TorqueSensorSpec> SimBackend::torque_sensor() const {
+  if (pristine_.scenario().sensors.torque != sim::TorqueSensorKind::HoAdc) return std::nullopt;
+  return flt::ho_lab_torque_sensor();
+}
+
 BackendStatus SimBackend::status() const {
   BackendStatus s;
   s.ok = true;
@@ -198,9 +204,28 @@ BackendStatus SimBackend::status() const {
 
 namespace {
 
-constexpr std::array<std::string_view, 7> kReplayColumns = {
-    "time_s", "pedal_torque_nm", "crank_angle_rad", "cadence_rad_s", "wheel_speed_mps", "brake",
-    "walk"};
+constexpr std::size_t kRequiredReplayColumns = 7;
+// The required SI columns, then the optional raw ones (integers, the MCU's units).
+constexpr std::array<std::string_view, 12> kReplayColumns = {
+    "time_s",        "pedal_torque_nm",   "crank_angle_rad",
+    "cadence_rad_s", "wheel_speed_mps",   "brake",
+    "walk",          "torque_adc_counts", "pas_edge_count",
+    "hall_sector",   "encoder_count",     "crank_abs_counts"};
+enum RawColumn : std::size_t {
+  kTorqueAdc = 7,
+  kPasEdges = 8,
+  kHallSector = 9,
+  kEncoder = 10,
+  kCrankAbs = 11,
+};
+// Ranges of the raw columns (inclusive); hall_sector 255 = an invalid code (000/111).
+constexpr std::array<std::pair<double, double>, 5> kRawRanges = {{
+    {0.0, 65535.0},
+    {-2147483648.0, 2147483647.0},
+    {0.0, 255.0},
+    {-2147483648.0, 2147483647.0},
+    {0.0, 65535.0},
+}};
 
 std::string_view trim(std::string_view s) {
   while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
@@ -260,7 +285,9 @@ ReplayParse parse_replay_csv(std::string_view text, std::string_view source_name
           out.error =
               where(source_name, line_no, c + 1, fields[c]) +
               "unknown column (expected: time_s, "
-              "pedal_torque_nm, crank_angle_rad, cadence_rad_s, wheel_speed_mps, brake, walk)";
+              "pedal_torque_nm, crank_angle_rad, cadence_rad_s, wheel_speed_mps, brake, walk; "
+              "optional raw: torque_adc_counts, pas_edge_count, hall_sector, encoder_count, "
+              "crank_abs_counts)";
           return out;
         }
         if (index_of[k] >= 0) {
@@ -269,10 +296,31 @@ ReplayParse parse_replay_csv(std::string_view text, std::string_view source_name
         }
         index_of[k] = static_cast<int>(c);
       }
-      for (std::size_t k = 0; k < kReplayColumns.size(); ++k) {
+      for (std::size_t k = 0; k < kRequiredReplayColumns; ++k) {
         if (index_of[k] < 0) {
           out.error =
               where(source_name, line_no, 0, kReplayColumns[k]) + "missing column in the header";
+          return out;
+        }
+      }
+      // Raw readings: any raw column makes the file a raw one, which then needs the torque
+      // ADC, the PAS counter and a wheel signal (Hall sector or encoder).
+      bool any_raw = false;
+      for (std::size_t k = kRequiredReplayColumns; k < kReplayColumns.size(); ++k)
+        any_raw = any_raw || index_of[k] >= 0;
+      if (any_raw) {
+        for (const std::size_t k : {std::size_t{kTorqueAdc}, std::size_t{kPasEdges}}) {
+          if (index_of[k] < 0) {
+            out.error = where(source_name, line_no, 0, kReplayColumns[k]) +
+                        "missing column: a file with raw columns needs torque_adc_counts and "
+                        "pas_edge_count";
+            return out;
+          }
+        }
+        if (index_of[kHallSector] < 0 && index_of[kEncoder] < 0) {
+          out.error = where(source_name, line_no, 0, "hall_sector") +
+                      "missing column: a file with raw columns needs hall_sector or "
+                      "encoder_count";
           return out;
         }
       }
@@ -287,6 +335,7 @@ ReplayParse parse_replay_csv(std::string_view text, std::string_view source_name
     }
     std::array<double, kReplayColumns.size()> values{};
     for (std::size_t k = 0; k < kReplayColumns.size(); ++k) {
+      if (index_of[k] < 0) continue;  // an absent optional column
       const auto c = static_cast<std::size_t>(index_of[k]);
       const std::string_view f = fields[c];
       double v = 0.0;
@@ -301,6 +350,17 @@ ReplayParse parse_replay_csv(std::string_view text, std::string_view source_name
                     "must be 0 or 1, found \"" + std::string(f) + "\"";
         return out;
       }
+      if (k >= kRequiredReplayColumns) {
+        const auto [lo, hi] = kRawRanges[k - kRequiredReplayColumns];
+        if (v != std::floor(v) || v < lo || v > hi || (k == kHallSector && v > 5.0 && v != 255.0)) {
+          out.error = where(source_name, line_no, c + 1, kReplayColumns[k]) +
+                      (k == kHallSector ? "must be a sector 0..5 or 255 (invalid code)"
+                                        : "must be an integer in [" + std::to_string(lo) + ", " +
+                                              std::to_string(hi) + "]") +
+                      ", found \"" + std::string(f) + "\"";
+          return out;
+        }
+      }
       values[k] = v;
     }
     if (values[0] <= last_time_s) {
@@ -309,8 +369,21 @@ ReplayParse parse_replay_csv(std::string_view text, std::string_view source_name
       return out;
     }
     last_time_s = values[0];
-    out.samples.push_back(ReplaySample{values[0], values[1], values[2], values[3], values[4],
-                                       values[5] != 0.0, values[6] != 0.0});
+    ReplaySample sample{values[0], values[1],        values[2],       values[3],
+                        values[4], values[5] != 0.0, values[6] != 0.0};
+    if (index_of[kTorqueAdc] >= 0) {
+      sample.has_raw = true;
+      law::RawSensorInput& r = sample.raw;
+      r.torque_adc_counts = static_cast<std::uint16_t>(values[kTorqueAdc]);
+      r.pas_edge_count = static_cast<std::int32_t>(values[kPasEdges]);
+      r.hall_sector = index_of[kHallSector] >= 0 ? static_cast<std::uint8_t>(values[kHallSector])
+                                                 : law::kNoHallSector;
+      r.encoder_count = static_cast<std::int32_t>(values[kEncoder]);
+      r.crank_abs_counts = static_cast<std::uint16_t>(values[kCrankAbs]);
+      r.brake = sample.brake;
+      r.walk = sample.walk;
+    }
+    out.samples.push_back(sample);
   }
   if (!have_header) {
     out.error = where(source_name, line_no, 0, "") + "no header line";
@@ -378,6 +451,8 @@ void ReplayBackend::read(BackendFrame& frame) noexcept {
   frame.brake = s.brake;
   frame.walk = s.walk;
   frame.valid = true;
+  frame.has_raw = s.has_raw;
+  frame.raw = s.raw;  // dt_us and assist_level are the loop's (it overrides them)
   rows_played_.store(rows_played_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
   if (!realtime_) {
     // One row per tick.

@@ -290,10 +290,140 @@ void read_limiter(Reader& r, const toml::table& t, DaemonConfig& c) {
   });
 }
 
+// [conditioning.torque_sensor]: volts at the sensor, the ADC front end, an optional
+// calibration table. `preset` (if given) is applied before the other keys, whatever their
+// order in the file.
+void read_torque_sensor(Reader& r, const toml::table& t, const std::string& prefix,
+                        DaemonConfig& c) {
+  flt::TorqueSensorSpec& s = c.torque_sensor;
+  c.torque_sensor_set = true;
+  if (const toml::node* preset = t.get("preset")) {
+    std::string name;
+    if (r.string(*preset, prefix + ".preset", name)) {
+      if (name == "product")
+        s = flt::product_torque_sensor();
+      else if (name == "ho_lab")
+        s = flt::ho_lab_torque_sensor();
+      else
+        r.fail(preset->source(), prefix + ".preset", "must be \"product\" or \"ho_lab\"");
+    }
+  }
+  r.keys(t, prefix, [&](const std::string& key, const std::string& path, const toml::node& v) {
+    if (key == "preset") return true;
+    if (key == "zero_v") return r.number(v, path, s.zero_v, 0.0, 30.0), true;
+    if (key == "gain_v_per_nm") return r.number(v, path, s.gain_v_per_nm, 1e-6, 10.0), true;
+    if (key == "max_torque_nm") return r.number(v, path, s.max_torque_nm, 1.0, 1000.0), true;
+    if (key == "open_below_v") return r.number(v, path, s.open_below_v, 0.0, 30.0), true;
+    if (key == "short_above_v") return r.number(v, path, s.short_above_v, 0.0, 30.0), true;
+    if (key == "zero_tolerance_v") return r.number(v, path, s.zero_tolerance_v, 0.0, 5.0), true;
+    if (key == "drift_band_nm") return r.number(v, path, s.drift_band_nm, 0.0, 20.0), true;
+    if (key == "drift_rate_nm_s") return r.number(v, path, s.drift_rate_nm_s, 0.0, 10.0), true;
+    if (key == "adc_bits") return r.integer(v, path, s.adc_bits, 8, 16), true;
+    if (key == "adc_ref_v") return r.number(v, path, s.adc_ref_v, 0.1, 30.0), true;
+    if (key == "front_end_gain") return r.number(v, path, s.front_end_gain, 1e-3, 1.0), true;
+    if (key == "calibration") {
+      // [[volts, N·m], ...]: 2..8 points, the first at 0 N·m.
+      const toml::array* points = v.as_array();
+      if (points == nullptr || points->size() < 2 || points->size() > law::kMaxCalibrationPoints) {
+        r.fail(v.source(), path, "must be an array of 2..8 [volts, N·m] pairs");
+        return true;
+      }
+      s.calibration = {};
+      s.calibration_points = static_cast<std::uint8_t>(points->size());
+      for (std::size_t i = 0; i < points->size(); ++i) {
+        const toml::node& pn = *points->get(i);
+        const toml::array* pair = pn.as_array();
+        const std::string ppath = path + "[" + std::to_string(i) + "]";
+        if (pair == nullptr || pair->size() != 2) {
+          r.fail(pn.source(), ppath, "must be a [volts, N·m] pair");
+          return true;
+        }
+        if (!r.number(*pair->get(0), ppath, s.calibration[i].volts, 0.0, 30.0) ||
+            !r.number(*pair->get(1), ppath, s.calibration[i].torque_nm, 0.0, 1000.0))
+          return true;
+      }
+      return true;
+    }
+    return false;
+  });
+  if (r.failed()) return;
+  if (const char* why = flt::torque_sensor_error(s)) r.fail(t.source(), prefix, why);
+}
+
 void read_conditioning(Reader& r, const toml::table& t, DaemonConfig& c) {
+  law::ConditioningParams<flt::Numerics>& p = c.loop.conditioning;
   r.keys(t, "conditioning",
          [&](const std::string& key, const std::string& path, const toml::node& v) {
+           const auto integer = [&](auto& field, std::int64_t lo, std::int64_t hi) {
+             r.integer(v, path, field, lo, hi);
+             return true;
+           };
+           const auto number = [&](double& field, double lo, double hi) {
+             r.number(v, path, field, lo, hi);
+             return true;
+           };
+           constexpr std::int64_t kMaxMs = 600'000;  // 10 min: longer is a typo
            if (key == "enabled") return r.boolean(v, path, c.loop.conditioning_enabled), true;
+           if (key == "torque_sensor") {
+             if (const auto* ts = r.table(v, path)) read_torque_sensor(r, *ts, path, c);
+             return true;
+           }
+           // Torque sensor timing and filter.
+           if (key == "electrical_set_ms") return integer(p.electrical_set_ms, 1, 1000);
+           if (key == "electrical_clear_ms") return integer(p.electrical_clear_ms, 0, kMaxMs);
+           if (key == "zero_learn_ms") return integer(p.zero_learn_ms, 10, 10'000);
+           if (key == "drift_quiet_ms") return integer(p.drift_quiet_ms, 0, kMaxMs);
+           if (key == "filter_tau_us") return integer(p.filter_tau_us, 0, 1'000'000);
+           // Torque plausibility.
+           if (key == "stuck_torque_nm") return number(p.stuck_torque_nm, 0.1, 200.0);
+           if (key == "no_cadence_ms") return integer(p.no_cadence_ms, 100, kMaxMs);
+           if (key == "stuck_ripple_nm") return number(p.stuck_ripple_nm, 0.01, 100.0);
+           if (key == "stuck_turns") return integer(p.stuck_turns, 1, 255);
+           // PAS.
+           if (key == "pas_edges_per_rev") return integer(p.pas_edges_per_rev, 1, 65535);
+           if (key == "pas_trust_edges") return integer(p.pas_trust_edges, 1, 255);
+           if (key == "pas_rate_edges")
+             return integer(p.pas_rate_edges, 1, law::EdgeTracker::kRing - 1);
+           if (key == "pas_stop_floor_ms") return integer(p.pas_stop_floor_ms, 0, 10'000);
+           if (key == "pas_stop_max_ms") return integer(p.pas_stop_max_ms, 1, 10'000);
+           if (key == "pas_stop_period_factor") return integer(p.pas_stop_period_factor, 1, 255);
+           if (key == "pas_stop_distance_m") return number(p.pas_stop_distance_m, 0.01, 100.0);
+           if (key == "vibration_clear_ms") return integer(p.vibration_clear_ms, 0, kMaxMs);
+           // Wheel.
+           if (key == "wheel_source") {
+             std::string name;
+             if (r.string(v, path, name)) {
+               if (name == "hall")
+                 p.wheel_source = law::WheelSource::kHall;
+               else if (name == "encoder")
+                 p.wheel_source = law::WheelSource::kEncoder;
+               else
+                 r.fail(v.source(), path, "must be \"hall\" or \"encoder\"");
+             }
+             return true;
+           }
+           if (key == "wheel_edges_per_rev") return integer(p.wheel_edges_per_rev, 1, 65535);
+           if (key == "wheel_radius_m") return number(p.wheel_radius_m, 0.05, 2.0);
+           if (key == "wheel_rate_edges")
+             return integer(p.wheel_rate_edges, 1, law::EdgeTracker::kRing - 1);
+           if (key == "wheel_stop_max_ms") return integer(p.wheel_stop_max_ms, 1, 10'000);
+           if (key == "wheel_stop_period_factor")
+             return integer(p.wheel_stop_period_factor, 1, 255);
+           if (key == "max_accel_mps2") return number(p.max_accel_mps2, 0.1, 200.0);
+           if (key == "jump_margin_mps") return number(p.jump_margin_mps, 0.0, 50.0);
+           if (key == "jump_accept_after") return integer(p.jump_accept_after, 1, 255);
+           if (key == "wheel_lost_ms") return integer(p.wheel_lost_ms, 1, kMaxMs);
+           if (key == "wheel_lost_torque_nm") return number(p.wheel_lost_torque_nm, 0.1, 200.0);
+           if (key == "wheel_clear_ms") return integer(p.wheel_clear_ms, 0, kMaxMs);
+           if (key == "hall_invalid_set_ms") return integer(p.hall_invalid_set_ms, 1, 10'000);
+           if (key == "limp_scale") return number(p.limp_scale, 0.0, 1.0);
+           if (key == "max_wheel_per_crank") return number(p.max_wheel_per_crank, 0.1, 20.0);
+           if (key == "info_clear_ms") return integer(p.info_clear_ms, 0, kMaxMs);
+           // Crank angle.
+           if (key == "crank_interpolate") return r.boolean(v, path, p.crank_interpolate), true;
+           if (key == "crank_abs_counts_per_rev")
+             return integer(p.crank_abs_counts_per_rev, 0, 65535);
+           if (key == "crank_abs_zero_counts") return integer(p.crank_abs_zero_counts, 0, 65535);
            return false;
          });
 }
@@ -362,6 +492,32 @@ std::string validate(const DaemonConfig& c) {
   }
   if (c.backend.kind == "replay" && c.backend.replay.file.empty())
     return "backend.replay.file: required for the replay backend";
+  // The conditioning parameters as the stage will see them (the backend's own sensor is only
+  // known once it exists: Daemon::start resolves again with it).
+  law::ConditioningParams<flt::Numerics> conditioning;
+  if (std::string error = resolve_conditioning(c, std::nullopt, conditioning); !error.empty())
+    return error;
+  return {};
+}
+
+std::string resolve_conditioning(const DaemonConfig& c,
+                                 const std::optional<flt::TorqueSensorSpec>& backend_sensor,
+                                 law::ConditioningParams<flt::Numerics>& out) {
+  out = c.loop.conditioning;
+  const flt::TorqueSensorSpec spec =
+      c.torque_sensor_set ? c.torque_sensor : backend_sensor.value_or(flt::product_torque_sensor());
+  if (const char* why = flt::torque_sensor_error(spec))
+    return std::string("conditioning.torque_sensor: ") + why;
+  flt::apply_torque_sensor(spec, out);
+  if (out.crank_abs_counts_per_rev != 0 &&
+      out.crank_abs_zero_counts >= out.crank_abs_counts_per_rev)
+    return "conditioning.crank_abs_zero_counts: must be below "
+           "conditioning.crank_abs_counts_per_rev";
+  if (out.pas_stop_floor_ms > out.pas_stop_max_ms)
+    return "conditioning.pas_stop_floor_ms: must not exceed conditioning.pas_stop_max_ms";
+  if (!flt::conditioning_params_valid(out))
+    return "conditioning: the parameter set is rejected by the stage (docs/daemon.md lists the "
+           "rules)";
   return {};
 }
 

@@ -111,6 +111,9 @@ LatencyHistogram::Summary LatencyHistogram::summary() const noexcept {
   return s;
 }
 
+static_assert(kConditioningFaultCount == law::kFaultCount,
+              "TelemetryRecord's counter array must hold every law::FaultCode");
+
 // ---------------------------------------------------------------------------------------------
 // ControlLoop: construction and management side
 
@@ -269,6 +272,8 @@ LoopStatus ControlLoop::status() const {
   s.limiter_fault_bits = limiter_bits_.load(std::memory_order_relaxed);
   s.conditioning_enabled = config_.conditioning_enabled;
   s.conditioning_fault_bits = conditioning_bits_.load(std::memory_order_relaxed);
+  for (std::size_t i = 0; i < law::kFaultCount; ++i)
+    s.conditioning_fault_counts[i] = conditioning_counts_[i].load(std::memory_order_relaxed);
   s.limiter_latched = limiter_latched_.load(std::memory_order_relaxed);
   s.limiter_state = limiter_state_.load(std::memory_order_relaxed);
   s.assist_level = assist_level_.load(std::memory_order_relaxed);
@@ -515,6 +520,18 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
     }
     in.dt_s = dt_s_;
     in.assist_level = level;
+    // Counters: a count only moves on a rising edge, which changes the fault word, so they
+    // are re-read (and published) only when the word changes.
+    if (conditioning_bits != last_conditioning_bits_) {
+      last_conditioning_bits_ = conditioning_bits;
+      const law::FaultBook& book = config_.numeric == Numeric::kFixed
+                                       ? fixed_conditioning_.faults()
+                                       : float_conditioning_.faults();
+      for (std::size_t i = 0; i < law::kFaultCount; ++i) {
+        conditioning_counts_now_[i] = book.count(static_cast<law::FaultCode>(i));
+        conditioning_counts_[i].store(conditioning_counts_now_[i], std::memory_order_relaxed);
+      }
+    }
   } else if (config_.numeric == Numeric::kFixed) {
     in_fixed = fixed::host::to_fixed(in);
   }
@@ -575,6 +592,7 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
   rec.limiter_state = out.state;
   rec.assist_level = level;
   rec.conditioning_faults = conditioning_bits;
+  rec.conditioning_fault_counts = conditioning_counts_now_;
   telemetry_.push(rec);
 
   daemon_bits_.store(daemon_bits, std::memory_order_relaxed);

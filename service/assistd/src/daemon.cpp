@@ -51,6 +51,14 @@ std::vector<std::string> conditioning_fault_names(std::uint32_t bits) {
   return names;
 }
 
+// Occurrences per law::FaultCode by name, every code present (a stable schema for tools).
+Json conditioning_fault_counts_json(const std::array<std::uint16_t, law::kFaultCount>& counts) {
+  Json j = Json::object();
+  for (const law::FaultSpec& f : law::kFaultTable)
+    j[std::string(f.name)] = counts[static_cast<std::size_t>(f.code)];
+  return j;
+}
+
 Json params_json(const ParamValues& params) {
   Json j = Json::object();
   for (const auto& [name, value] : params) j[name] = value;
@@ -121,8 +129,14 @@ std::string Daemon::start() {
   if (!backend.backend) return backend.error;
   backend_ = std::move(backend.backend);
 
+  LoopConfig loop_config = config_.loop;
+  if (std::string error =
+          resolve_conditioning(config_, backend_->torque_sensor(), loop_config.conditioning);
+      !error.empty())
+    return error;
+
   try {
-    loop_ = std::make_unique<ControlLoop>(config_.loop, *backend_, std::move(std::get<0>(made)),
+    loop_ = std::make_unique<ControlLoop>(loop_config, *backend_, std::move(std::get<0>(made)),
                                           std::move(std::get<0>(fallback)));
     hub_ = std::make_unique<TelemetryHub>(loop_->telemetry(), config_.telemetry_csv);
   } catch (const std::exception& e) {
@@ -265,9 +279,11 @@ ControlReply Daemon::status() {
                       {"latched", s.limiter_latched},
                       {"fault_bits", s.limiter_fault_bits},
                       {"faults", fault_names(s.limiter_fault_bits)}};
-  j["conditioning"] = Json{{"enabled", s.conditioning_enabled},
-                           {"fault_bits", s.conditioning_fault_bits},
-                           {"faults", conditioning_fault_names(s.conditioning_fault_bits)}};
+  j["conditioning"] =
+      Json{{"enabled", s.conditioning_enabled},
+           {"fault_bits", s.conditioning_fault_bits},
+           {"faults", conditioning_fault_names(s.conditioning_fault_bits)},
+           {"fault_counts", conditioning_fault_counts_json(s.conditioning_fault_counts)}};
   const BackendStatus b = backend_->status();
   j["backend"] = Json{{"name", backend_->name()},
                       {"ok", b.ok},

@@ -7,6 +7,8 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "ebike/law/conditioning.hpp"
+
 namespace ebike::assistd {
 
 TelemetrySubscription::TelemetrySubscription(std::size_t capacity, std::uint32_t every_nth)
@@ -81,8 +83,12 @@ TelemetryHub::TelemetryHub(SpscRing<TelemetryRecord>& ring, const std::filesyste
         "cycle,time_us,wake_latency_ns,pedal_torque_nm,cadence_rad_s,wheel_speed_mps,strategy_"
         "torque_nm,"
         "motor_torque_nm,fault_bits,strategy_generation,limiter_state,assist_level,conditioning_"
-        "faults\n",
+        "faults",
         csv_);
+    // One occurrence counter per conditioning fault code, named after it.
+    for (const law::FaultSpec& f : law::kFaultTable)
+      std::fprintf(csv_, ",count_%.*s", static_cast<int>(f.name.size()), f.name.data());
+    std::fputc('\n', csv_);
   }
 }
 
@@ -138,11 +144,14 @@ void TelemetryHub::drain_once() {
 void TelemetryHub::write_csv(const TelemetryRecord& r) {
   std::fprintf(csv_,
                "%" PRIu64 ",%" PRIu64 ",%" PRId64 ",%.6f,%.6f,%.6f,%.6f,%.6f,0x%08" PRIx32
-               ",%" PRIu32 ",%u,%u,0x%08" PRIx32 "\n",
+               ",%" PRIu32 ",%u,%u,0x%08" PRIx32,
                r.cycle, r.time_us, r.wake_latency_ns, r.pedal_torque_nm, r.cadence_rad_s,
                r.wheel_speed_mps, r.strategy_torque_nm, r.motor_torque_nm, r.fault_bits,
                r.strategy_generation, static_cast<unsigned>(r.limiter_state),
                static_cast<unsigned>(r.assist_level), r.conditioning_faults);
+  for (const std::uint16_t n : r.conditioning_fault_counts)
+    std::fprintf(csv_, ",%u", static_cast<unsigned>(n));
+  std::fputc('\n', csv_);
   csv_rows_.fetch_add(1, std::memory_order_relaxed);
 }
 

@@ -16,6 +16,8 @@
 #include <cmath>
 #include <cstdint>
 
+#include "ebike/float/conditioning/torque_sensor.hpp"
+
 namespace ebike::sim {
 
 namespace sensor_detail {
@@ -70,8 +72,12 @@ class GaussianNoise {
   bool has_spare_ = false;
 };
 
-// Linear analogue torque sensor behind an ADC: V = offset + gain·clamp(T, min, max) + noise,
-// clamped to the ADC range, quantised, then converted back to N·m with the nominal line.
+// Linear analogue torque sensor behind an ADC front end: V = offset + gain·clamp(T, min, max)
+// + noise at the sensor; the ADC sees V·front_end_gain (a divider), clamped to its range and
+// quantised; the controller converts back to N·m with the nominal line. The ADC reference
+// (adc_max_v) and the front end are parameters so that the simulated sensor can be the one
+// the conditioning stage is configured for: both come from one flt::TorqueSensorSpec
+// (analog_torque_sensor below, ebike/float/conditioning/torque_sensor.hpp).
 struct AnalogTorqueSensorParams {
   double offset_v = 0.7;              // Ho: 0.7 V at 0 N·m
   double gain_v_per_nm = 2.6 / 80.0;  // Ho: 3.3 V at 80 N·m
@@ -81,8 +87,14 @@ struct AnalogTorqueSensorParams {
   double adc_min_v = 0.0;
   double adc_max_v = 3.3;
   double noise_std_v = 0.003;
+  double front_end_gain = 1.0;  // ADC volts per sensor volt (1: the sensor drives the ADC)
 };
-[[nodiscard]] AnalogTorqueSensorParams ho_torque_sensor() noexcept;  // Ho sec. 5, 12-bit 3.3 V
+// The simulator's model of a described sensor: its nominal line and ADC front end
+// (calibration points, if any, are the controller's business, not the sensor's physics).
+[[nodiscard]] AnalogTorqueSensorParams analog_torque_sensor(const flt::TorqueSensorSpec& spec,
+                                                            double noise_std_v) noexcept;
+// Ho sec. 5: analog_torque_sensor(flt::ho_lab_torque_sensor(), 3 mV), a 12-bit 3.3 V ADC.
+[[nodiscard]] AnalogTorqueSensorParams ho_torque_sensor() noexcept;
 // Fan eq (2.1): V = 1.78 + 0.002724·T, saturating above 85 N·m; NI USB-6211 16-bit ±10 V.
 [[nodiscard]] AnalogTorqueSensorParams fan_gmm_sensor() noexcept;
 
@@ -280,10 +292,11 @@ inline double AnalogTorqueSensor::measure(double true_torque_nm) noexcept {
   const double torque = std::clamp(true_torque_nm, p.torque_min_nm, p.torque_max_nm);
   double volts = p.offset_v + p.gain_v_per_nm * torque;
   if (p.noise_std_v > 0.0) volts += p.noise_std_v * noise_.next();
-  volts = std::clamp(volts, p.adc_min_v, p.adc_max_v);
+  volts = std::clamp(volts * p.front_end_gain, p.adc_min_v, p.adc_max_v);  // at the ADC pin
   // Round to the nearest count (the argument is ≥ 0, so +0.5 and truncation do it).
   counts_ = static_cast<std::uint32_t>((volts - p.adc_min_v) * counts_per_v_ + 0.5);
-  const double volts_q = p.adc_min_v + static_cast<double>(counts_) * v_per_count_;
+  const double volts_q =
+      (p.adc_min_v + static_cast<double>(counts_) * v_per_count_) / p.front_end_gain;
   // The controller converts with the nominal line and clamps to the sensor's range.
   return std::clamp((volts_q - p.offset_v) * nm_per_v_, p.torque_min_nm, p.torque_max_nm);
 }

@@ -68,7 +68,11 @@ To convert_conditioning(const From& p, Convert&& f) noexcept {
   q.wheel_clear_ms = p.wheel_clear_ms;
   q.hall_invalid_set_ms = p.hall_invalid_set_ms;
   f(q.limp_scale, p.limp_scale);
+  f(q.max_wheel_per_crank, p.max_wheel_per_crank);
   q.info_clear_ms = p.info_clear_ms;
+  q.crank_interpolate = p.crank_interpolate;
+  q.crank_abs_counts_per_rev = p.crank_abs_counts_per_rev;
+  q.crank_abs_zero_counts = p.crank_abs_zero_counts;
   return q;
 }
 }  // namespace detail
@@ -103,6 +107,7 @@ inline law::ConditionedInput<flt::Numerics> to_float(
   f.cadence_trusted = c.cadence_trusted;
   f.zero_x256 = c.zero_x256;
   f.crank_edges = c.crank_edges;
+  f.speed_bounded = c.speed_bounded;
   return f;
 }
 

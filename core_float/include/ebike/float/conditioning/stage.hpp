@@ -76,8 +76,11 @@ class CadenceConditioner {
 
   [[nodiscard]] double cadence_rad_s() const noexcept { return cadence_rad_s_; }
   // Crank angle from the net edge count since power-up, [0, 2π): 0 is the edge-cell
-  // boundary at power-on (no absolute reference without an index sensor). Error bound in
-  // docs/conditioning.md: lags the true angle by less than one edge (3.75° at 96 edges).
+  // boundary at power-on (no absolute reference without an index sensor), interpolated
+  // between edges while the cadence is trusted (crank_interpolate). Error bounds in
+  // docs/conditioning.md: without interpolation it lags by [0, 1 edge); with it, at a steady
+  // cadence ω, by at most 2·ω·dt (edge time-stamps and period quantised to the tick), and
+  // never by a whole edge.
   [[nodiscard]] double crank_angle_rad() const noexcept;
   [[nodiscard]] CrankState crank() const noexcept {
     return {pas_.trusted(config_), pas_.turn_completed()};

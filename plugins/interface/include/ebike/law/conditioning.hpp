@@ -40,6 +40,9 @@ struct RawSensorInput {
   std::int32_t pas_edge_count = 0;           // quadrature edge counter, forward up; wraps mod 2^32
   std::uint8_t hall_sector = kNoHallSector;  // hub Hall sector 0..5 (kNoHallSector: invalid)
   std::int32_t encoder_count = 0;            // wheel encoder counter; wraps mod 2^32
+  // Absolute crank sensor, where fitted (ConditioningParams::crank_abs_counts_per_rev != 0):
+  // its reading, taken mod counts_per_rev, forward up.
+  std::uint16_t crank_abs_counts = 0;
   std::uint8_t assist_level = 0;
   bool brake = false;
   bool walk = false;
@@ -586,6 +589,8 @@ constexpr bool integer_params_valid(const P& p) noexcept {
     return false;
   if (p.wheel_edges_per_rev == 0 || p.wheel_rate_edges == 0) return false;
   if (p.filter_tau_us > 1000000u) return false;
+  if (p.crank_abs_counts_per_rev != 0 && p.crank_abs_zero_counts >= p.crank_abs_counts_per_rev)
+    return false;
   return true;
 }
 
@@ -668,6 +673,21 @@ struct ConditioningParams {
   std::uint32_t wheel_clear_ms = 1000;
   std::uint32_t hall_invalid_set_ms = 10;
   Ratio limp_scale{0.5};
+  // Limp speed bound (docs/faults.md): while the wheel speed is unknown (no wheel signal,
+  // wheel_speed_lost, hall_invalid) and the crank turns forward with a trusted cadence, the
+  // chain is engaged, so speed ≤ cadence × max_wheel_per_crank × wheel_radius. The limiter is
+  // handed that bound so its 25 km/h fade acts conservatively. Wheel turns per crank turn in
+  // the LARGEST gear (chainring / smallest sprocket): 44 / 11 = 4 by default.
+  Ratio max_wheel_per_crank{4.0};
+
+  // --- Crank angle (docs/conditioning.md "Crank angle": error bounds) ---
+  // Between PAS edges, advance the angle from the last edge at the mean period of the last
+  // pas_rate_edges edges, never past the next edge (Ho eq (18) applied to the crank).
+  bool crank_interpolate = true;
+  // Absolute crank sensor: counts per crank turn (0 = not fitted: the angle comes from the PAS
+  // edges) and its reading with the right crank at top dead centre.
+  std::uint16_t crank_abs_counts_per_rev = 0;
+  std::uint16_t crank_abs_zero_counts = 0;
 
   // --- Fault clearing ---
   std::uint32_t info_clear_ms = 1000;
@@ -682,6 +702,7 @@ struct ConditionedInput {
   bool cadence_trusted = false;      // enough consistent forward edges
   std::int32_t zero_x256 = 0;        // learnt torque zero, 1/256 count
   std::int64_t crank_edges = 0;      // net PAS edges since power-up (crank angle source)
+  bool speed_bounded = false;        // wheel_speed_mps is the limp bound, not a measurement
 };
 
 }  // namespace ebike::law

@@ -10,8 +10,10 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
+#include "ebike/float/conditioning/torque_sensor.hpp"
 #include "ebike/law/conditioning.hpp"
 
 namespace ebike::assistd {
@@ -52,6 +54,12 @@ class Backend {
   // Management thread.
   [[nodiscard]] virtual BackendStatus status() const = 0;
   [[nodiscard]] virtual const char* name() const noexcept = 0;
+  // The torque sensor and ADC front end behind raw.torque_adc_counts, when the backend knows
+  // it (the simulator does): the daemon derives the conditioning stage's count thresholds and
+  // calibration from it unless [conditioning.torque_sensor] says otherwise. Management thread.
+  [[nodiscard]] virtual std::optional<flt::TorqueSensorSpec> torque_sensor() const {
+    return std::nullopt;
+  }
 };
 
 }  // namespace ebike::assistd

@@ -74,6 +74,9 @@ class SimBackend final : public Backend {
   void write(double motor_torque_nm) noexcept override;
   [[nodiscard]] BackendStatus status() const override;
   [[nodiscard]] const char* name() const noexcept override { return "sim"; }
+  // Ho's lab sensor (direct 12-bit 3.3 V ADC) for the HoAdc sensor kind; none for Fan's GMM
+  // sensor (a bipolar ±10 V ADC the description does not cover).
+  [[nodiscard]] std::optional<flt::TorqueSensorSpec> torque_sensor() const override;
 
   [[nodiscard]] std::uint64_t laps() const noexcept {
     return laps_.load(std::memory_order_relaxed);
@@ -98,6 +101,10 @@ struct ReplaySample {
   double wheel_speed_mps = 0.0;
   bool brake = false;
   bool walk = false;
+  // Optional raw columns (docs/daemon.md "Replay CSV"): the readings for the conditioning
+  // stage. has_raw when the file has torque_adc_counts and pas_edge_count.
+  bool has_raw = false;
+  law::RawSensorInput raw{};
 };
 
 struct ReplayParse {

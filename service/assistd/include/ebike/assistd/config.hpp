@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <variant>
@@ -18,6 +19,7 @@
 #include "ebike/assistd/backends.hpp"
 #include "ebike/assistd/control_loop.hpp"
 #include "ebike/assistd/strategy.hpp"
+#include "ebike/float/conditioning/torque_sensor.hpp"
 
 namespace ebike::assistd {
 
@@ -42,6 +44,11 @@ struct DaemonConfig {
   BackendConfig backend{};              // backend.*
   std::filesystem::path telemetry_csv;  // empty: no CSV log
   std::size_t subscriber_capacity = 8192;
+  // [conditioning.torque_sensor]: the torque sensor and ADC front end in volts, from which
+  // the stage's count thresholds and calibration table are derived (resolve_conditioning).
+  // Not given: the backend's own sensor (the simulator's) or else the product default.
+  flt::TorqueSensorSpec torque_sensor = flt::product_torque_sensor();
+  bool torque_sensor_set = false;
 
   DaemonConfig() { loop.numeric = default_numeric(); }
 };
@@ -61,7 +68,16 @@ using ConfigResult = std::variant<DaemonConfig, ConfigError>;
 [[nodiscard]] ConfigResult load_config_file(const std::filesystem::path& path);
 // source_name is used in errors in place of a file name. Keys absent keep DaemonConfig{}.
 [[nodiscard]] ConfigResult parse_config(std::string_view toml_text, std::string_view source_name);
-// Checks the cross-key rules (after the command line): ranges, backend names. Empty = fine.
+// Checks the cross-key rules (after the command line): ranges, backend names, the
+// conditioning parameters as the stage will see them. Empty = fine.
 [[nodiscard]] std::string validate(const DaemonConfig& config);
+
+// The conditioning stage's parameters: config.loop.conditioning with the torque-sensor fields
+// derived from [conditioning.torque_sensor] if given, else from `backend_sensor` (what the
+// backend says its counts are, e.g. the simulator's Ho lab ADC), else from the product
+// default. Error text (key: why) when the result is not usable; empty = fine.
+[[nodiscard]] std::string resolve_conditioning(
+    const DaemonConfig& config, const std::optional<flt::TorqueSensorSpec>& backend_sensor,
+    law::ConditioningParams<flt::Numerics>& out);
 
 }  // namespace ebike::assistd

@@ -124,6 +124,8 @@ struct LoopStatus {
   std::uint32_t limiter_fault_bits = 0;  // law::SafetyFault bits of the last tick
   bool conditioning_enabled = false;
   std::uint32_t conditioning_fault_bits = 0;  // law::FaultCode bits of the last tick
+  // Occurrences per law::FaultCode since start (indexed by code; survive reset_fault).
+  std::array<std::uint16_t, law::kFaultCount> conditioning_fault_counts{};
   bool limiter_latched = false;
   std::uint8_t limiter_state = 0;  // law::LimiterState
   std::uint8_t assist_level = 0;
@@ -237,6 +239,8 @@ class ControlLoop {
   bool deadline_fault_ = false;
   bool strategy_fault_latched_ = false;
   std::uint64_t reset_seen_ = 0;
+  std::uint32_t last_conditioning_bits_ = 0;  // the counters below were read for this word
+  std::array<std::uint16_t, law::kFaultCount> conditioning_counts_now_{};
 
   // Mailboxes (lock-free single slots).
   std::atomic<Strategy*> pending_{nullptr};
@@ -270,6 +274,7 @@ class ControlLoop {
   std::atomic<std::uint32_t> daemon_bits_{0};
   std::atomic<std::uint32_t> limiter_bits_{0};
   std::atomic<std::uint32_t> conditioning_bits_{0};
+  std::array<std::atomic<std::uint16_t>, law::kFaultCount> conditioning_counts_{};
   std::atomic<bool> limiter_latched_{false};
   std::atomic<std::uint8_t> limiter_state_{0};
   std::atomic<double> motor_torque_nm_{0.0};

@@ -12,12 +12,17 @@
 //   the control thread).
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
 
 namespace ebike::assistd {
+
+// = law::kFaultCount (static_assert in control_loop.cpp). A literal here: this header is
+// also used by the control socket library, which does not depend on the law interface.
+inline constexpr std::size_t kConditioningFaultCount = 14;
 
 struct TelemetryRecord {
   std::uint64_t cycle = 0;
@@ -33,6 +38,9 @@ struct TelemetryRecord {
   std::uint8_t limiter_state = 0;         // law::LimiterState
   std::uint8_t assist_level = 0;
   std::uint32_t conditioning_faults = 0;  // law::FaultCode bits (0 with conditioning off)
+  // Occurrences of each law::FaultCode since the daemon started (FaultBook::count, saturating
+  // at 65535; indexed by code; all zero with conditioning off).
+  std::array<std::uint16_t, kConditioningFaultCount> conditioning_fault_counts{};
 };
 
 // The daemon's fault and condition bits, in the top bits of TelemetryRecord::fault_bits (the

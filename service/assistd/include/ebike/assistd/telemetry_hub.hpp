@@ -9,8 +9,9 @@
 //   none of this runs on the control thread.
 // - CSV columns (header line first): cycle,time_us,wake_latency_ns,pedal_torque_nm,
 //   cadence_rad_s,wheel_speed_mps,strategy_torque_nm,motor_torque_nm,fault_bits,
-//   strategy_generation,limiter_state,assist_level,conditioning_faults (units in the names;
-//   fault_bits and conditioning_faults in hex).
+//   strategy_generation,limiter_state,assist_level,conditioning_faults, then one
+//   count_<fault name> column per law::FaultCode in code order (occurrences since start)
+//   (units in the names; fault_bits and conditioning_faults in hex).
 #pragma once
 
 #include <atomic>
