@@ -114,18 +114,47 @@ constexpr std::array<double, 2> accelerations(const DrivetrainParams& p,
   return {(m.m22 * q[0] - m.m12 * q[1]) / det, (m.m11 * q[1] - m.m12 * q[0]) / det};
 }
 
-// Wilberts' road load at the wheel (seed 002 sec. 2.1.1): gravity, static + viscous rolling,
-// aero; gradient_rad positive uphill. The static rolling term takes the sign of the speed and
-// fades linearly within +-static_band_mps, so the load is continuous (the estimator
-// differentiates it) and a bike at rest is not pushed backwards.
+// Wilberts' road load at the wheel (seed 002 sec. 2.1.1), split into its parts so that the
+// plant can treat the static rolling term as Coulomb friction (it sticks at rest) while the
+// estimator uses the smooth total below. All terms are torques at the wheel, positive
+// resisting forward motion; gradient_rad positive uphill; headwind_mps positive against the
+// rider (air speed = speed + headwind).
+struct RoadLoad {
+  double gravity_nm = 0.0;          // r_w * m g sin(alpha)
+  double rolling_static_nm = 0.0;   // magnitude r_w * m g c_r cos(alpha), opposes motion
+  double rolling_viscous_nm = 0.0;  // r_w * c_w v cos(alpha)
+  double aero_nm = 0.0;             // r_w * 0.5 c_x A rho v_air |v_air|
+};
+inline RoadLoad road_load(const DrivetrainParams& p, double speed_mps, double gradient_rad,
+                          double headwind_mps = 0.0) noexcept {
+  const double mg = p.mass_kg * p.gravity_mps2;
+  const double cos_a = std::cos(gradient_rad);
+  const double air_mps = speed_mps + headwind_mps;
+  RoadLoad l;
+  l.gravity_nm = mg * std::sin(gradient_rad) * p.wheel_radius_m;
+  l.rolling_static_nm = mg * cos_a * p.c_rolling * p.wheel_radius_m;
+  // Seed 002 sec. 2.1.1: F_fv = c_w v cos(alpha).
+  l.rolling_viscous_nm = p.c_rolling_viscous_ns_per_m * speed_mps * cos_a * p.wheel_radius_m;
+  l.aero_nm =
+      0.5 * p.air_density_kgpm3 * p.cx_area_m2 * air_mps * std::fabs(air_mps) * p.wheel_radius_m;
+  return l;
+}
+
+// The smooth total load: the static rolling term takes the sign of the speed and fades
+// linearly within +-static_band_mps, so the load is continuous (the estimator differentiates
+// it) and a bike at rest is not pushed backwards.
 inline double load_torque_nm(const DrivetrainParams& p, double speed_mps, double gradient_rad,
                              double static_band_mps = 0.05) noexcept {
-  const double mg = p.mass_kg * p.gravity_mps2;
+  const RoadLoad l = road_load(p, speed_mps, gradient_rad);
   const double s = std::fmax(-1.0, std::fmin(1.0, speed_mps / static_band_mps));
-  const double rolling =
-      mg * std::cos(gradient_rad) * p.c_rolling * s + p.c_rolling_viscous_ns_per_m * speed_mps;
-  const double aero = 0.5 * p.air_density_kgpm3 * p.cx_area_m2 * speed_mps * std::fabs(speed_mps);
-  return (mg * std::sin(gradient_rad) + rolling + aero) * p.wheel_radius_m;
+  return l.gravity_nm + l.rolling_static_nm * s + l.rolling_viscous_nm + l.aero_nm;
+}
+
+// Kinetic energy of the rigid drivetrain (chain taut): 1/2 q'^T M q'. The plant and the tests
+// use it to check that the integration conserves energy.
+constexpr double kinetic_energy_j(const DrivetrainParams& p, double sun, double carrier) noexcept {
+  const MassMatrix m = mass_matrix(p);
+  return 0.5 * (m.m11 * sun * sun + 2.0 * m.m12 * sun * carrier + m.m22 * carrier * carrier);
 }
 
 }  // namespace ebike::cvt

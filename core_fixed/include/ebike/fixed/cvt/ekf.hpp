@@ -1,0 +1,163 @@
+// Fixed-point twin of the 10-state CVT EKF (ebike/cvt/ekf.hpp, seed 002 sec. 2.4.2, 3.1, 3.2,
+// 5): the same algorithm step by step, in integers only. Explicit Euler discretisation only
+// (the float default, sec. 3.2.3); docs/cvt-estimator.md "Fixed point" has the derivations.
+//
+// Conventions
+// - State x in the float filter's order and SI units (cvt::EkfState), each stored as a signed
+//   64-bit Q31.32 word (value = raw / 2^32, range +-2^31, LSB 2.3e-10). Angles theta_sun and
+//   theta_carrier are unwrapped radians (an hour at 60 rad/s is 2.2e5 rad, far below 2^31);
+//   the state limits keep every other state far inside the range.
+// - Covariance: per-state power-of-two scaling, P~_ij = P_ij 2^(c_i + c_j) stored in int64
+//   (kCovScale below), c_i chosen so that variance_max_i 2^(2 c_i) <= 2^60: by Cauchy-Schwarz
+//   every entry of a clamped P fits with 8x headroom. Products use exact 64 x 64 -> 128-bit
+//   intermediates (ebike/fixed/wide.hpp, no __int128), rounded to nearest, saturated.
+// - Measurement channel y has its own scale c_y (kChannelScale): s~ = s 2^(2 c_y).
+// - Signs and frames as ebike/cvt/drivetrain.hpp; sample rate one step per control tick
+//   (dt from the Measurement, 1 kHz nominal).
+// - step() is noexcept, allocates nothing, has no floating point and no NaN: every operation
+//   saturates. Constants come from the host (ebike/fixed/host/cvt_ekf_convert.hpp).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+
+#include "ebike/fixed/cvt/signals.hpp"
+
+namespace ebike::fixed::cvt {
+
+inline constexpr std::size_t kEkfStates = 10;
+inline constexpr std::size_t kEkfMeasurements = 5;
+inline constexpr int kStateFrac = 32;  // Q31.32 states and model intermediates
+inline constexpr int kGainFrac = 40;   // scaled Kalman gains k~ (Q23.40)
+
+using Wide = std::int64_t;  // a Q31.32 value unless a comment says otherwise
+using EkfVector = std::array<Wide, kEkfStates>;
+using EkfMatrix = std::array<std::array<Wide, kEkfStates>, kEkfStates>;
+
+// c_i per state (same order as cvt::EkfState): sigma_max_i = sqrt(variance_max_i) of the float
+// defaults is {100, 100, 1000, 100, 1000, 1000, 3.2, 1000, 1000, 1}; c_i = floor(log2(2^30 /
+// sigma_max_i)). Variance LSB 2^(-2 c_i) is below every variance_min_i (worst: w_sun, 2^-40 =
+// 9e-13 against 1e-10).
+inline constexpr std::array<int, kEkfStates> kCovScale{23, 23, 20, 23, 20, 20, 28, 20, 20, 30};
+// c_y per channel (crank, MG1 angle, MG1 speed, MG1 torque, MG2 torque): the largest s = h^T P h
+// + r on a clamped P is 1.7e5, 1.4e5, 1.4e7, 1e6, 1e6; c_y keeps s 2^(2 c_y) below 2^60.
+inline constexpr std::array<int, kEkfMeasurements> kChannelScale{21, 21, 18, 20, 20};
+
+// Fault bits: the same values as ebike::cvt::ekf_fault.
+namespace ekf_fault {
+inline constexpr std::uint32_t kNonFiniteMeasurement = 1U << 0;
+inline constexpr std::uint32_t kGated = 1U << 1;
+inline constexpr std::uint32_t kResync = 1U << 2;
+inline constexpr std::uint32_t kVarianceClamped = 1U << 3;
+inline constexpr std::uint32_t kStateClamped = 1U << 4;
+inline constexpr std::uint32_t kBadDt = 1U << 5;
+inline constexpr std::uint32_t kFilterReset = 1U << 6;  // never raised: no non-finite state
+}  // namespace ekf_fault
+
+// Channels the caller marks invalid (the host converter sets them for NaN / out-of-range float
+// readings; a firmware sets them from its sensor plausibility checks). Bit i = channel i.
+namespace ekf_invalid {
+inline constexpr std::uint32_t kCrankAngle = 1U << 0;
+inline constexpr std::uint32_t kMg1Angle = 1U << 1;
+inline constexpr std::uint32_t kMg1Speed = 1U << 2;
+inline constexpr std::uint32_t kMg1Torque = 1U << 3;
+inline constexpr std::uint32_t kMg2Torque = 1U << 4;
+}  // namespace ekf_invalid
+
+// Every constant, precomputed on the host from cvt::EkfConfig (Q31.32 unless stated).
+struct EkfConstants {
+  // Model (drivetrain.hpp): M^-1, gear factors dQ/dT_cyc, 1/K_ms, wheel radius.
+  Wide i11 = 0, i12 = 0, i22 = 0, gs = 0, gc = 0, inv_kms = 0, k_ms = 0, wheel_radius_m = 0;
+  // Wilberts load with the radius folded in: mg r, mg c_r r, c_v r, rho c_x A r (and half).
+  Wide mg_r = 0, mg_cr_r = 0, cv_r = 0, cxa_r = 0, half_cxa_r = 0;
+  Wide inv_static_band = 0;  // 1 / static_band_mps
+  // Initialisation: theta_carrier = a theta_crank + b theta_sun; T_off = t T_mg1.
+  Wide carrier_from_crank = 0, carrier_from_sun = 0, offset_from_mg1 = 0;
+  // Filter tuning, scaled: q~_i = q_i 2^(2 c_i) (per second), r~_y = r_y 2^(2 c_y),
+  // initial / min / max variances 2^(2 c_i) (raw int64, no fraction bits beyond the scale).
+  std::array<Wide, kEkfStates> process_density{};
+  std::array<Wide, kEkfMeasurements> measurement_variance{};
+  std::array<Wide, kEkfStates> initial_variance{};
+  std::array<Wide, kEkfStates> variance_min{};
+  std::array<Wide, kEkfStates> variance_max{};
+  std::array<Wide, kEkfStates> state_limit{};
+  // Low-speed bias of the sensorless MG1 speed / torque: 1 / low_speed_rad_s (Q31.32) and
+  // sigma^2 2^(2 c_y) of channels 2 and 3.
+  Wide inv_low_speed = 0, low_speed_speed_variance = 0, low_speed_torque_variance = 0;
+  Wide gate_nis = 0;
+  std::uint32_t resync_after_rejects = 100;
+  Wide sine_enter_nm = 0, sine_exit_nm = 0, sine_exit_max_s = 0, v_min_mps = 0;
+  Wide phase_default_rad = 0, dt_nominal_s = 0, dt_max_s = 0;
+  bool mg2_fitted = true;
+};
+
+namespace detail {
+// round(a b / 2^shift), saturated to +-(2^63 - 1); shift < 0 shifts left. Exact 128-bit
+// product from 32-bit limbs.
+Wide mul_shift(Wide a, Wide b, int shift) noexcept;
+// Unwrapped binary-angle counts (2^32 per turn) to Q31.32 radians, and radians to a wrapped
+// BinaryAngle.
+Wide counts_to_rad(Wide counts) noexcept;
+BinaryAngle rad_to_angle(Wide rad) noexcept;
+// Into [-pi, pi] (unchanged inside).
+Wide wrap_pi(Wide rad) noexcept;
+}  // namespace detail
+
+class Ekf {
+ public:
+  explicit Ekf(const EkfConstants& constants) noexcept;
+
+  void reset() noexcept;
+  // One predict + update; invalid_channels: ekf_invalid bits. Never allocates, never throws.
+  Estimate step(const Measurement& m, std::uint32_t invalid_channels = 0) noexcept;
+
+  // Q31.32 state and scaled covariance (P~ = D P D, D = diag(2^kCovScale)).
+  [[nodiscard]] const EkfVector& state() const noexcept { return x_; }
+  [[nodiscard]] const EkfMatrix& scaled_covariance() const noexcept { return p_; }
+  [[nodiscard]] EstimatorMode mode() const noexcept { return mode_; }
+  [[nodiscard]] bool initialised() const noexcept { return initialised_; }
+  [[nodiscard]] std::uint32_t latched_faults() const noexcept { return latched_; }
+  // Normalised innovation squared per channel, Q31.32 (0 when not used this step).
+  [[nodiscard]] const std::array<Wide, kEkfMeasurements>& last_nis() const noexcept { return nis_; }
+
+ private:
+  void initialise(Wide crank_rad, Wide mg1_rad, const Measurement& m, bool mg2_ok) noexcept;
+  void predict(Wide h) noexcept;
+  void update_scalar(std::size_t channel, Wide innovation, const std::array<Wide, 2>& hrow,
+                     const std::array<std::size_t, 2>& hcol, std::uint32_t& faults,
+                     Wide extra_variance) noexcept;
+  void correct(const Measurement& m, std::uint32_t invalid_channels, Wide crank_u, Wide mg1_u,
+               std::uint32_t& faults) noexcept;
+  void update_modes(Wide h) noexcept;
+  void set_mode(EstimatorMode mode) noexcept;
+  void fold_sine_into_offset() noexcept;
+  void pin(std::size_t i, Wide value) noexcept;
+  void condition(std::uint32_t& faults) noexcept;
+  [[nodiscard]] Wide crank_angle() const noexcept;
+  [[nodiscard]] Wide cyclist_torque() const noexcept;
+  [[nodiscard]] Estimate make_estimate(std::uint32_t faults) const noexcept;
+
+  EkfConstants k_;
+  EkfVector x_{};
+  EkfMatrix p_{};
+  // predict()'s F[0:4, :] and F P rows: members, not locals, to keep step() within the
+  // Cortex-M0+ stack budget of the codegen check.
+  std::array<EkfVector, 4> f_{};
+  std::array<EkfVector, 4> t_{};
+  EkfVector u_{}, kg_{}, z_{};  // update_scalar()'s P h, gain and z; fold's g and g^T P
+  std::array<bool, kEkfStates> active_{};
+  std::array<bool, kEkfStates> pinned_{};
+  std::array<Wide, kEkfMeasurements> nis_{};
+  std::array<std::uint32_t, kEkfMeasurements> rejects_{};
+  Wide crank_counts_ = 0, mg1_counts_ = 0;  // unwrapped sensor angles, 2^32 per turn
+  std::uint32_t crank_prev_ = 0, mg1_prev_ = 0;
+  bool crank_started_ = false, mg1_started_ = false;
+  EstimatorMode mode_ = EstimatorMode::kStandstill;
+  std::uint32_t latched_ = 0;
+  std::uint32_t steps_since_init_ = 0;
+  Wide half_turn_sum_ = 0, half_turn_travel_ = 0, half_turn_mean_nm_ = 0, below_exit_time_s_ = 0;
+  bool initialised_ = false;
+};
+
+}  // namespace ebike::fixed::cvt

@@ -1,0 +1,467 @@
+// Closed-loop scenario tests: the CVT simulator (ebike/cvt/simulator.hpp) driven by the cadence /
+// support law, float (ebike/cvt/control.hpp) and fixed (ebike/fixed/cvt/control.hpp), fed with
+// Estimates built from the simulator's TRUTH (CvtClosedLoopTest: judges the law) and from the
+// float EKF ebike/cvt/ekf.hpp (CvtClosedLoopEkfTest: the acceptance of issue 5 with the
+// estimator in the loop). Short simulated rides (<= 15 s) to keep ctest fast under ASan.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "ebike/cvt/control.hpp"
+#include "ebike/cvt/ekf.hpp"
+#include "ebike/cvt/simulator.hpp"
+#include "ebike/fixed/cvt/control.hpp"
+#include "ebike/fixed/host/cvt_control_convert.hpp"
+
+namespace ebike::cvt {
+namespace {
+
+// What a perfect estimator would report (signals.hpp), from the simulator's truth.
+Estimate estimate_from(const Truth& t) {
+  Estimate e{};
+  e.cyclist_torque_nm = t.cyclist_torque_nm;
+  e.cyclist_offset_nm = t.cyclist_equivalent.offset_nm;
+  e.cyclist_max_nm = t.cyclist_equivalent.max_nm;
+  e.cyclist_phase_rad = t.cyclist_equivalent.phase_rad;
+  e.crank_angle_rad = t.crank_angle_rad;
+  e.crank_speed_rad_s = t.crank_speed_rad_s;
+  e.wheel_speed_rad_s = t.wheel_speed_rad_s;
+  e.bike_speed_mps = t.bike_speed_mps;
+  e.mg1_speed_rad_s = t.mg1_speed_rad_s;
+  e.gradient_rad = t.gradient_rad;
+  e.mode = std::fabs(t.bike_speed_mps) < 0.05 && std::fabs(t.crank_speed_rad_s) < 0.05
+               ? EstimatorMode::kStandstill
+               : EstimatorMode::kSine;
+  e.valid = true;
+  return e;
+}
+
+enum class Numeric { kFloat, kFixed };
+
+// One law of either numeric behind one call.
+class Law {
+ public:
+  Law(Numeric n, const CadenceControlParams& p)
+      : numeric_(n), flt_(p), fix_(fixed::host::to_fixed(p)) {}
+  void reset(const Estimate& e) {
+    flt_.reset(e);
+    fix_.reset(fixed::host::to_fixed(e));
+  }
+  Command step(const Estimate& e) {
+    if (numeric_ == Numeric::kFloat) return flt_.step(e);
+    return fixed::host::to_double(fix_.step(fixed::host::to_fixed(e)));
+  }
+
+ private:
+  Numeric numeric_;
+  CadenceController flt_;
+  fixed::cvt::CadenceController fix_;
+};
+
+// A ride's trace, sampled every tick.
+struct Ride {
+  std::vector<Truth> truth;
+  std::vector<Command> command;
+};
+
+Ride ride(const Scenario& s, Numeric n, const CadenceControlParams& p = {}) {
+  Simulator sim(s);
+  Law law(n, p);
+  Ride r;
+  Truth t = sim.truth();
+  law.reset(estimate_from(t));
+  const auto ticks = static_cast<std::size_t>(std::llround(s.duration_s / s.dt_s));
+  r.truth.reserve(ticks);
+  r.command.reserve(ticks);
+  for (std::size_t i = 0; i < ticks; ++i) {
+    const Command c = law.step(estimate_from(t));
+    t = sim.step(c).truth;
+    r.truth.push_back(t);
+    r.command.push_back(c);
+  }
+  return r;
+}
+
+// The truth is a perfect torque sensor: the truth-fed rides enable the crank hold, which is
+// off by default (control.hpp) because the EKF's standstill torque is not trustworthy.
+CadenceControlParams truth_params() {
+  CadenceControlParams p{};
+  p.hold_torque_max_nm = 25.0;
+  return p;
+}
+
+class CvtClosedLoopTest : public ::testing::TestWithParam<Numeric> {
+ protected:
+  CadenceControlParams p = truth_params();
+  static void expect_bounded(const Ride& r, const CadenceControlParams& p) {
+    for (const Command& c : r.command) {
+      ASSERT_TRUE(std::isfinite(c.mg1_speed_target_rad_s));
+      ASSERT_TRUE(std::isfinite(c.mg2_torque_target_nm));
+      // + half an LSB of Q12_19: the fixed law's quantised bound.
+      ASSERT_LE(std::fabs(c.mg1_speed_target_rad_s),
+                p.mg1_speed_saturation * p.mg1_max_speed_rad_s + 0x1p-20);
+      ASSERT_LE(std::fabs(c.mg2_torque_target_nm), p.mg2_max_torque_nm);
+    }
+  }
+  static std::size_t tick_at(double t_s) {
+    return static_cast<std::size_t>(std::llround(t_s / 1e-3));
+  }
+};
+
+// GIVEN start_from_standstill (rest, then a Deruyter stroke of 30 + 5 N·m from 0.5 s) WHEN the
+// law rides it THEN the pedals stay put until the rider pushes, the bike gets under way in the
+// fixed gear, the crank turns forward near or above omega_opt once at speed, and the bike is
+// past v_switch (fixed gear over) well before the end of the 15 s ride
+TEST_P(CvtClosedLoopTest, StartFromStandstillRidesUpToSpeed) {
+  const Scenario s = scenarios::start_from_standstill();
+  const Ride r = ride(s, GetParam(), p);
+  expect_bounded(r, p);
+  const double angle0 = s.initial.crank_angle_rad;
+  for (std::size_t i = 0; i < tick_at(0.5); ++i) {
+    EXPECT_LE(std::fabs(r.truth[i].crank_angle_rad - angle0), s.plant.chain_freeplay_rad) << i;
+  }
+  std::size_t past_switch = r.truth.size();
+  for (std::size_t i = 0; i < r.truth.size(); ++i) {
+    if (r.truth[i].bike_speed_mps > p.v_switch_mps) {
+      past_switch = i;
+      break;
+    }
+  }
+  EXPECT_LT(r.truth[past_switch].time_s, 5.0);
+  double crank_sum = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i = tick_at(s.duration_s - 5.0); i < r.truth.size(); ++i, ++n) {
+    crank_sum += r.truth[i].crank_speed_rad_s;
+  }
+  EXPECT_GT(crank_sum / static_cast<double>(n), 0.9 * p.omega_opt_rad_s);
+  EXPECT_GT(r.truth.back().bike_speed_mps, 2.0 * p.v_switch_mps);
+  std::printf(
+      "start: v %.2f m/s at %.0f s, past v_switch at %.2f s, mean crank last 5 s %.2f rad/s\n",
+      r.truth.back().bike_speed_mps, s.duration_s, r.truth[past_switch].time_s,
+      crank_sum / static_cast<double>(n));
+}
+
+// GIVEN cruising at 20 km/h at 70 rpm with a rider torque that keeps C_T = 1 (the preset's rider,
+// 8 N·m mean Wilberts stroke instead of 3.4 so that the law asks for omega_opt) WHEN the rider
+// stops pedalling at 2 s THEN the crank is at rest (< 5 rpm and staying there) within 500 ms,
+// and the bike only loses what the road load takes
+TEST_P(CvtClosedLoopTest, StopPedallingAtSpeedFreewheels) {
+  Scenario s = scenarios::stop_pedalling_at_speed();
+  s.program.segments[0].shape.magnitude_nm = 8.0;
+  const Ride r = ride(s, GetParam(), p);
+  expect_bounded(r, p);
+  const std::size_t stop = tick_at(2.0);
+  // Before the stop the law holds the crank near omega_opt.
+  EXPECT_NEAR(r.truth[stop - 1].crank_speed_rad_s, p.omega_opt_rad_s, 0.15 * p.omega_opt_rad_s);
+  const double rest = 5.0 * 2.0 * 3.14159265358979323846 / 60.0;
+  std::size_t last_moving = stop;
+  for (std::size_t i = stop; i < r.truth.size(); ++i) {
+    if (std::fabs(r.truth[i].crank_speed_rad_s) >= rest) last_moving = i;
+  }
+  const double stop_time_s = r.truth[last_moving].time_s - r.truth[stop].time_s + 1e-3;
+  EXPECT_LE(stop_time_s, 0.5);
+  // Bike speed: coasting 0.5 s against the road load (drivetrain.hpp load_torque_nm) loses
+  // about load / (m_eq) * 0.5 s; allow 50 % more for the crank's deceleration transient.
+  const DrivetrainParams& d = s.drivetrain;
+  const double v_stop = r.truth[stop].bike_speed_mps;
+  const double m_eq = carrier_inertia_kgm2(d) / (d.wheel_radius_m * d.wheel_radius_m);
+  const double coast_loss = load_torque_nm(d, v_stop, 0.0) / d.wheel_radius_m / m_eq * 0.5;
+  const double v_after = r.truth[stop + tick_at(0.5)].bike_speed_mps;
+  EXPECT_LE(std::fabs(v_stop - v_after), 1.5 * coast_loss + 0.01);
+  std::printf(
+      "stop: crank < 5 rpm for good after %.0f ms; speed %.3f -> %.3f m/s in 0.5 s "
+      "(road load alone: -%.3f)\n",
+      1e3 * stop_time_s, v_stop, v_after, coast_loss);
+}
+
+// GIVEN standstill, brake held, a foot resting on the forward pedal (about 20 N·m) WHEN the law
+// holds THEN MG1 is commanded exactly 0; the crank yields at the first touch only as far as
+// MG1's speed loop lets it (below), and after 0.5 s it does not move at all
+TEST_P(CvtClosedLoopTest, StandstillFootOnPedalCrankStill) {
+  const Scenario s = scenarios::standstill_foot_on_pedal();
+  const Ride r = ride(s, GetParam(), p);
+  expect_bounded(r, p);
+  const double angle0 = s.initial.crank_angle_rad;
+  // A speed loop holds position only through its integral: to react T_mg1 = k T_cyc
+  // (k = K_ms rho / K_rc) MG1 must lag by T_mg1 / K_i rad, i.e. the crank by k^2 T_cyc / K_i.
+  // A step load on such a second-order loop peaks at most at twice its final deflection.
+  const DrivetrainParams& d = s.drivetrain;
+  const double k = d.k_mg1_sun * d.rho / d.k_ring_crank;
+  const double foot_nm = s.program.segments[0].stand_force_n * s.rider.crank_length_m;
+  const double yield = 2.0 * k * k * foot_nm / s.plant.mg1.ki_nm_per_rad;
+  double settled = r.truth[tick_at(0.5)].crank_angle_rad;
+  double worst = 0.0;
+  for (std::size_t i = 0; i < r.truth.size(); ++i) {
+    ASSERT_EQ(r.command[i].mg1_speed_target_rad_s, 0.0) << i;
+    ASSERT_LE(std::fabs(r.truth[i].crank_angle_rad - angle0), yield) << i;
+    if (i >= tick_at(0.5)) worst = std::max(worst, std::fabs(r.truth[i].crank_angle_rad - settled));
+  }
+  EXPECT_LT(worst, 1e-3);
+  std::printf(
+      "foot: crank yields %.4f rad at first touch (bound %.4f), then %.2e rad after 0.5 s\n",
+      std::fabs(settled - angle0), yield, worst);
+}
+
+// GIVEN cruising at 20 km/h WHEN the rider pushes backwards (15 N·m from 2 s) THEN once the
+// transition is over the pedals are held (< 5 rpm) while the bike is still above 1 m/s, MG2 is
+// commanded to regenerate (negative torque), its work falls (energy back to the battery) and the
+// bike slows down
+TEST_P(CvtClosedLoopTest, BackpedalAtSpeedRegenerates) {
+  const Scenario s = scenarios::backpedal_at_speed();
+  const Ride r = ride(s, GetParam(), p);
+  expect_bounded(r, p);
+  const double rest = 5.0 * 2.0 * 3.14159265358979323846 / 60.0;
+  const std::size_t from = tick_at(2.75);
+  std::size_t to = from;
+  while (to + 1 < r.truth.size() && r.truth[to].bike_speed_mps > 1.0) ++to;
+  ASSERT_GT(to, from + 500);
+  for (std::size_t i = from; i < to; ++i) {
+    EXPECT_LT(std::fabs(r.truth[i].crank_speed_rad_s), rest) << i;
+    EXPECT_LT(r.command[i].mg2_torque_target_nm, 0.0) << i;
+  }
+  EXPECT_LT(r.truth[to].mg2_work_j, r.truth[from].mg2_work_j);
+  EXPECT_LT(r.truth[to].bike_speed_mps, r.truth[from].bike_speed_mps);
+  double worst_crank = 0.0;
+  for (std::size_t i = tick_at(2.0); i < from; ++i) {
+    worst_crank = std::max(worst_crank, std::fabs(r.truth[i].crank_speed_rad_s));
+  }
+  std::printf(
+      "backpedal: held from 2.75 s to %.2f s, MG2 regenerated %.0f J, crank transient "
+      "up to %.2f rad/s in 2.0-2.75 s\n",
+      r.truth[to].time_s, r.truth[from].mg2_work_j - r.truth[to].mg2_work_j, worst_crank);
+}
+
+// --- The same rides with the EKF in the loop (ebike/cvt/ekf.hpp, float) ----------------------
+
+struct EkfRide {
+  Ride ride;
+  std::vector<Estimate> estimate;
+};
+
+EkfRide ride_with_ekf(const Scenario& s, Numeric n, const CadenceControlParams& p = {}) {
+  Simulator sim(s);
+  EkfConfig cfg{};
+  cfg.drivetrain = s.drivetrain;
+  Ekf ekf(cfg);
+  Law law(n, p);
+  EkfRide r;
+  const auto ticks = static_cast<std::size_t>(std::llround(s.duration_s / s.dt_s));
+  Measurement m = sim.initial_measurement();
+  Estimate e = ekf.step(m);
+  law.reset(e);
+  for (std::size_t i = 0; i < ticks; ++i) {
+    const Command c = law.step(e);
+    const SimStep st = sim.step(c);
+    e = ekf.step(st.measurement);
+    r.ride.truth.push_back(st.truth);
+    r.ride.command.push_back(c);
+    r.estimate.push_back(e);
+  }
+  return r;
+}
+
+// RMS and peak of the rider-torque estimate's error over [from, to) s.
+struct TorqueError {
+  double rms = 0.0;
+  double peak = 0.0;
+};
+TorqueError torque_error(const EkfRide& r, double from_s, double to_s) {
+  TorqueError out;
+  double sum = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < r.estimate.size(); ++i) {
+    const double t = r.ride.truth[i].time_s;
+    if (t < from_s || t >= to_s) continue;
+    const double err = r.estimate[i].cyclist_torque_nm - r.ride.truth[i].cyclist_torque_nm;
+    sum += err * err;
+    out.peak = std::max(out.peak, std::fabs(err));
+    ++n;
+  }
+  out.rms = n > 0 ? std::sqrt(sum / static_cast<double>(n)) : 0.0;
+  return out;
+}
+
+// The EKF rides use the law's defaults (crank hold off).
+class CvtClosedLoopEkfTest : public CvtClosedLoopTest {
+ protected:
+  void SetUp() override { p = CadenceControlParams{}; }
+  // Prints the rider-torque estimation error of a ride (docs/cvt-control.md records them).
+  static void report(const char* name, const EkfRide& r, double steady_from, double steady_to,
+                     double transient_from, double transient_to) {
+    const TorqueError steady = torque_error(r, steady_from, steady_to);
+    const TorqueError trans = torque_error(r, transient_from, transient_to);
+    std::printf(
+        "ekf %-26s rider torque error: steady [%.1f, %.1f) s RMS %.2f peak %.2f N m; "
+        "transient [%.1f, %.1f) s RMS %.2f peak %.2f N m\n",
+        name, steady_from, steady_to, steady.rms, steady.peak, transient_from, transient_to,
+        trans.rms, trans.peak);
+  }
+};
+
+// GIVEN start_from_standstill with the EKF (cold start at rest) feeding the law WHEN riding it
+// THEN as with the truth: pedals still until the push, past v_switch within 5 s, crank near or
+// above omega_opt at speed
+TEST_P(CvtClosedLoopEkfTest, StartFromStandstillRidesUpToSpeed) {
+  const Scenario s = scenarios::start_from_standstill();
+  const EkfRide r = ride_with_ekf(s, GetParam(), p);
+  expect_bounded(r.ride, p);
+  const double angle0 = s.initial.crank_angle_rad;
+  double before_push = 0.0;
+  for (std::size_t i = 0; i < tick_at(0.5); ++i) {
+    before_push = std::max(before_push, std::fabs(r.ride.truth[i].crank_angle_rad - angle0));
+  }
+  EXPECT_LE(before_push, s.plant.chain_freeplay_rad);
+  std::size_t past_switch = r.ride.truth.size() - 1;
+  for (std::size_t i = 0; i < r.ride.truth.size(); ++i) {
+    if (r.ride.truth[i].bike_speed_mps > p.v_switch_mps) {
+      past_switch = i;
+      break;
+    }
+  }
+  EXPECT_LT(r.ride.truth[past_switch].time_s, 5.0);
+  double crank_sum = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i = tick_at(s.duration_s - 5.0); i < r.ride.truth.size(); ++i, ++n) {
+    crank_sum += r.ride.truth[i].crank_speed_rad_s;
+  }
+  EXPECT_GT(crank_sum / static_cast<double>(n), 0.9 * p.omega_opt_rad_s);
+  EXPECT_GT(r.ride.truth.back().bike_speed_mps, 2.0 * p.v_switch_mps);
+  std::printf(
+      "ekf start: crank moved %.4f rad before the push; past v_switch at %.2f s, v %.2f m/s at "
+      "%.0f s, mean crank last 5 s %.2f rad/s\n",
+      before_push, r.ride.truth[past_switch].time_s, r.ride.truth.back().bike_speed_mps,
+      s.duration_s, crank_sum / static_cast<double>(n));
+  report(s.name, r, 8.0, 15.0, 0.5, 2.5);
+}
+
+// GIVEN cruising at 20 km/h with the EKF (cold start at speed) and a steady 12 N m rider (the
+// torque the estimator's constant-torque mode models below 20-30 N m, seed 002 sec. 5.3; 6.4 N m
+// after the cadence feedback at 70 rpm, so C_T = 1) WHEN the rider stops pedalling at 2 s THEN
+// the crank is at rest (< 5 rpm for good) within 500 ms and the bike loses only what the road
+// load takes, as with the truth
+TEST_P(CvtClosedLoopEkfTest, StopPedallingAtSpeedFreewheels) {
+  Scenario s = scenarios::stop_pedalling_at_speed();
+  s.program.segments[0].shape = ShapeParams{TorqueShape::kConstant, 0.0, 12.0, 0.0};
+  const EkfRide r = ride_with_ekf(s, GetParam(), p);
+  expect_bounded(r.ride, p);
+  const std::size_t stop = tick_at(2.0);
+  EXPECT_NEAR(r.ride.truth[stop - 1].crank_speed_rad_s, p.omega_opt_rad_s,
+              0.15 * p.omega_opt_rad_s);
+  const double rest = 5.0 * 2.0 * 3.14159265358979323846 / 60.0;
+  std::size_t last_moving = stop;
+  for (std::size_t i = stop; i < r.ride.truth.size(); ++i) {
+    if (std::fabs(r.ride.truth[i].crank_speed_rad_s) >= rest) last_moving = i;
+  }
+  const double stop_time_s = r.ride.truth[last_moving].time_s - r.ride.truth[stop].time_s + 1e-3;
+  EXPECT_LE(stop_time_s, 0.5);
+  const DrivetrainParams& d = s.drivetrain;
+  const double v_stop = r.ride.truth[stop].bike_speed_mps;
+  const double m_eq = carrier_inertia_kgm2(d) / (d.wheel_radius_m * d.wheel_radius_m);
+  const double coast_loss = load_torque_nm(d, v_stop, 0.0) / d.wheel_radius_m / m_eq * 0.5;
+  const double v_after = r.ride.truth[stop + tick_at(0.5)].bike_speed_mps;
+  EXPECT_LE(std::fabs(v_stop - v_after), 1.5 * coast_loss + 0.01);
+  // The estimate the law acts on: the bike speed within 2 % of the truth around the stop.
+  for (std::size_t i = stop - tick_at(0.5); i < stop + tick_at(1.0); ++i) {
+    ASSERT_NEAR(r.estimate[i].bike_speed_mps, r.ride.truth[i].bike_speed_mps,
+                0.02 * r.ride.truth[i].bike_speed_mps)
+        << i;
+  }
+  std::printf(
+      "ekf stop: crank < 5 rpm for good after %.0f ms; speed %.3f -> %.3f m/s in 0.5 s "
+      "(road load alone: -%.3f)\n",
+      1e3 * stop_time_s, v_stop, v_after, coast_loss);
+  report(s.name, r, 1.0, 2.0, 2.0, 2.5);
+}
+
+// GIVEN standstill, brake held, a foot on the forward pedal, with the EKF WHEN the law holds
+// THEN MG1 is commanded exactly 0 once the estimate is valid, and the crank does not move: it
+// yields at most MG1's speed-loop bound at the first touch (as with the truth) and < 1e-3 rad
+// after 0.5 s
+TEST_P(CvtClosedLoopEkfTest, StandstillFootOnPedalCrankStill) {
+  const Scenario s = scenarios::standstill_foot_on_pedal();
+  const EkfRide r = ride_with_ekf(s, GetParam(), p);
+  expect_bounded(r.ride, p);
+  const double angle0 = s.initial.crank_angle_rad;
+  const DrivetrainParams& d = s.drivetrain;
+  const double k = d.k_mg1_sun * d.rho / d.k_ring_crank;
+  const double foot_nm = s.program.segments[0].stand_force_n * s.rider.crank_length_m;
+  const double yield = 2.0 * k * k * foot_nm / s.plant.mg1.ki_nm_per_rad;
+  const double settled = r.ride.truth[tick_at(0.5)].crank_angle_rad;
+  double worst = 0.0;
+  for (std::size_t i = 0; i < r.ride.truth.size(); ++i) {
+    ASSERT_EQ(r.ride.command[i].mg1_speed_target_rad_s, 0.0) << i;
+    ASSERT_LE(std::fabs(r.ride.truth[i].crank_angle_rad - angle0), yield) << i;
+    if (i >= tick_at(0.5)) {
+      worst = std::max(worst, std::fabs(r.ride.truth[i].crank_angle_rad - settled));
+    }
+  }
+  EXPECT_LT(worst, 1e-3);
+  std::printf("ekf foot: crank yields %.4f rad (bound %.4f), then %.2e rad after 0.5 s\n",
+              std::fabs(settled - angle0), yield, worst);
+  report(s.name, r, 1.0, 5.0, 0.0, 1.0);
+}
+
+// GIVEN cruising at 20 km/h with the EKF WHEN the rider pushes backwards (15 N m from 2 s) THEN
+// as with the truth: from 2.75 s until the bike is below 1 m/s the pedals are held (< 5 rpm),
+// MG2 regenerates (negative torque, work falls) and the bike slows down
+TEST_P(CvtClosedLoopEkfTest, BackpedalAtSpeedRegenerates) {
+  const Scenario s = scenarios::backpedal_at_speed();
+  const EkfRide r = ride_with_ekf(s, GetParam(), p);
+  expect_bounded(r.ride, p);
+  const double rest = 5.0 * 2.0 * 3.14159265358979323846 / 60.0;
+  const std::size_t from = tick_at(2.75);
+  std::size_t to = from;
+  while (to + 1 < r.ride.truth.size() && r.ride.truth[to].bike_speed_mps > 1.0) ++to;
+  ASSERT_GT(to, from + 500);
+  for (std::size_t i = from; i < to; ++i) {
+    EXPECT_LT(std::fabs(r.ride.truth[i].crank_speed_rad_s), rest) << i;
+    EXPECT_LT(r.ride.command[i].mg2_torque_target_nm, 0.0) << i;
+  }
+  EXPECT_LT(r.ride.truth[to].mg2_work_j, r.ride.truth[from].mg2_work_j);
+  EXPECT_LT(r.ride.truth[to].bike_speed_mps, r.ride.truth[from].bike_speed_mps);
+  std::printf("ekf backpedal: held from 2.75 s to %.2f s, MG2 regenerated %.0f J\n",
+              r.ride.truth[to].time_s, r.ride.truth[from].mg2_work_j - r.ride.truth[to].mg2_work_j);
+  report(s.name, r, 1.0, 2.0, 2.0, 3.0);
+}
+
+// GIVEN uphill_constant (5 %, 12 km/h, 12 N m mean Deruyter rider) with the EKF (cold start)
+// feeding the law WHEN riding it THEN after 5 s the estimated gradient is within 0.01 rad of
+// the truth (about 10 N m at the wheel, the accuracy docs/cvt-estimator.md states) and the
+// bike keeps going uphill
+TEST_P(CvtClosedLoopEkfTest, UphillGradientEstimated) {
+  Scenario s = scenarios::uphill_constant();
+  s.duration_s = 12.0;
+  const EkfRide r = ride_with_ekf(s, GetParam(), p);
+  expect_bounded(r.ride, p);
+  double worst = 0.0;
+  for (std::size_t i = tick_at(5.0); i < r.ride.truth.size(); ++i) {
+    worst = std::max(worst, std::fabs(r.estimate[i].gradient_rad - r.ride.truth[i].gradient_rad));
+    ASSERT_GT(r.ride.truth[i].bike_speed_mps, 1.0) << i;
+  }
+  EXPECT_LT(worst, 0.01);
+  std::printf("ekf uphill: gradient %.4f rad, worst estimate error after 5 s %.4f rad\n",
+              r.ride.truth.back().gradient_rad, worst);
+  report(s.name, r, 5.0, 12.0, 0.0, 5.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(Numerics, CvtClosedLoopEkfTest,
+                         ::testing::Values(Numeric::kFloat, Numeric::kFixed),
+                         [](const ::testing::TestParamInfo<Numeric>& param_info) {
+                           return param_info.param == Numeric::kFloat ? std::string("Float")
+                                                                      : std::string("Fixed");
+                         });
+
+INSTANTIATE_TEST_SUITE_P(Numerics, CvtClosedLoopTest,
+                         ::testing::Values(Numeric::kFloat, Numeric::kFixed),
+                         [](const ::testing::TestParamInfo<Numeric>& param_info) {
+                           return param_info.param == Numeric::kFloat ? std::string("Float")
+                                                                      : std::string("Fixed");
+                         });
+
+}  // namespace
+}  // namespace ebike::cvt

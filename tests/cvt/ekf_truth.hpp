@@ -1,0 +1,133 @@
+// The EKF tests' truth generator, shared by ekf_test.cpp (float filter) and ekf_fixed_test.cpp
+// (fixed vs float): drivetrain.hpp integrated with RK4, MG1 on a PI speed loop holding a
+// cadence, MG2 a torque or holding a speed, the rider in the filter's own shape with known
+// (T_off, T_max, phi), the sensors quantised and noisy as in seed 002 sec. 5.1.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <random>
+
+#include "ebike/cvt/drivetrain.hpp"
+#include "ebike/cvt/signals.hpp"
+
+namespace ebike::cvt::ekf_test_support {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kTwoPi = 2.0 * kPi;
+
+inline double wrap_2pi(double a) {
+  const double w = std::fmod(a, kTwoPi);
+  return w < 0.0 ? w + kTwoPi : w;
+}
+
+// Quantise to the centre of the sensor step (the seed's uniform-error model, sec. 5.1).
+inline double quantise(double a, int steps) {
+  const double q = kTwoPi / steps;
+  return (std::floor(a / q) + 0.5) * q;
+}
+
+// The rider: the filter's own shape with time-varying parameters, so that the truth's
+// (T_off, T_max, phi) are known exactly.
+struct RiderTruth {
+  double offset_nm = 0.0;
+  double max_nm = 0.0;
+  double phase_rad = -0.5;
+};
+
+// Truth: drivetrain.hpp integrated with RK4 (10 substeps per tick), MG1 on a PI speed loop
+// that holds a cadence target (seed 002 sec. 3.3: MG1 speed-controlled), MG2 a torque.
+class Ride {
+ public:
+  explicit Ride(DrivetrainParams p, double speed_mps, std::uint32_t seed) : p_(p), rng_(seed) {
+    wc_ = speed_mps / p_.wheel_radius_m;
+    ws_ = sun_for_cadence(cadence_rad_s);
+  }
+
+  double cadence_rad_s = 7.33;  // 70 rpm
+  double gradient_rad = 0.0;
+  double mg2_nm = 0.0;
+  RiderTruth rider;
+  bool noise = true;
+  // > 0: MG2 holds this speed (feed-forward of the load and the rider's mean torque plus a
+  // proportional term), so long rides stay at a realistic speed; MG2's torque is measured.
+  double hold_speed_mps = 0.0;
+
+  double sun_for_cadence(double cadence) const {
+    return ((1.0 + p_.rho) * wc_ - p_.k_ring_crank * cadence) / p_.rho;
+  }
+  double crank_angle() const { return ((1.0 + p_.rho) * tc_ - p_.rho * ts_) / p_.k_ring_crank; }
+  double rider_torque() const {
+    return rider.offset_nm +
+           rider.max_nm * (0.5 * std::sin(2.0 * crank_angle() + rider.phase_rad) + 0.5);
+  }
+  double speed_mps() const { return wc_ * p_.wheel_radius_m; }
+  double mg1_torque() const { return tmg1_; }
+
+  Measurement step(double dt) {
+    // MG1 PI speed loop at the MG1 shaft, torque-limited to 40 N m.
+    const double target = sun_for_cadence(cadence_rad_s) / p_.k_mg1_sun;
+    const double err = target - ws_ / p_.k_mg1_sun;
+    integ_ += err * dt;
+    tmg1_ = std::fmax(-40.0, std::fmin(40.0, 0.8 * err + 20.0 * integ_));
+    if (hold_speed_mps > 0.0) {
+      const double mean = rider.offset_nm + 0.5 * rider.max_nm;
+      mg2_nm = load_torque_nm(p_, speed_mps(), gradient_rad) -
+               (1.0 + p_.rho) / p_.k_ring_crank * mean + 200.0 * (hold_speed_mps - speed_mps());
+      mg2_nm = std::fmax(-300.0, std::fmin(300.0, mg2_nm));
+    }
+    const int n = 10;
+    const double h = dt / n;
+    for (int i = 0; i < n; ++i) rk4(h);
+    Measurement m;
+    m.dt_s = dt;
+    m.crank_angle_rad = wrap_2pi(quantise(crank_angle(), 100));
+    m.mg1_angle_rad = wrap_2pi(quantise(ts_ / p_.k_mg1_sun, 48));
+    m.mg1_speed_rad_s = ws_ / p_.k_mg1_sun + (noise ? 0.316 * g_(rng_) : 0.0);
+    m.mg1_torque_nm = tmg1_ + (noise ? 0.0316 * g_(rng_) : 0.0);
+    m.mg2_torque_nm = mg2_nm + (noise ? 0.0316 * g_(rng_) : 0.0);
+    m.mg2_valid = p_.mg2_fitted;
+    return m;
+  }
+
+ private:
+  std::array<double, 4> deriv(const std::array<double, 4>& s) const {
+    const double crank = ((1.0 + p_.rho) * s[1] - p_.rho * s[0]) / p_.k_ring_crank;
+    const double tcyc =
+        rider.offset_nm + rider.max_nm * (0.5 * std::sin(2.0 * crank + rider.phase_rad) + 0.5);
+    const DriveTorques t{tmg1_, tcyc, p_.mg2_fitted ? mg2_nm : 0.0,
+                         load_torque_nm(p_, s[3] * p_.wheel_radius_m, gradient_rad)};
+
+    const auto acc = accelerations(p_, t);
+    return {s[2], s[3], acc[0], acc[1]};
+  }
+  void rk4(double h) {
+    const std::array<double, 4> s{ts_, tc_, ws_, wc_};
+    const auto k1 = deriv(s);
+    std::array<double, 4> s2{}, s3{}, s4{};
+    for (std::size_t i = 0; i < 4; ++i) s2[i] = s[i] + 0.5 * h * k1[i];
+    const auto k2 = deriv(s2);
+    for (std::size_t i = 0; i < 4; ++i) s3[i] = s[i] + 0.5 * h * k2[i];
+    const auto k3 = deriv(s3);
+    for (std::size_t i = 0; i < 4; ++i) s4[i] = s[i] + h * k3[i];
+    const auto k4 = deriv(s4);
+    ts_ += h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]);
+    tc_ += h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]);
+    ws_ += h / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]);
+    wc_ += h / 6.0 * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3]);
+  }
+
+  DrivetrainParams p_;
+  std::mt19937 rng_;
+  std::normal_distribution<double> g_{0.0, 1.0};
+  double ts_ = 0.0, tc_ = 0.0, ws_ = 0.0, wc_ = 0.0;
+  double tmg1_ = 0.0, integ_ = 0.0;
+
+ public:
+  double sun_angle() const { return ts_; }
+  double sun_speed() const { return ws_; }
+  double carrier_speed() const { return wc_; }
+};
+
+}  // namespace ebike::cvt::ekf_test_support
