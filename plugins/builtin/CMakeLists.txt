@@ -5,7 +5,7 @@
 set(EBIKE_PLUGIN_OUTPUT_DIR ${CMAKE_BINARY_DIR}/plugins CACHE INTERNAL "where the built-in plugins are built")
 # The same order and names as flt::AllLaws (tests/plugins/builtin_test.cpp checks that every
 # law of the registry has its plugin file).
-set(EBIKE_BUILTIN_LAWS nmt ct sppt dppt cgpt proportional power torque cadence emtb hybrid walk)
+set(EBIKE_BUILTIN_LAWS nmt ct sppt dppt cgpt proportional power torque cadence emtb hybrid walk dob rc_time rc_angle lmi)
 set(EBIKE_BUILTIN_PLUGIN_TARGETS "" CACHE INTERNAL "")
 
 add_library(ebike_builtin_law_adapter INTERFACE)
@@ -39,3 +39,7 @@ target_link_libraries(ebike_strategy_noassist PRIVATE ebike::plugin_sdk)
 
 # One target that builds them all (the daemon and the tests depend on it).
 add_custom_target(ebike_builtin_plugins DEPENDS ${EBIKE_BUILTIN_PLUGIN_TARGETS})
+
+# Installed where assistd.toml's plugin_dir and the systemd unit expect them (not the multiarch
+# libdir: one plugin directory per machine).
+install(TARGETS ${EBIKE_BUILTIN_PLUGIN_TARGETS} LIBRARY DESTINATION lib/ebike/plugins COMPONENT runtime)

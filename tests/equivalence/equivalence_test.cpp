@@ -10,6 +10,11 @@
 //   division scaled by 45 N·m ≈ 26 q, plus the hand-over blend ≤ 1.5e-5 N·m) and emtb (≤ 39 q),
 //   5e-5 N·m for the power laws (Q16_15 power ≈ 8e-5 W divided by ω ≥ 2.86 rad/s), and
 //   1.5e-5 N·m for the constant laws (exact constants; the hand-over blend only).
+// - lmi (Chen, docs/chen-lmi.md): an integrator replayed open loop. Per tick its Q6_25 integral
+//   differs by <= 0.5 LSB (1.5e-8) + k2 × (0.5 LSB of Q2_29 + |Δx1|·dt) <= 1.7e-8 N·m, so after
+//   the longest scenario (70 s = 70000 ticks) <= 1.19e-3 N·m; plus |k1| × 1.1e-5 m/s from the
+//   v_d low-pass (0.5 LSB of Q4_27 per tick / (rate·dt)) and 1.6e-5 N·m of eq (10) and the
+//   hand-over: 1.3e-3 N·m.
 // - motor output: the law's bound plus the limiter's: every tick of a slew ramp rounds
 //   rate × dt once (≤ 0.5 q), and a full ramp lasts ≤ 1000 ticks at 50 N·m/s → ≤ 500 q =
 //   6e-5 N·m; the fade and the power cap add ≤ 2e-5 N·m (docs/safety.md): 1e-4 N·m.
@@ -31,10 +36,20 @@ namespace {
 constexpr double kLimiterToleranceNm = 1e-4;
 
 double law_tolerance_nm(std::string_view law) {
+  // Fan (docs/observer-laws.md, "Float vs fixed"). dob: the Q-filter states stick within
+  // 0.5 LSB / (increment coefficient): M_eq × 3.0e-5 m/s² + B_v × 6e-5 m/s + 6e-5 N = 3.6e-3 N
+  // of bias b; replayed open loop, the law's own feedback (U → observer, 1/(1 − Q) ≈ 1/(2s))
+  // integrates it at ½ per second: ≤ b·T/2 = 0.126 N over T = 70 s, × r_F 0.35 = 4.4e-2.
+  // rc_time: per 0.05 s sample δ ≤ 1.6e-5 N (e in Q1_30 × K_rr ≤ 2.26e3); the internal model (poles on the unit circle)
+  // replayed open loop adds at most n·δ/(2 sin ω_h), n ≤ 1400 samples (70 s), ω_h ≥ π/40:
+  // 0.143 N × 0.35 = 5e-2. rc_angle: per sector δ ≤ 1.2e-4 N (Q4_27 high-pass, Q1_30 e, × 1/b_c
+  // 3.6e3), repeated once per turn through q (|q| ≤ 1): ≤ 140 turns in 70 s → 1.7e-2 N, + γ·u
+  // 1.8e-4 N: × 0.35 = 6e-3.
   static const std::map<std::string_view, double, std::less<>> table{
-      {"nmt", 1.5e-5},  {"ct", 1.5e-5},         {"walk", 1.5e-5}, {"cadence", 1e-6},
-      {"torque", 1e-6}, {"proportional", 1e-6}, {"emtb", 1e-5},   {"sppt", 1e-5},
-      {"dppt", 1e-5},   {"cgpt", 1e-5},         {"power", 5e-5},  {"hybrid", 5e-5}};
+      {"nmt", 1.5e-5},  {"ct", 1.5e-5},         {"walk", 1.5e-5},  {"cadence", 1e-6},
+      {"torque", 1e-6}, {"proportional", 1e-6}, {"emtb", 1e-5},    {"sppt", 1e-5},
+      {"dppt", 1e-5},   {"cgpt", 1e-5},         {"power", 5e-5},   {"hybrid", 5e-5},
+      {"lmi", 1.3e-3},  {"dob", 4.5e-2},        {"rc_time", 5e-2}, {"rc_angle", 6e-3}};
   const auto it = table.find(law);
   return it == table.end() ? -1.0 : it->second;
 }
@@ -107,7 +122,7 @@ INSTANTIATE_TEST_SUITE_P(AllScenariosAllLaws, EquivalenceTest, ::testing::Values
 // (an empty directory would make the suite above vacuous).
 TEST(EquivalenceSuiteTest, EveryLawAndScenarioIsCovered) {
   EXPECT_GE(scenario_files().size(), 7u);
-  EXPECT_EQ(law_names().size(), 12u);
+  EXPECT_EQ(law_names().size(), 16u);
 }
 
 }  // namespace

@@ -22,7 +22,7 @@ constexpr bool names_match() {
 }
 static_assert(names_match(),
               "flt::AllLaws and fixed::AllLaws must list the same laws in the same order");
-static_assert(flt::AllLaws::size == 12);
+static_assert(flt::AllLaws::size == 16);
 
 class RegistryTest : public ::testing::Test {
  protected:
@@ -31,9 +31,9 @@ class RegistryTest : public ::testing::Test {
 
 // GIVEN both lists WHEN read in order THEN the names are the documented twelve, unique
 TEST_F(RegistryTest, NamesAreTheDocumentedOnes) {
-  constexpr std::string_view expected[] = {"nmt",     "ct",           "sppt",   "dppt",
-                                           "cgpt",    "proportional", "power",  "torque",
-                                           "cadence", "emtb",         "hybrid", "walk"};
+  constexpr std::string_view expected[] = {
+      "nmt",     "ct",   "sppt",   "dppt", "cgpt", "proportional", "power",    "torque",
+      "cadence", "emtb", "hybrid", "walk", "dob",  "rc_time",      "rc_angle", "lmi"};
   std::size_t i = 0;
   fixed::host::for_each_law_pair([&](auto pair) {
     using P = decltype(pair);

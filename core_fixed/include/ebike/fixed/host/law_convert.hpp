@@ -61,6 +61,22 @@ inline law::AssistParams<Numerics> to_fixed(const law::AssistParams<flt::Numeric
   o.emtb_sensitivity_per_nm = detail::table<N::Ratio>(p.emtb_sensitivity_per_nm);
   o.emtb_max_gain = detail::q<N::Ratio>(p.emtb_max_gain);
   o.walk_torque_nm = detail::q<N::Torque>(p.walk_torque_nm);
+  o.chen_gain_speed_nm_s_per_m = detail::q<N::Ratio>(p.chen_gain_speed_nm_s_per_m);
+  o.chen_gain_integral_nm_per_m = detail::q<N::Ratio>(p.chen_gain_integral_nm_per_m);
+  o.chen_wind_nm_s2_per_m2 = detail::q<N::Ratio>(p.chen_wind_nm_s2_per_m2);
+  o.chen_rolling_torque_nm = detail::q<N::Torque>(p.chen_rolling_torque_nm);
+  o.chen_command_rate_per_s = detail::q<N::Ratio>(p.chen_command_rate_per_s);
+  o.chen_target_speed_mps = detail::table<N::Speed>(p.chen_target_speed_mps);
+  o.fan_equiv_mass_kg = detail::q<N::Ratio>(p.fan_equiv_mass_kg);
+  o.fan_damping_n_s_m = detail::q<N::Ratio>(p.fan_damping_n_s_m);
+  o.fan_thrust_per_volt_n_v = detail::q<N::Ratio>(p.fan_thrust_per_volt_n_v);
+  o.fan_motor_nm_per_v = detail::q<N::Torque>(p.fan_motor_nm_per_v);
+  o.fan_input_max_v = detail::q<N::Ratio>(p.fan_input_max_v);
+  o.fan_rider_thrust_per_nm = detail::q<N::Ratio>(p.fan_rider_thrust_per_nm);
+  o.fan_dob_bandwidth_rad_s = detail::q<N::AngularSpeed>(p.fan_dob_bandwidth_rad_s);
+  o.fan_rc_sample_s = detail::q<N::Duration>(p.fan_rc_sample_s);
+  o.fan_rc_effort = detail::q<N::Ratio>(p.fan_rc_effort);
+  o.fan_rc_assist_ratio = detail::q<N::Ratio>(p.fan_rc_assist_ratio);
   o.handover_rate_per_s = detail::q<N::Ratio>(p.handover_rate_per_s);
   return o;
 }
@@ -86,6 +102,22 @@ inline law::AssistParams<flt::Numerics> to_double(const law::AssistParams<Numeri
   o.emtb_sensitivity_per_nm = detail::table_to_double<N::Ratio>(p.emtb_sensitivity_per_nm);
   o.emtb_max_gain = p.emtb_max_gain.to_double();
   o.walk_torque_nm = p.walk_torque_nm.to_double();
+  o.chen_gain_speed_nm_s_per_m = p.chen_gain_speed_nm_s_per_m.to_double();
+  o.chen_gain_integral_nm_per_m = p.chen_gain_integral_nm_per_m.to_double();
+  o.chen_wind_nm_s2_per_m2 = p.chen_wind_nm_s2_per_m2.to_double();
+  o.chen_rolling_torque_nm = p.chen_rolling_torque_nm.to_double();
+  o.chen_command_rate_per_s = p.chen_command_rate_per_s.to_double();
+  o.chen_target_speed_mps = detail::table_to_double<N::Speed>(p.chen_target_speed_mps);
+  o.fan_equiv_mass_kg = p.fan_equiv_mass_kg.to_double();
+  o.fan_damping_n_s_m = p.fan_damping_n_s_m.to_double();
+  o.fan_thrust_per_volt_n_v = p.fan_thrust_per_volt_n_v.to_double();
+  o.fan_motor_nm_per_v = p.fan_motor_nm_per_v.to_double();
+  o.fan_input_max_v = p.fan_input_max_v.to_double();
+  o.fan_rider_thrust_per_nm = p.fan_rider_thrust_per_nm.to_double();
+  o.fan_dob_bandwidth_rad_s = p.fan_dob_bandwidth_rad_s.to_double();
+  o.fan_rc_sample_s = p.fan_rc_sample_s.to_double();
+  o.fan_rc_effort = p.fan_rc_effort.to_double();
+  o.fan_rc_assist_ratio = p.fan_rc_assist_ratio.to_double();
   o.handover_rate_per_s = p.handover_rate_per_s.to_double();
   return o;
 }

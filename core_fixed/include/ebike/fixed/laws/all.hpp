@@ -3,7 +3,9 @@
 // fixed::AllLaws::at<I> is the twin of flt::AllLaws::at<I>.
 #pragma once
 
+#include "ebike/fixed/laws/chen.hpp"
 #include "ebike/fixed/laws/defaults.hpp"
+#include "ebike/fixed/laws/fan.hpp"
 #include "ebike/fixed/laws/ho.hpp"
 #include "ebike/fixed/laws/standard.hpp"
 #include "ebike/law/params.hpp"
@@ -11,6 +13,7 @@
 namespace ebike::fixed {
 
 using AllLaws = law::LawList<Nmt, Ct, Sppt, Dppt, Cgpt, Proportional, PowerAssist, TorqueAssist,
-                             CadenceAssist, EmtbAssist, HybridAssist, WalkAssist>;
+                             CadenceAssist, EmtbAssist, HybridAssist, WalkAssist, FanDob,
+                             FanRepetitiveTime, FanRepetitiveAngle, ChenLmi>;
 
 }  // namespace ebike::fixed

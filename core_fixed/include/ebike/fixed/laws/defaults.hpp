@@ -36,6 +36,26 @@ constexpr AssistParams default_assist_params() noexcept {
   p.emtb_sensitivity_per_nm = {R{0.0L}, R{0.02L}, R{0.035L}, R{0.05L}, R{0.07L}, R{0.1L}};
   p.emtb_max_gain = R{4.0L};
   p.walk_torque_nm = T{10.0L};
+  p.chen_gain_speed_nm_s_per_m = R{-1.9495L};
+  p.chen_gain_integral_nm_per_m = R{0.1518L};
+  p.chen_wind_nm_s2_per_m2 = R{0.0620718L};
+  p.chen_rolling_torque_nm = T{1.0080L * 9.8L};
+  p.chen_command_rate_per_s = R{1.0L};
+  {
+    using S = Numerics::Speed;
+    p.chen_target_speed_mps = {S{0.0L},         S{5.0L / 3.6L},  S{10.0L / 3.6L},
+                               S{15.0L / 3.6L}, S{20.0L / 3.6L}, S{25.0L / 3.6L}};
+  }
+  p.fan_equiv_mass_kg = R{112.86531L};
+  p.fan_damping_n_s_m = R{1.5341224L};
+  p.fan_thrust_per_volt_n_v = R{18.428571L};
+  p.fan_motor_nm_per_v = T{6.45L};
+  p.fan_input_max_v = R{5.0L};
+  p.fan_rider_thrust_per_nm = R{1.6666667L};
+  p.fan_dob_bandwidth_rad_s = Numerics::AngularSpeed{1.0L};
+  p.fan_rc_sample_s = Numerics::Duration{0.05L};
+  p.fan_rc_effort = R{1.0L};
+  p.fan_rc_assist_ratio = R{1.0L};
   p.handover_rate_per_s = R{5.0L};
   return p;
 }

@@ -3,7 +3,9 @@
 // harness can pair them by index: law::LawList<...>::at<I>.
 #pragma once
 
+#include "ebike/float/laws/chen.hpp"
 #include "ebike/float/laws/defaults.hpp"
+#include "ebike/float/laws/fan.hpp"
 #include "ebike/float/laws/ho.hpp"
 #include "ebike/float/laws/standard.hpp"
 #include "ebike/law/params.hpp"
@@ -11,6 +13,7 @@
 namespace ebike::flt {
 
 using AllLaws = law::LawList<Nmt, Ct, Sppt, Dppt, Cgpt, Proportional, PowerAssist, TorqueAssist,
-                             CadenceAssist, EmtbAssist, HybridAssist, WalkAssist>;
+                             CadenceAssist, EmtbAssist, HybridAssist, WalkAssist, FanDob,
+                             FanRepetitiveTime, FanRepetitiveAngle, ChenLmi>;
 
 }  // namespace ebike::flt

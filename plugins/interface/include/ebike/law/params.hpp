@@ -68,6 +68,29 @@ struct AssistParams {
   // --- Walk assist ---
   Torque walk_torque_nm{};  // fixed torque while the walk button is held (limiter: 6 km/h)
 
+  // --- Chen: LMI velocity controller ---
+  // u = k·x on x = (v − v_d, ∫(v_d − v)) (Chen eq 31), plus eq (10) τ_b,e = c_w v² + τ_r,0.
+  Ratio chen_gain_speed_nm_s_per_m{};   // k1 [N·m per m/s]
+  Ratio chen_gain_integral_nm_per_m{};  // k2 [N·m per m of integrated speed error]
+  Ratio chen_wind_nm_s2_per_m2{};       // eq (10) c_w = r·½ρC_wA [N·m per (m/s)²]
+  Torque chen_rolling_torque_nm{};      // eq (10) τ_r,0, nominal tyre resistance torque
+  Ratio chen_command_rate_per_s{};      // v_d low-pass: the step to the target in 1/rate s
+  std::array<Speed, kAssistLevels> chen_target_speed_mps{};  // accelerator → v_d, per level
+
+  // --- Fan ch. 4-5: DOB and repetitive control ---
+  // Fan eq (3.15) divided by r_F, a force balance in m/s: M_eq dv/dt + B_v v = N U + d + F_h,
+  // with the nominal values of eq (4.12) (docs/observer-laws.md).
+  Ratio fan_equiv_mass_kg{};               // M_eq = m_Tn + J_n/r_F² [kg]
+  Ratio fan_damping_n_s_m{};               // B_v = B_n/r_F² + K_b K_t/(R r_F²) + D_n [N per m/s]
+  Ratio fan_thrust_per_volt_n_v{};         // N_n = K K_t/(R r_F) [N per driver volt]
+  Torque fan_motor_nm_per_v{};             // K K_t/R: hub torque per driver volt (the drive's map)
+  Ratio fan_input_max_v{};                 // driver input saturation 0..max [V] (Fig. 4.10)
+  Ratio fan_rider_thrust_per_nm{};         // F_h per crank torque: chain ratio / r_R [1/m]
+  AngularSpeed fan_dob_bandwidth_rad_s{};  // Q(s) = (w/(s + w))², w = 1 rad/s (eq 4.23)
+  Duration fan_rc_sample_s{};              // time-domain RC sample period T_s (sec. 5.3: 0.1 s)
+  Ratio fan_rc_effort{};                   // share of the repetitive correction applied (Fan: 0.2)
+  Ratio fan_rc_assist_ratio{};             // k_assist: DC assist per rider force (1 = 1:1)
+
   // --- Hand-over (AssistSeed) ---
   Ratio handover_rate_per_s{};  // blend weight rate after reset(): full hand-over in 1/rate s
 };

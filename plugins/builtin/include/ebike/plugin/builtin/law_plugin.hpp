@@ -89,6 +89,28 @@ enum class Id : std::uint8_t {
   kEmtbMaxGain,
   kWalkTorque,
   kHandoverRate,
+  // Chen: LMI velocity controller
+  kChenGainSpeed,
+  kChenGainIntegral,
+  kChenWind,
+  kChenRolling,
+  kChenCommandRate,
+  kChenTargetSpeed1,
+  kChenTargetSpeed2,
+  kChenTargetSpeed3,
+  kChenTargetSpeed4,
+  kChenTargetSpeed5,
+  // Fan ch. 4-5: DOB and repetitive control
+  kFanEquivMass,
+  kFanDamping,
+  kFanThrustPerVolt,
+  kFanMotorNmPerVolt,
+  kFanInputMax,
+  kFanRiderThrust,
+  kFanDobBandwidth,
+  kFanRcSample,
+  kFanRcEffort,
+  kFanRcAssist,
   kCount
 };
 
@@ -166,6 +188,49 @@ inline constexpr std::array<ParamSpec, static_cast<std::size_t>(Id::kCount)> kCa
      &Params::walk_torque_nm},
     {"handover_rate_per_s", "hand-over blend rate: a switch to this law completes in 1/rate s", 0.1,
      200.0, &Params::handover_rate_per_s},
+    // Chen: the law keeps |v| <= 32 m/s and |v − v_d| <= 48 m/s, so |k1| <= 5 and c_w <= 0.2
+    // keep every product within Q8_23 (±256 N·m); v_d is bounded to 15 m/s (Q4_27).
+    {"chen_gain_speed_nm_s_per_m", "LMI law: k1, torque per m/s of v - v_d (Chen eq 31)", -5.0, 0.0,
+     &Params::chen_gain_speed_nm_s_per_m},
+    {"chen_gain_integral_nm_per_m", "LMI law: k2, torque per m of integral(v_d - v) (Chen eq 31)",
+     0.0, 5.0, &Params::chen_gain_integral_nm_per_m},
+    {"chen_wind_nm_s2_per_m2", "LMI law: eq 10 wind torque per (m/s)^2", 0.0, 0.2,
+     &Params::chen_wind_nm_s2_per_m2},
+    {"chen_rolling_torque_nm", "LMI law: eq 10 nominal tyre resistance torque", 0.0, 50.0,
+     &Params::chen_rolling_torque_nm},
+    {"chen_command_rate_per_s", "LMI law: v_d low-pass rate (step reached in 1/rate s)", 0.01,
+     100.0, &Params::chen_command_rate_per_s},
+    {"chen_target_speed_mps_level1", "LMI law: v_d at level 1", 0.0, 15.0, nullptr,
+     &Params::chen_target_speed_mps, 1},
+    {"chen_target_speed_mps_level2", "LMI law: v_d at level 2", 0.0, 15.0, nullptr,
+     &Params::chen_target_speed_mps, 2},
+    {"chen_target_speed_mps_level3", "LMI law: v_d at level 3", 0.0, 15.0, nullptr,
+     &Params::chen_target_speed_mps, 3},
+    {"chen_target_speed_mps_level4", "LMI law: v_d at level 4", 0.0, 15.0, nullptr,
+     &Params::chen_target_speed_mps, 4},
+    {"chen_target_speed_mps_level5", "LMI law: v_d at level 5", 0.0, 15.0, nullptr,
+     &Params::chen_target_speed_mps, 5},
+    // Fan: M ≥ 10 and B ≤ 10 keep α = B/M < 1 (Q1_30) and 1/b ≈ M/T ≤ 2.5e4 (Q16_15); N ≥ 5 keeps
+    // 1/N in Q1_30 and N/(K K_t/R) ≤ 200 (Q8_23); K K_t/R ≤ 10 keeps r_F = (K K_t/R)/N < 2 (Q1_30).
+    {"fan_equiv_mass_kg", "Fan laws: nominal M_eq = m + J/r_F^2 of eq 3.15 in m/s form", 10.0,
+     250.0, &Params::fan_equiv_mass_kg},
+    {"fan_damping_n_s_m", "Fan laws: nominal B_v = B/r_F^2 + K_b K_t/(R r_F^2) + D", 0.01, 10.0,
+     &Params::fan_damping_n_s_m},
+    {"fan_thrust_per_volt_n_v", "Fan laws: N_n = K K_t/(R r_F), thrust per driver volt", 5.0, 100.0,
+     &Params::fan_thrust_per_volt_n_v},
+    {"fan_motor_nm_per_v", "Fan laws: K K_t/R, hub torque per driver volt", 0.5, 10.0,
+     &Params::fan_motor_nm_per_v},
+    {"fan_input_max_v", "Fan laws: driver input saturation (Fig. 4.10)", 0.5, 10.0,
+     &Params::fan_input_max_v},
+    {"fan_rider_thrust_per_nm", "Fan laws: rider thrust per crank torque (chain ratio / r_R)", 0.1,
+     20.0, &Params::fan_rider_thrust_per_nm},
+    {"fan_dob_bandwidth_rad_s", "DOB: Q(s) = (w/(s+w))^2 (eq 4.23: w = 1)", 0.05, 10.0,
+     &Params::fan_dob_bandwidth_rad_s},
+    {"fan_rc_sample_s", "time-domain RC sample period T_s", 0.01, 0.5, &Params::fan_rc_sample_s},
+    {"fan_rc_effort", "RC laws: share of the repetitive correction applied (Fan: 0.2)", 0.0, 2.0,
+     &Params::fan_rc_effort},
+    {"fan_rc_assist_ratio", "RC laws: k_assist, DC assist per rider force", 0.0, 5.0,
+     &Params::fan_rc_assist_ratio},
 }};
 
 constexpr const ParamSpec& spec(Id id) noexcept { return kCatalog[static_cast<std::size_t>(id)]; }
@@ -220,6 +285,21 @@ constexpr FieldList fields_of(std::string_view law) noexcept {
     f.add_levels(Id::kTorqueFactor1);
   } else if (law == "walk") {
     f.add({Id::kWalkTorque});
+  } else if (law == "dob") {
+    f.add({Id::kCadenceThreshold, Id::kFanEquivMass, Id::kFanDamping, Id::kFanThrustPerVolt,
+           Id::kFanMotorNmPerVolt, Id::kFanInputMax, Id::kFanRiderThrust, Id::kFanDobBandwidth});
+  } else if (law == "rc_time") {
+    f.add({Id::kCadenceThreshold, Id::kFanEquivMass, Id::kFanDamping, Id::kFanThrustPerVolt,
+           Id::kFanMotorNmPerVolt, Id::kFanInputMax, Id::kFanRiderThrust, Id::kFanRcSample,
+           Id::kFanRcEffort, Id::kFanRcAssist});
+  } else if (law == "rc_angle") {
+    f.add({Id::kCadenceThreshold, Id::kStandstill, Id::kFanEquivMass, Id::kFanDamping,
+           Id::kFanThrustPerVolt, Id::kFanMotorNmPerVolt, Id::kFanInputMax, Id::kFanRiderThrust,
+           Id::kFanRcEffort, Id::kFanRcAssist});
+  } else if (law == "lmi") {
+    f.add({Id::kChenGainSpeed, Id::kChenGainIntegral, Id::kChenWind, Id::kChenRolling,
+           Id::kChenCommandRate});
+    f.add_levels(Id::kChenTargetSpeed1);
   } else {
     f.known = false;
   }
@@ -240,6 +320,12 @@ constexpr const char* description_of(std::string_view law) noexcept {
   if (law == "emtb") return "eMTB: progressive gain = sensitivity[level] x pedal torque";
   if (law == "hybrid") return "hybrid: the larger of power assist and torque assist";
   if (law == "walk") return "walk assist: a fixed torque while the walk button is held";
+  if (law == "dob") return "Fan ch. 4: robust disturbance observer, Q = 1/(s+1)^2, anti-windup";
+  if (law == "rc_time")
+    return "Fan sec. 5.3: adaptive repetitive control at 2x pedalling frequency";
+  if (law == "rc_angle") return "Fan sec. 5.4: robust repetitive control in the pedal-angle domain";
+  if (law == "lmi")
+    return "Chen et al.: eq 10 equilibrium torque + LMI state feedback to v_d[level]";
   return "";
 }
 
