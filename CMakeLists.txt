@@ -40,3 +40,6 @@ if(NOT EBIKE_CORES_ONLY)
     add_subdirectory(tests)
   endif()
 endif()
+
+# Debian packages (cpack -G DEB; scripts/package.sh).
+include(Packaging)

@@ -25,7 +25,7 @@ if [ "${1:-}" = "--quick" ]; then
   sim_min_time=0.1
 fi
 jobs="${EBIKE_BENCH_JOBS:-2}"
-programs=(ebike_fixed_math_bench ebike_laws_bench ebike_chain_bench ebike_sim_bench)
+programs=(ebike_fixed_math_bench ebike_laws_bench ebike_chain_bench ebike_sim_bench ebike_cvt_ekf_bench ebike_conditioning_bench ebike_cvt_control_bench)
 
 scripts/setup-debian.sh >&2
 # The ratio table needs python3 (standard library only), which setup-debian.sh does not list
@@ -135,6 +135,22 @@ print(f"{'op':<8}{'fixed':>8}{'double':>8}{'fix/dbl':>9}")
 for op in ("mul", "div", "sin", "atan2", "sqrt"):
     x, d = ns(f"BM_{op}_fixed"), ns(f"BM_{op}_double")
     print(f"{op:<8}{fmt(x)}{fmt(d)}{fmt(ratio(x, d), '9.2f')}")
+
+print("\n## Input conditioning stage (conditioning_bench: steady ride, raw stream), ns/tick")
+print(f"{'stage':<14}{'float':>8}{'fixed':>8}{'fix/flt':>9}")
+cf, cx = ns("BM_ConditioningFloat"), ns("BM_ConditioningFixed")
+print(f"{'conditioning':<14}{fmt(cf)}{fmt(cx)}{fmt(ratio(cx, cf), '9.2f')}")
+
+print("\n## CVT EKF step (cvt_ekf_bench; target <= 1000 ns, dense/float >= 3), ns/step")
+print(f"{'scheme':<14}{'float':>8}{'dense':>9}{'dense/flt':>10}")
+for sch in ("Zoh", "ExplicitEuler", "ImplicitEuler", "Tustin"):
+    f, d = ns(f"BM_EkfFloat_{sch}"), ns(f"BM_EkfDense_{sch}")
+    print(f"{sch:<14}{fmt(f)}{fmt(d, '9.1f')}{fmt(ratio(d, f), '10.2f')}")
+
+print("\n## CVT cadence / support law (cvt_control_bench: synthetic mixed ride), ns/step")
+print(f"{'law':<14}{'float':>8}{'fixed':>8}{'fix/flt':>9}")
+vf, vx = ns("BM_CvtControlFloat"), ns("BM_CvtControlFixed")
+print(f"{'cvt control':<14}{fmt(vf)}{fmt(vx)}{fmt(ratio(vx, vf), '9.2f')}")
 
 print("\n## Simulator at 1 kHz (target: sim_s_per_wall_s >= 10,000, i.e. x_target >= 1)")
 print(f"{'benchmark':<30}{'ms/30 s':>9}{'ns/tick':>9}{'sim_s/wall_s':>14}{'x_target':>10}{'t/t_bare':>9}")

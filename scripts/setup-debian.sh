@@ -11,7 +11,7 @@ packages=(
   libcli11-dev libtomlplusplus-dev nlohmann-json3-dev libsystemd-dev
   g++-aarch64-linux-gnu binutils-aarch64-linux-gnu
   g++-arm-linux-gnueabihf binutils-arm-linux-gnueabihf
-  gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-user
+  gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-dev qemu-user
   coinor-csdp
 )
 # Optional: only the daemon benchmarks need them (rt-tests: cyclictest, the latency baseline;
@@ -28,5 +28,23 @@ done
 if [ ${#missing[@]} -gt 0 ]; then
   $SUDO apt-get update -q
   $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+
+# Cross builds for the Raspberry Pi (docs/cross.md): libsystemd for arm64 and armhf from Debian
+# multiarch, so that the packaged assistd has real sd_notify (its unit is Type=notify). The
+# other libraries are header-only or built from source in the cross tree. Idempotent: an
+# architecture is added and the index refreshed only when a package is missing. Note: a foreign
+# libsystemd0 must have the same version as the host's, so apt may upgrade the host's too.
+cross_packages=()
+for a in arm64 armhf; do
+  dpkg-query -W -f='${Status}' "libsystemd-dev:$a" 2>/dev/null | grep -q "install ok installed" ||
+    cross_packages+=("libsystemd-dev:$a")
+done
+if [ ${#cross_packages[@]} -gt 0 ]; then
+  for a in arm64 armhf; do
+    dpkg --print-foreign-architectures | grep -qx "$a" || $SUDO dpkg --add-architecture "$a"
+  done
+  $SUDO apt-get update -q
+  $SUDO apt-get install -y -q --no-install-recommends "${cross_packages[@]}"
 fi
 echo "setup-debian: all dependencies present"

@@ -38,6 +38,9 @@ ebike_test_folder(conditioning ebike::harness ebike::scenario_io)
 ebike_test_folder(cvt ebike::core_float ebike::core_fixed ebike::scenario_io)
 # Issue 6: observer-based and robust laws (Fan DOB / repetitive control, Chen LMI).
 ebike_test_folder(observer ebike::harness ebike::scenario_io)
+if(TARGET ebike_observer_tests)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/observer/observer_tests.cmake OPTIONAL)
+endif()
 # Daemon-side folders: each links what exists (targets appear as the service grows).
 foreach(folder plugins link daemon)
   set(libs)

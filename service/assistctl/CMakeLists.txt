@@ -5,3 +5,6 @@ add_executable(assistctl main.cpp)
 target_link_libraries(assistctl PRIVATE ebike::control_socket CLI11::CLI11 fmt::fmt)
 ebike_apply_warnings(assistctl)
 
+
+include(GNUInstallDirs)
+install(TARGETS assistctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)

@@ -51,6 +51,7 @@ if(TARGET ebike_builtin_plugins)
 endif()
 
 include(GNUInstallDirs)
-install(TARGETS assistd RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})
-install(FILES assistd.toml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/assistd)
+# FULL_SYSCONFDIR: /etc (not /usr/etc) for the /usr prefix of the Debian package (cmake/Packaging.cmake).
+install(TARGETS assistd RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR} COMPONENT runtime)
+install(FILES assistd.toml DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/assistd COMPONENT runtime)
 

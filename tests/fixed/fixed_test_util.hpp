@@ -1,6 +1,7 @@
 // Shared helpers of the fixed-point tests: exact references and deterministic samples.
-// Tests run on the x86-64 host only, so the exact references may use __int128 and the
-// 64-bit-mantissa long double; the code under test never does.
+// The exact references use the portable Int128 of int128_test_util.hpp (no native 128-bit
+// integer), so the folder also builds and runs on 32-bit ARM under qemu (docs/cross.md). The
+// long double references have a 64-bit mantissa on x86-64 and are plain doubles on armhf.
 #pragma once
 
 #include <cmath>
@@ -13,6 +14,7 @@
 
 #include "ebike/fixed/angle.hpp"
 #include "ebike/fixed/q.hpp"
+#include "int128_test_util.hpp"
 
 namespace ebike::fixed {
 // GoogleTest printers (found by ADL): show the raw word and the value.
@@ -26,9 +28,6 @@ inline void PrintTo(BinaryAngle a, std::ostream* os) {
 }  // namespace ebike::fixed
 
 namespace ebike::fixed::test {
-
-__extension__ typedef __int128 Int128;            // NOLINT: host-only exact reference
-__extension__ typedef unsigned __int128 UInt128;  // NOLINT
 
 inline constexpr std::int32_t kRawMax = 2147483647;
 

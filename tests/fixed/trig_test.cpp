@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cfloat>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
@@ -105,6 +106,13 @@ TEST_F(TrigTest, SymmetriesAreBitExact) {
 
 // GIVEN the polynomial coefficients WHEN compared with the exact Taylor coefficients THEN they agree to 1e-17
 TEST_F(TrigTest, CoefficientsMatchTaylorSeries) {
+  // The reference needs a long double finer than the 1e-17 bound: the x86-64 extended (64-bit
+  // mantissa) or aarch64 quad type. On armhf long double is a double, whose own rounding near
+  // the k = 1 coefficient (0.08: ulp 1.4e-17) exceeds the bound. The coefficients are integer
+  // constants, the same on every target, so the host's run of this test covers them.
+  if constexpr (LDBL_MANT_DIG < 64) {
+    GTEST_SKIP() << "long double has " << LDBL_MANT_DIG << " mantissa bits here: too coarse";
+  }
   const long double p = std::numbers::pi_v<long double> / 4.0L;
   long double fact = 1.0L;
   for (std::size_t k = 0; k < detail::kSinCoefficients.size(); ++k) {
