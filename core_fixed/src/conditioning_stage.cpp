@@ -200,17 +200,20 @@ BinaryAngle CadenceConditioner::crank_angle() const noexcept {
   // cell / epr of a turn, rounded to the nearest count of 2^-32 turn.
   auto raw = static_cast<std::uint64_t>(round_div(cell << 32, epr));
   if (params_.crank_interpolate && pas_.trusted(config_)) {
-    // Float twin: θ_edge + (since · edges / time) of one edge, bounded by the next edge.
-    // A trusted run has an edge within the stop timeout (≤ 10 s = 10^7 µs < 2^24; clamped
-    // anyway), edges < 16: since · edges · 2^32 < 2^24 · 2^4 · 2^32 = 2^60, no overflow.
+    // Float twin: θ_edge + min(since · edges / time, 1) of one edge. The fraction is formed
+    // only below one edge period (since · edges < time_us < 2^32), so the shift by 32 stays
+    // below 2^64 / 2 whatever the span's edge count.
     const law::EdgeTracker::Span s = pas_.span(config_);
     if (s.edges != 0) {
-      const std::int64_t since = pas_.since_edge_us() < 10000000u ? pas_.since_edge_us() : 10000000;
-      const std::int64_t num = (since * static_cast<std::int64_t>(s.edges)) << 32;
-      const std::int64_t den = static_cast<std::int64_t>(s.time_us) * epr;
       const std::int64_t edge_units = round_div(std::int64_t{1} << 32, epr);
-      std::int64_t add = round_div(num, den);
-      add = add < edge_units ? add : edge_units;
+      const std::uint64_t since_edges = std::uint64_t{pas_.since_edge_us()} * s.edges;
+      std::int64_t add = edge_units;
+      if (since_edges < s.time_us) {
+        const std::int64_t num = static_cast<std::int64_t>(since_edges) << 32;
+        const std::int64_t den = static_cast<std::int64_t>(s.time_us) * epr;
+        add = round_div(num, den);
+        add = add < edge_units ? add : edge_units;
+      }
       raw += static_cast<std::uint64_t>(add);
     }
   }

@@ -4,6 +4,7 @@
 
 #include <bit>
 
+#include "ebike/fixed/sqrt.hpp"
 #include "ebike/fixed/trig.hpp"
 #include "ebike/fixed/wide.hpp"
 
@@ -55,23 +56,6 @@ Wide div_q(Wide a, Wide b, int frac) noexcept {
   const std::uint64_t q = (ua + ub / 2) / ub;
   const auto r = static_cast<Wide>(q > static_cast<std::uint64_t>(kMax) ? kMax : q);
   return negative ? -r : r;
-}
-
-// floor(sqrt(v)) of an unsigned 64-bit value, bit by bit (the variance-band path only).
-std::uint64_t isqrt64(std::uint64_t v) noexcept {
-  std::uint64_t r = 0;
-  std::uint64_t bit = std::uint64_t{1} << 62;
-  while (bit > v) bit >>= 2;
-  while (bit != 0) {
-    if (v >= r + bit) {
-      v -= r + bit;
-      r = (r >> 1) + bit;
-    } else {
-      r >>= 1;
-    }
-    bit >>= 2;
-  }
-  return r;
 }
 
 template <QFormat Out>
@@ -499,7 +483,7 @@ void Ekf::condition(std::uint32_t& faults) noexcept {
     } else if (v > k_.variance_max[i]) {
       // Congruence D P D with d_i = sqrt(max / v) < 1: ratio in Q0.62, its root in Q0.31.
       const auto ratio = static_cast<std::uint64_t>(div_q(k_.variance_max[i], v, 62));
-      const auto c = static_cast<Wide>(isqrt64(ratio));
+      const auto c = static_cast<Wide>(ebike::fixed::detail::isqrt(ratio).root);
       for (std::size_t j = 0; j < kEkfStates; ++j) {
         p_[i][j] = mul_shift_inline(p_[i][j], c, 31);
         p_[j][i] = mul_shift_inline(p_[j][i], c, 31);

@@ -50,10 +50,13 @@ Unit one_minus_exp_neg(Unit x) noexcept {
 
 QFilterCoeffs q_filter_coeffs(Numerics::AngularSpeed bandwidth_rad_s,
                               Numerics::Duration dt_s) noexcept {
-  const Unit wh = min(mul<Unit>(bandwidth_rad_s, dt_s), Unit::one());
+  // As the float twin: the step is limited to 1/w (w > 1 rad/s there, so 1/w fits Q0_31).
+  const bool late = mul<Unit>(bandwidth_rad_s, dt_s) > Unit::one();
+  const Numerics::Duration h = late ? reciprocal<Numerics::Duration>(bandwidth_rad_s) : dt_s;
+  const Unit wh = min(mul<Unit>(bandwidth_rad_s, h), Unit::one());
   const Unit e = Unit::one() - one_minus_exp_neg(wh);
   const Q8_23 w2 = mul<Q8_23>(bandwidth_rad_s, bandwidth_rad_s);
-  const Unit he = mul<Unit>(dt_s, e);
+  const Unit he = mul<Unit>(h, e);
   QFilterCoeffs c;
   c.c12 = q_cast<Coeff>(he);
   c.g1 = q_cast<Coeff>(Unit::one() - mul<Unit>(e, Unit::one() + wh));

@@ -28,12 +28,16 @@ double one_minus_exp_neg(double x) noexcept { return -std::expm1(-x); }
 
 QFilterCoeffs q_filter_coeffs(double bandwidth_rad_s, double dt_s) noexcept {
   // w·h ≤ 1: the fixed twin's series range (a tick is < 1 s, so only w > 1 rad/s reaches it).
-  const double wh = std::min(bandwidth_rad_s * dt_s, 1.0);
+  // The step itself is limited to 1/w, not only w·h: clamping w·h alone while c12 and c21 keep
+  // the real h gives a matrix with det (w·h/e)² > 1 once w·h > e, an unstable filter. An
+  // exact ZOH over the shorter step stays stable; the observer then lags a late tick.
+  const double h = bandwidth_rad_s * dt_s > 1.0 ? 1.0 / bandwidth_rad_s : dt_s;
+  const double wh = std::min(bandwidth_rad_s * h, 1.0);
   const double e = std::exp(-wh);
   QFilterCoeffs c;
-  c.c12 = dt_s * e;
+  c.c12 = h * e;
   c.g1 = 1.0 - e * (1.0 + wh);
-  c.c21 = bandwidth_rad_s * bandwidth_rad_s * dt_s * e;
+  c.c21 = bandwidth_rad_s * bandwidth_rad_s * h * e;
   c.c22 = 1.0 - e * (1.0 - wh);
   return c;
 }

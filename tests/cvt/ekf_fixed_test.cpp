@@ -54,8 +54,8 @@ Measurement dequantised(const fh::FixedEkfInput& in, const Measurement& original
 // 50 for the fast ones. Bound = 25 x 2^-32 x sigma0_i x M_i (sigma0 = initial sigma):
 //   theta 0.1-0.5 x 50 -> 1.5e-7; w_sun 1 x 50 -> 2.9e-7; w_carrier 1 x 50 -> 2.9e-7;
 //   T_off/T_max 20 x 2000 -> 2.3e-4; phi 0.5 x 2000 -> 5.8e-6; T_MG 1 x 50 -> 2.9e-7;
-//   gradient 0.05 x 2000 -> 5.8e-7. The tolerances sit 2-300x above these bounds, rounded to a
-// decade; a mode switched one tick apart (a threshold crossed within the bound) would break
+//   gradient 0.05 x 2000 -> 5.8e-7. The tolerances sit 1.7x (phi, gradient) to ~700x (theta) above these
+// bounds, rounded to a decade; a mode switched one tick apart (a threshold crossed within the bound) would break
 // them, and the tests require identical modes for that reason.
 constexpr std::array<double, 10> kTolerance{
     1e-4,  // theta_sun rad

@@ -81,14 +81,17 @@ class FanDobTest : public ::testing::Test {
   flt::AssistParams params_ = flt::default_assist_params();
 };
 
-// GIVEN Q(s) = 1/(s+1)² and w_I(s) = (50s+0.25)/(55.56s+1) WHEN |Q(jω)|·|w_I(jω)| is evaluated on
-// 20 001 log-spaced ω from 1e-4 to 1e4 rad/s THEN it stays below 1 (Fan eq 4.22), with margin
+// GIVEN the law's Q(s) = b²/(s+b)² with the default bandwidth b (Fan: 1/(s+1)²) and w_I(s) =
+// (50s+0.25)/(55.56s+1) WHEN |Q(jω)|·|w_I(jω)| is evaluated on 20 001 log-spaced ω from 1e-4
+// to 1e4 rad/s THEN it stays below 1 (Fan eq 4.22), with margin
 TEST_F(FanDobTest, RobustStabilityConditionHoldsOnADenseGrid) {
+  const double b = params_.fan_dob_bandwidth_rad_s;
+  ASSERT_GT(b, 0.0);
   double worst = 0.0;
   for (int i = 0; i <= 20000; ++i) {
     const double w = std::pow(10.0, -4.0 + 8.0 * i / 20000.0);
     const std::complex<double> s{0.0, w};
-    const std::complex<double> q = 1.0 / ((s + 1.0) * (s + 1.0));
+    const std::complex<double> q = b * b / ((s + b) * (s + b));
     const std::complex<double> wi = (50.0 * s + 0.25) / (55.56 * s + 1.0);
     worst = std::max(worst, std::abs(q) * std::abs(wi));
     ASSERT_LT(std::abs(q), 1.0 / std::abs(wi)) << "w = " << w;
@@ -96,10 +99,34 @@ TEST_F(FanDobTest, RobustStabilityConditionHoldsOnADenseGrid) {
   // The margin is smallest where |w_I| has nearly reached its 50/55.56 = 0.9 plateau while Q is
   // still ≈ 1: at ω = 0.1 rad/s, |w_I| = |0.25 + 5j|/|1 + 5.556j| = 0.887 and |Q| = 1/1.01.
   const std::complex<double> s01{0.0, 0.1};
-  const double at_01 = std::abs(1.0 / ((s01 + 1.0) * (s01 + 1.0))) *
+  const double at_01 = std::abs(b * b / ((s01 + b) * (s01 + b))) *
                        std::abs((50.0 * s01 + 0.25) / (55.56 * s01 + 1.0));
   EXPECT_NEAR(at_01, 0.878, 0.001);
   EXPECT_LT(worst, at_01 + 0.01);
+}
+
+// Spectral radius of the Q-filter's transition matrix Φ = I + [[−g1, c12], [−c21, −c22]].
+double q_filter_spectral_radius(double g1, double c12, double c21, double c22) {
+  const double a = 1.0 - g1, b = c12, c = -c21, d = 1.0 - c22;
+  const std::complex<double> disc =
+      std::sqrt(std::complex<double>{(a - d) * (a - d) + 4.0 * b * c});
+  return std::max(std::abs((a + d + disc) / 2.0), std::abs((a + d - disc) / 2.0));
+}
+
+// GIVEN the largest catalog bandwidth (10 rad/s) and late ticks up to 1 s WHEN the Q-filter is
+// discretised in either core THEN its transition matrix stays stable (spectral radius < 1)
+TEST_F(FanDobTest, QFilterStaysStableOnLateTicks) {
+  for (const double dt : {1e-3, 0.05, 0.1, 0.27, 0.5, 0.99}) {
+    const auto c = flt::fan_detail::q_filter_coeffs(10.0, dt);
+    EXPECT_LT(q_filter_spectral_radius(c.g1, c.c12, c.c21, c.c22), 1.0) << "float, dt " << dt;
+    const auto q =
+        fixed::fan_detail::q_filter_coeffs(fixed::from_double<fixed::Numerics::AngularSpeed>(10.0),
+                                           fixed::from_double<fixed::Numerics::Duration>(dt));
+    EXPECT_LT(q_filter_spectral_radius(q.g1.to_double(), q.c12.to_double(), q.c21.to_double(),
+                                       q.c22.to_double()),
+              1.0)
+        << "fixed, dt " << dt;
+  }
 }
 
 // GIVEN the law's own ZOH discretisation of Q at 1 kHz WHEN its frequency response is evaluated up to
