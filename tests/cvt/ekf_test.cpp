@@ -167,12 +167,12 @@ TEST_F(EkfTest, SchemesConvergeToZohAtTheirOrder) {
 TEST_F(EkfTest, UnwrapperFollowsManyTurns) {
   AngleUnwrapper u;
   double truth = 1.0;
-  u.unwrap(wrap_2pi(truth));
+  u.unwrap(wrap_angle_rad(truth));
   double worst = 0.0;
   for (int i = 0; i < 20000; ++i) {
     const double step = (i < 10000 ? 1.0 : -1.0) * (0.5 + 2.5 * std::fabs(std::sin(0.01 * i)));
     truth += step;
-    worst = std::fmax(worst, std::fabs(u.unwrap(wrap_2pi(truth)) - truth));
+    worst = std::fmax(worst, std::fabs(u.unwrap(wrap_angle_rad(truth)) - truth));
   }
   // Each sample adds one rounding of fmod/remainder at |angle| ~ 2e4 rad: ~4e-12 rad; 20000
   // samples random-walk to well under 1e-8.

@@ -10,23 +10,16 @@
 #include <random>
 
 #include "ebike/cvt/drivetrain.hpp"
+#include "ebike/cvt/sensors.hpp"
 #include "ebike/cvt/signals.hpp"
+#include "ebike/sim/rider.hpp"
 
 namespace ebike::cvt::ekf_test_support {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kTwoPi = 2.0 * kPi;
 
-inline double wrap_2pi(double a) {
-  const double w = std::fmod(a, kTwoPi);
-  return w < 0.0 ? w + kTwoPi : w;
-}
-
-// Quantise to the centre of the sensor step (the seed's uniform-error model, sec. 5.1).
-inline double quantise(double a, int steps) {
-  const double q = kTwoPi / steps;
-  return (std::floor(a / q) + 0.5) * q;
-}
+using sim::wrap_angle_rad;
 
 // The rider: the filter's own shape with time-varying parameters, so that the truth's
 // (T_off, T_max, phi) are known exactly.
@@ -82,8 +75,8 @@ class Ride {
     for (int i = 0; i < n; ++i) rk4(h);
     Measurement m;
     m.dt_s = dt;
-    m.crank_angle_rad = wrap_2pi(quantise(crank_angle(), 100));
-    m.mg1_angle_rad = wrap_2pi(quantise(ts_ / p_.k_mg1_sun, 48));
+    m.crank_angle_rad = quantise_angle(crank_angle(), 100);  // the plant's sensor model
+    m.mg1_angle_rad = quantise_angle(ts_ / p_.k_mg1_sun, 48);
     m.mg1_speed_rad_s = ws_ / p_.k_mg1_sun + (noise ? 0.316 * g_(rng_) : 0.0);
     m.mg1_torque_nm = tmg1_ + (noise ? 0.0316 * g_(rng_) : 0.0);
     m.mg2_torque_nm = mg2_nm + (noise ? 0.0316 * g_(rng_) : 0.0);
