@@ -80,6 +80,9 @@ TEST_P(LoopAllocationTest, TickPathNeverAllocatesThroughSwapsFaultsOverrunsAndLa
   config.strategy = "proportional";
   config.loop = test::test_loop_config(250, std::get<0>(GetParam()));
   config.loop.conditioning_enabled = std::get<1>(GetParam());
+  // A deadline fault is part of the run (below), but load alone must not latch one before the
+  // plugin fault: 50 consecutive overruns come quickly from the 400 µs hook, not from late wakes.
+  config.loop.overrun_limit = 50;
   config.loop.on_thread_start = [] { t_count_allocations = true; };
   config.loop.on_thread_exit = [] { t_count_allocations = false; };
   config.backend.sim.duration_s = 0.2;  // 800 ticks per lap: several laps per run

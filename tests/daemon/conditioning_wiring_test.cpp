@@ -80,7 +80,6 @@ class ConditioningWiringTest : public ::testing::TestWithParam<Numeric> {
     c.plugin_dir = dir_;
     c.strategy = "proportional";
     c.loop = test::test_loop_config(500, GetParam());
-    c.loop.overrun_limit = 1'000'000;  // a loaded machine must not cut the ride short
     return c;
   }
   std::filesystem::path dir_;
@@ -134,7 +133,6 @@ TEST_P(ConditioningWiringTest, FaultCountersCountEachOccurrence) {
   // status and in telemetry (1 between the two), and a fault reset does not clear the counters
   RawRiderBackend backend(500);
   LoopConfig config = test::test_loop_config(500, GetParam());
-  config.overrun_limit = 1'000'000;
   config.conditioning_enabled = true;
   ControlLoop loop(config, backend,
                    std::make_unique<test::ScriptedStrategy>("ten", 10.0, GetParam()),
@@ -180,7 +178,6 @@ TEST_P(ConditioningWiringTest, OpenTorqueSensorGivesZeroTorqueAndTheFault) {
   // GIVEN conditioning enabled and a rider being assisted WHEN the torque ADC reads an open circuit THEN the motor torque falls to zero and stays there, torque_open is in telemetry and status, and a reset with the wire still open keeps it
   RawRiderBackend backend(500);
   LoopConfig config = test::test_loop_config(500, GetParam());
-  config.overrun_limit = 1'000'000;
   config.conditioning_enabled = true;
   ControlLoop loop(config, backend,
                    std::make_unique<test::ScriptedStrategy>("ten", 10.0, GetParam()),
@@ -225,7 +222,6 @@ TEST_P(ConditioningWiringTest, ZeroAssistScaleDoesNotHideAStrategyFault) {
   // GIVEN conditioning enabled and still calibrating (assist scale 0) WHEN the strategy asks for an out-of-range torque THEN it is still a strategy fault, zero torque, and the fallback runs
   RawRiderBackend backend(500);
   LoopConfig config = test::test_loop_config(500, GetParam());
-  config.overrun_limit = 1'000'000;
   config.conditioning_enabled = true;
   auto bad = std::make_unique<test::ScriptedStrategy>("bad", 10.0, GetParam());
   bad->misbehaviour = test::Misbehaviour::kOutOfRange;

@@ -90,11 +90,9 @@ TEST_F(ControlLoopTest, NewStrategyIsSeededWithTheLastMotorTorque) {
 
 TEST_F(ControlLoopTest, TorqueStepAcrossSwapStaysWithinTheSlewLimit) {
   // GIVEN 40 N·m asked, then a swap to 0 N·m and back to 40 WHEN the motor torque is traced THEN no tick changes by more than the slew rate × dt
-  LoopConfig config = test::test_loop_config(500);
-  // This test is about the slew limit across swaps. On a loaded machine without SCHED_FIFO three
-  // late wake-ups in a row would latch the deadline fault, whose immediate zero is a safety cut
-  // the slew limit does not apply to (tested on its own below): keep the deadline monitor out.
-  config.overrun_limit = 1'000'000;
+  // test_loop_config keeps the deadline latch out: its immediate zero is a safety cut the slew
+  // limit does not apply to (tested on its own below).
+  const LoopConfig config = test::test_loop_config(500);
   const double max_step_nm =
       std::max(config.limiter.rise_rate_nm_s, config.limiter.fall_rate_nm_s) * 500e-6;
   auto loop = make(config, std::make_unique<ScriptedStrategy>("high", 40.0));
@@ -174,7 +172,9 @@ TEST_F(ControlLoopTest, ConsecutiveOverrunsForceZeroWithinOnePeriodAndLatch) {
   slow->misbehaviour = Misbehaviour::kBusyWait;
   slow->after_steps = 200;
   slow->busy_ns = 750'000;
-  auto loop = make(test::test_loop_config(kPeriodUs), std::move(slow));
+  LoopConfig config = test::test_loop_config(kPeriodUs);
+  config.overrun_limit = 3;  // the production default, which this test is about
+  auto loop = make(config, std::move(slow));
   loop->start();
   ASSERT_TRUE(test::wait_for([&] { return loop->status().deadline_fault; }));
   const auto records = run_until(*loop, loop->cycles() + 20);
@@ -203,7 +203,9 @@ TEST_F(ControlLoopTest, ConsecutiveOverrunsForceZeroWithinOnePeriodAndLatch) {
 
 TEST_F(ControlLoopTest, ResetFaultClearsTheDeadlineLatchOnTheLoopThread) {
   // GIVEN a latched deadline fault caused by the tick hook WHEN the hook is removed and a reset requested THEN the loop acknowledges it and the latch clears
-  auto loop = make(test::test_loop_config(500), std::make_unique<ScriptedStrategy>("a", 10.0));
+  LoopConfig config = test::test_loop_config(500);
+  config.overrun_limit = 3;
+  auto loop = make(config, std::make_unique<ScriptedStrategy>("a", 10.0));
   loop->start();
   ASSERT_TRUE(test::wait_for([&] { return loop->cycles() > 20; }));
   loop->set_extra_tick_work_ns(800'000);

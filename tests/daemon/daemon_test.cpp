@@ -30,11 +30,7 @@ class DaemonHarness {
     DaemonConfig c;
     c.plugin_dir = dir_;
     c.strategy = "proportional";
-    c.loop = test::test_loop_config(period_us, numeric);
-    // These tests are not about the deadline monitor: a loaded machine waking the loop late
-    // three times in a row would latch the deadline fault, stop stepping the strategy and hide
-    // what they test (the deadline monitor has its own tests in control_loop_test.cpp).
-    c.loop.overrun_limit = 1000;
+    c.loop = test::test_loop_config(period_us, numeric);  // no deadline latch from load
     return c;
   }
   std::filesystem::path dir_;
@@ -204,6 +200,7 @@ INSTANTIATE_TEST_SUITE_P(Faults, DaemonContainmentTest,
 TEST_F(DaemonTest, ConsecutiveOverrunsThroughAPluginLatchTheDeadlineFault) {
   // GIVEN a plugin whose step busy-waits 1.2 periods WHEN the daemon runs it THEN the deadline fault latches with zero torque and status reports it; reset_fault after switching away clears it
   DaemonConfig c = config("overrun", {"noassist", "proportional"}, {"misbehave"}, 500);
+  c.loop.overrun_limit = 50;  // every tick of the plugin overruns; late wakes alone rarely do 50
   Daemon daemon(c);
   ASSERT_EQ(daemon.start(), "");
   ASSERT_TRUE(daemon

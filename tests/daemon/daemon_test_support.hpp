@@ -155,6 +155,8 @@ class ScriptedStrategy final : public Strategy {
 };
 
 // A loop configuration for tests: fast period, no real-time requests (shared machines).
+inline constexpr std::uint32_t kNoDeadlineLatch = 1'000'000;
+
 inline LoopConfig test_loop_config(std::uint32_t period_us = 500,
                                    Numeric numeric = Numeric::kFloat) {
   LoopConfig c;
@@ -164,6 +166,10 @@ inline LoopConfig test_loop_config(std::uint32_t period_us = 500,
   c.lock_memory = false;
   c.assist_level = 3;
   c.telemetry_capacity = 1 << 16;
+  // Without SCHED_FIFO a loaded machine wakes the loop late several times in a row; a latched
+  // deadline fault stops stepping the strategy and would fail tests about something else. The
+  // deadline monitor's own tests set the production limit (3) explicitly.
+  c.overrun_limit = kNoDeadlineLatch;
   return c;
 }
 
