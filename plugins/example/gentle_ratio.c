@@ -135,6 +135,11 @@ static const ebike_plugin_descriptor kDescriptor = {
     gr_step_f64,
     gr_reset_q,
     gr_step_q,
+    EBIKE_DRIVETRAIN_TORQUE,
+    NULL,
+    NULL,
+    NULL,
+    NULL,
 };
 
 const ebike_plugin_descriptor* ebike_plugin_entry(void) { return &kDescriptor; }

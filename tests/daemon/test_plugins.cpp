@@ -139,6 +139,11 @@ const ebike_plugin_descriptor kDescriptor = {
     &step_f64,
     &reset_q,
     &step_q,
+    EBIKE_DRIVETRAIN_TORQUE,
+    nullptr,
+    nullptr,
+    nullptr,
+    nullptr,
 };
 
 }  // namespace

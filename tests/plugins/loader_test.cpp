@@ -54,7 +54,7 @@ TEST_F(PluginLoaderTest, OtherAbiMajorIsRefused) {
 
 TEST_F(PluginLoaderTest, OversizedAndUndersizedDescriptorsAreRefused) {
   // GIVEN struct_size 8192 and 40 WHEN loaded THEN both refused with the accepted range
-  const std::string min = std::to_string(sizeof(ebike_plugin_descriptor));
+  const std::string min = std::to_string(EBIKE_PLUGIN_DESCRIPTOR_SIZE_1_0);
   expect_contains(refusal("oversized"), "struct_size 8192 bytes, expected at least " + min +
                                             " (ABI 1.0) and at most 4096");
   expect_contains(refusal("undersized"), "struct_size 40 bytes, expected at least " + min);

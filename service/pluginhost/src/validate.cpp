@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 #include <unistd.h>
+#include <algorithm>
 
 #include <cmath>
 #include <cstdio>
@@ -101,8 +102,7 @@ std::string check_text(const char* s, const char* what, std::size_t limit, bool 
 std::string size_message(std::uint32_t size) {
   return "descriptor struct_size " + std::to_string(size) + " bytes, expected at least " +
          std::to_string(kMinDescriptorSize) + " (ABI " + std::to_string(EBIKE_PLUGIN_ABI_MAJOR) +
-         "." + std::to_string(EBIKE_PLUGIN_ABI_MINOR) + ") and at most " +
-         std::to_string(EBIKE_PLUGIN_MAX_DESCRIPTOR_SIZE);
+         ".0) and at most " + std::to_string(EBIKE_PLUGIN_MAX_DESCRIPTOR_SIZE);
 }
 
 }  // namespace
@@ -146,8 +146,10 @@ std::string validate_descriptor(const ebike_plugin_descriptor* descriptor,
   }
   if (size < kMinDescriptorSize || size > EBIKE_PLUGIN_MAX_DESCRIPTOR_SIZE)
     return size_message(size);
-  // A newer minor's descriptor is longer: only our known prefix is read.
-  std::memcpy(&out, descriptor, sizeof out);
+  // A newer minor's descriptor is longer: only our known prefix is read. An older minor's is
+  // shorter: the fields it lacks read as zero (a 1.0 plugin is a torque-drivetrain plugin).
+  out = ebike_plugin_descriptor{};
+  std::memcpy(&out, descriptor, std::min<std::size_t>(size, sizeof out));
 
   if (std::string e = check_identifier(out.name, "name"); !e.empty()) return e;
   if (std::string e = check_text(out.version, "version", kMaxNameLength, false); !e.empty())

@@ -126,6 +126,7 @@ static const ebike_plugin_descriptor kDescriptor = {
     DESC_NUMERICS, DESC_PARAM_COUNT, kParams,
     create,        destroy,          reset_f64,
     step_f64,      reset_q,          DESC_STEP_Q,
+    EBIKE_DRIVETRAIN_TORQUE, NULL, NULL, NULL, NULL,
 };
 
 #if defined(BAD_MISSING_SYMBOL)

@@ -143,6 +143,11 @@ constexpr ebike_plugin_descriptor make_descriptor(const char* name, const char* 
       &C::step_f64,
       &C::reset_q,
       &C::step_q,
+      EBIKE_DRIVETRAIN_TORQUE,
+      nullptr,
+      nullptr,
+      nullptr,
+      nullptr,
   };
 }
 
