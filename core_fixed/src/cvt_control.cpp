@@ -28,6 +28,10 @@ void CadenceController::reset() noexcept {
   crank_target_ = CrankState{};
   mg1_target_ = MotorSpeed{};
   torque_filtered_ = Torque{};
+  peak_current_ = Torque{};
+  peak_previous_ = Torque{};
+  stop_filtered_ = Torque{};
+  upper_half_ = false;
   guard_active_ = false;
   status_ = ControlStatus{};
 }
@@ -38,6 +42,14 @@ void CadenceController::reset(const Estimate& estimate) noexcept {
   crank_target_ = q_cast<CrankState>(estimate.crank_speed_rad_s);
   mg1_target_ = clamp(estimate.mg1_speed_rad_s, -p_.mg1_target_max_rad_s, p_.mg1_target_max_rad_s);
   torque_filtered_ = estimate.cyclist_torque_nm;
+  const Q9_22 wide =
+      q_cast<Q9_22>(estimate.cyclist_offset_nm) + q_cast<Q9_22>(estimate.cyclist_max_nm);
+  const Torque envelope = q_cast<Torque>(
+      clamp(wide, -q_cast<Q9_22>(p_.max_torque_nm), q_cast<Q9_22>(p_.max_torque_nm)));
+  peak_current_ = envelope;
+  peak_previous_ = envelope;
+  stop_filtered_ = min(envelope, p_.torque_threshold_nm);
+  upper_half_ = (estimate.crank_angle.raw() >> 31) != 0;
 }
 
 bool CadenceController::plausible(const Estimate& e) const noexcept {
@@ -81,12 +93,29 @@ Command CadenceController::step(const Estimate& e) noexcept {
   const Torque envelope = q_cast<Torque>(
       clamp(envelope_wide, -q_cast<Q9_22>(p_.max_torque_nm), q_cast<Q9_22>(p_.max_torque_nm)));
 
+  // 1a. Stroke envelope (seed 002 sec. 3.3.2), as the float law; the half-turn is the top bit of
+  // the binary crank angle.
+  const bool upper = (e.crank_angle.raw() >> 31) != 0;
+  if (upper != upper_half_) {
+    peak_previous_ = peak_current_;
+    peak_current_ = envelope;
+    upper_half_ = upper;
+  } else {
+    peak_current_ = max(peak_current_, envelope);
+  }
+  stop_filtered_ += mul<Torque>(p_.stop_alpha, min(envelope, p_.torque_threshold_nm) - stop_filtered_);
+  if (stop_filtered_ <= p_.stop_torque_nm) {
+    peak_current_ = envelope;
+    peak_previous_ = envelope;
+  }
+  s.envelope_nm = max(peak_current_, peak_previous_);
+
   // 1. Setpoint omega_opt C_v C_T (seed 002 sec. 3.3.2).
   s.c_v = clamp(mul<Fraction>(v, p_.inv_v_switch), -Fraction::one(), Fraction::one());
   s.c_t = Fraction::one();
   if (v > p_.v_fix_mps) {
-    s.c_t = clamp(mul<Fraction>(envelope - p_.torque_threshold_nm, p_.inv_torque_span), Fraction{},
-                  Fraction::one());
+    s.c_t = clamp(mul<Fraction>(s.envelope_nm - p_.torque_threshold_nm, p_.inv_torque_span),
+                  Fraction{}, Fraction::one());
   }
   s.crank_request_rad_s = mul<ShaftSpeed>(p_.omega_opt_rad_s, mul<Fraction>(s.c_v, s.c_t));
 

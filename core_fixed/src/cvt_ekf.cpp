@@ -22,12 +22,28 @@ constexpr std::size_t kThetaSun = 0, kThetaCarrier = 1, kOmegaSun = 2, kOmegaCar
                       kCycOffset = 4, kCycMax = 5, kCycPhase = 6, kTorqueMg1 = 7, kTorqueMg2 = 8,
                       kGradient = 9;
 
+// Saturating to the symmetric range. On 64-bit hosts with the overflow flag (a sum of exactly
+// -2^63 is no overflow but is outside the range); on the 32-bit targets by comparison, which
+// is 2 KB smaller in Thumb-1 (the codegen size budget).
+#if defined(__SIZEOF_POINTER__) && __SIZEOF_POINTER__ == 8
+Wide add(Wide a, Wide b) noexcept {
+  Wide r = 0;
+  if (__builtin_add_overflow(a, b, &r)) return b > 0 ? kMax : -kMax;
+  return r < -kMax ? -kMax : r;
+}
+Wide sub(Wide a, Wide b) noexcept {
+  Wide r = 0;
+  if (__builtin_sub_overflow(a, b, &r)) return b < 0 ? kMax : -kMax;
+  return r < -kMax ? -kMax : r;
+}
+#else
 Wide add(Wide a, Wide b) noexcept {
   if (b > 0 && a > kMax - b) return kMax;
   if (b < 0 && a < -kMax - b) return -kMax;
   return a + b;
 }
 Wide sub(Wide a, Wide b) noexcept { return add(a, -b); }
+#endif
 
 Wide abs_w(Wide a) noexcept { return a < 0 ? -a : a; }
 Wide clamp_abs(Wide v, Wide lim) noexcept { return v > lim ? lim : (v < -lim ? -lim : v); }
@@ -90,6 +106,14 @@ EBIKE_EKF_INLINE Wide mul_shift_inline(Wide a, Wide b, int shift) noexcept {
   std::uint64_t hi = 0, lo = 0;
   if (((ua | ub) >> 32) == 0) {
     lo = ua * ub;  // both below 2^32: one 64-bit product is exact
+  } else if ((ua >> 32) == 0 || (ub >> 32) == 0) {
+    // One factor below 2^32 (h, most gear constants, the trigonometry): two partial products.
+    const std::uint64_t small = (ua >> 32) == 0 ? ua : ub;
+    const std::uint64_t large = (ua >> 32) == 0 ? ub : ua;
+    const std::uint64_t p0 = (large & 0xFFFFFFFFULL) * small;
+    const std::uint64_t p1 = (large >> 32) * small + (p0 >> 32);
+    hi = p1 >> 32;
+    lo = (p1 << 32) | (p0 & 0xFFFFFFFFULL);
   } else {
     const ebike::fixed::detail::U128 p = ebike::fixed::detail::mul_wide(ua, ub);
     hi = p.hi;
@@ -131,7 +155,125 @@ EBIKE_EKF_INLINE Wide mul_shift_inline(Wide a, Wide b, int shift) noexcept {
 
 }  // namespace
 
-Wide mul(Wide a, Wide b) noexcept { return mul_shift_inline(a, b, kStateFrac); }
+EBIKE_EKF_INLINE Wide mul(Wide a, Wide b) noexcept { return mul_shift_inline(a, b, kStateFrac); }
+
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// 64 x 32-bit products (the covariance work; docs/cvt-estimator.md "Products")
+//
+// Every covariance product has one factor that is a derived multiplier (an entry of hA, a
+// measurement coefficient, a gain) and one int64 covariance word. The multiplier is carried as
+// a 32-bit mantissa and a shift, so the exact product needs two 32 x 32 -> 64-bit products
+// instead of the four (plus carries) of a 64 x 64 -> 128-bit one.
+
+// round(a m / 2^shift), m < 2^32 unsigned, 0 <= shift <= 64; a in [-kMax, kMax]; saturated.
+// a = ah 2^32 + al, ah = a >> 32 in [-2^31, 2^31), al in [0, 2^32): the product is
+// (ah m + (al m >> 32)) 2^32 + (al m mod 2^32) exactly, with |ah m| <= 2^31 (2^32 - 1) < 2^63,
+// al m < 2^64 (unsigned), and hi = ah m + (al m >> 32) in [-2^63 + 2^31, 2^63 - 2^31 - 1].
+// For shift > 32, floor((hi 2^32 + l + 2^(shift-1)) / 2^shift) = (hi + 2^(shift-33)) >>
+// (shift - 32) because 0 <= l < 2^32 (the low word never carries into the rounded result),
+// and hi + 2^31 cannot overflow.
+EBIKE_EKF_INLINE Wide mul_u32(Wide a, std::uint32_t m, int shift) noexcept {
+  const Wide ah = a >> 32;
+  const std::uint64_t lo = (static_cast<std::uint64_t>(a) & 0xFFFFFFFFULL) * m;
+  const Wide hi = ah * static_cast<Wide>(m) + static_cast<Wide>(lo >> 32);
+  if (shift > 32) {
+    const int k = shift - 32;
+    return (hi + (Wide{1} << (k - 1))) >> k;
+  }
+  const std::uint64_t l32 = lo & 0xFFFFFFFFULL;
+  if (shift == 32) return hi + static_cast<Wide>((l32 + 0x80000000ULL) >> 32);
+  const int k = 32 - shift;  // result = hi 2^k + round(l32 / 2^shift): may saturate
+  const Wide lim = kMax >> k;
+  if (hi > lim) return kMax;
+  if (hi < -lim) return -kMax;
+  const Wide frac = shift == 0 ? static_cast<Wide>(l32)
+                               : static_cast<Wide>((l32 + (std::uint64_t{1} << (shift - 1))) >> shift);
+  return add(hi * (Wide{1} << k), frac);
+}
+
+// The same with a signed multiplier |m| < 2^31: al m is then a signed product of magnitude
+// < 2^63 and hi = ah m + (al m >> 32) (arithmetic shift) lies within +-(2^62 + 2^31).
+EBIKE_EKF_INLINE Wide mul_s32(Wide a, std::int32_t m, int shift) noexcept {
+  const Wide ah = a >> 32;
+  const Wide lo = static_cast<Wide>(static_cast<std::uint64_t>(a) & 0xFFFFFFFFULL) * m;
+  const Wide hi = ah * m + (lo >> 32);
+  if (shift > 32) {
+    const int k = shift - 32;
+    return (hi + (Wide{1} << (k - 1))) >> k;
+  }
+  const auto l32 = static_cast<std::uint64_t>(lo) & 0xFFFFFFFFULL;
+  if (shift == 32) return hi + static_cast<Wide>((l32 + 0x80000000ULL) >> 32);
+  const int k = 32 - shift;
+  const Wide lim = kMax >> k;
+  if (hi > lim) return kMax;
+  if (hi < -lim) return -kMax;
+  const Wide frac = shift == 0 ? static_cast<Wide>(l32)
+                               : static_cast<Wide>((l32 + (std::uint64_t{1} << (shift - 1))) >> shift);
+  return add(hi * (Wide{1} << k), frac);
+}
+
+// mul_u32 for any shift (a state increment's shift depends on the data): outside [0, 64] the
+// exact 128-bit path.
+EBIKE_EKF_INLINE Wide mul_u32_any(Wide a, std::uint32_t m, int shift) noexcept {
+  if (shift >= 0 && shift <= 64) return mul_u32(a, m, shift);
+  return mul_shift_inline(a, static_cast<Wide>(m), shift);
+}
+
+// a negated when mask = -1 (a in [-kMax, kMax], so -a is representable).
+Wide negate_if(Wide a, Wide mask) noexcept { return (a ^ mask) - mask; }
+
+ebike::fixed::detail::U128 mag128(Wide a, Wide b) noexcept {
+  return ebike::fixed::detail::mul_wide(a < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(a)
+                                              : static_cast<std::uint64_t>(a),
+                                        b < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(b)
+                                              : static_cast<std::uint64_t>(b));
+}
+
+// round(p / 2^r) for a 128-bit p, 1 <= r; the callers keep the result below 2^33.
+std::uint64_t shr_round(ebike::fixed::detail::U128 p, int r) noexcept {
+  if (r > 127) return 0;
+  std::uint64_t hi = p.hi, lo = p.lo;
+  if (r <= 64) {
+    const std::uint64_t s = lo + (std::uint64_t{1} << (r - 1));
+    hi += s < lo ? 1U : 0U;
+    lo = s;
+  } else {
+    hi += std::uint64_t{1} << (r - 65);
+  }
+  if (r < 64) return (lo >> r) | (hi << (64 - r));
+  if (r == 64) return hi;
+  return hi >> (r - 64);
+}
+
+// p 2^-base as mant 2^-shift with mant < 2^bits (bits = 31 or 32): rounded to nearest, so the
+// relative error is <= 2^-bits once mant is normalised to [2^(bits-1), 2^bits); shift is kept
+// in [0, 64] (the kernels' range): a value below 2^-64 keeps fewer bits (its absolute error
+// stays <= 2^-65), one of 2^bits or more saturates.
+struct Mant {
+  std::uint32_t mag;
+  int shift;
+};
+Mant normalise(ebike::fixed::detail::U128 p, int base, int bits) noexcept {
+  const int b = p.hi != 0 ? 128 - std::countl_zero(p.hi) : 64 - std::countl_zero(p.lo);
+  int drop = b > bits ? b - bits : 0;
+  int shift = base - drop;
+  if (shift > 64) {
+    drop += shift - 64;
+    shift = 64;
+  }
+  const std::uint64_t sat = (std::uint64_t{1} << bits) - 1;
+  if (shift < 0) return {static_cast<std::uint32_t>(sat), 0};
+  std::uint64_t m = drop == 0 ? p.lo : shr_round(p, drop);
+  if (m > sat) {  // rounding carried into bit `bits`: m = 2^bits, halving is exact
+    m >>= 1;
+    if (--shift < 0) return {static_cast<std::uint32_t>(sat), 0};
+  }
+  return {static_cast<std::uint32_t>(m), shift};
+}
+
+}  // namespace
 
 namespace detail {
 
@@ -158,7 +300,29 @@ Wide wrap_pi(Wide rad) noexcept {
 // ---------------------------------------------------------------------------------------------
 // Filter
 
-Ekf::Ekf(const EkfConstants& constants) noexcept : k_(constants) { reset(); }
+Ekf::Ekf(const EkfConstants& constants) noexcept : k_(constants) {
+  build_rows();
+  reset();
+}
+
+[[gnu::cold]] [[gnu::noinline]] void Ekf::build_rows() noexcept {
+  // The measurement rows h (sec. 3.1) as 32-bit multipliers of the scaled covariance:
+  // u~_i = sum h_k P~_i,col_k 2^(c_y - c_col), h_k in Q31.32.
+  const std::array<std::array<Wide, 2>, kEkfMeasurements> coef{
+      {{k_.gs, k_.gc}, {k_.inv_kms, 0}, {k_.inv_kms, 0}, {kOne, 0}, {kOne, 0}}};
+  const std::array<std::array<std::size_t, 2>, kEkfMeasurements> col{{{kThetaSun, kThetaCarrier},
+                                                                      {kThetaSun, kThetaSun},
+                                                                      {kOmegaSun, kOmegaSun},
+                                                                      {kTorqueMg1, kTorqueMg1},
+                                                                      {kTorqueMg2, kTorqueMg2}}};
+  for (std::size_t y = 0; y < kEkfMeasurements; ++y)
+    for (std::size_t e = 0; e < 2; ++e) {
+      const Wide c = coef[y][e];
+      const Mant m = normalise({0, static_cast<std::uint64_t>(abs_w(c))},
+                               kStateFrac - (kChannelScale[y] - kCovScale[col[y][e]]), 32);
+      hm_[y][e] = detail::HEntry{m.mag, c < 0 ? -1 : 0, m.shift, static_cast<std::uint32_t>(col[y][e])};
+    }
+}
 
 void Ekf::reset() noexcept {
   x_ = EkfVector{};
@@ -222,6 +386,11 @@ void Ekf::set_mode(EstimatorMode mode) noexcept {
   }
   active_[kGradient] = mode != EstimatorMode::kStandstill;
   if (!k_.mg2_fitted) pin(kTorqueMg2, 0);
+  // The unpinned states in index order: pinned rows and columns of P are zero, so the
+  // covariance loops run over these only (and the upper triangle stays upper).
+  n_live_ = 0;
+  for (std::size_t i = 0; i < kEkfStates; ++i)
+    if (!pinned_[i]) live_[n_live_++] = static_cast<std::uint8_t>(i);
 }
 
 // T_off' = T_cyc(x), P' = J P J^T with row 4 of J = g (float twin). In the scaled domain
@@ -260,6 +429,10 @@ void Ekf::fold_sine_into_offset() noexcept {
 void Ekf::update_modes(Wide h) noexcept {
   const Wide v = abs_w(mul(x_[kOmegaCarrier], k_.wheel_radius_m));
   const Wide torque_nm = cyclist_torque();
+  // make_estimate() reuses it unless the state changes before (a mode switch's fold below, a
+  // clamp or the phase wrap in condition()): one sine fewer per step.
+  torque_cache_ = torque_nm;
+  torque_cached_ = true;
   const Wide crank_speed = add(mul(k_.gs, x_[kOmegaSun]), mul(k_.gc, x_[kOmegaCarrier]));
   const Wide travel = mul(abs_w(crank_speed), h);
   half_turn_sum_ = add(half_turn_sum_, mul(torque_nm, travel));
@@ -287,6 +460,7 @@ void Ekf::update_modes(Wide h) noexcept {
     half_turn_sum_ = 0;
     half_turn_travel_ = 0;
     below_exit_time_s_ = 0;
+    torque_cached_ = false;
     set_mode(next);
   }
 }
@@ -315,10 +489,58 @@ void Ekf::initialise(Wide crank_rad, Wide mg1_rad, const Measurement& m, bool mg
   steps_since_init_ = 0;
 }
 
-// Explicit Euler (sec. 3.2.3): F = I + hA, x+ = x + h f(x), P+ = F P F^T + Q h. In the scaled
-// domain F~_ik = F_ik 2^(c_i - c_k), so each product is one mul_shift by 32 - (c_i - c_k).
+// The hA~ rows of predict() from dT_cyc/dx (in z_) and the load slopes (own frame: the M0+
+// stack budget).
+[[gnu::noinline]] void Ekf::build_transition(Wide h, Wide dload_dw, Wide dload_da) noexcept {
+  const EkfVector& dtcyc = z_;
+  // One entry F~_ik - delta_ik = (hA)_ik 2^(c_i - c_k) from A_ik in Q31.32: the exact product
+  // A h (Q31.32 x Q31.32 = 2^-64) normalised to a signed 31-bit mantissa.
+  const auto entry = [h](std::size_t i, std::size_t k, Wide a_ik) {
+    detail::FEntry e{};
+    const Mant m = normalise(mag128(a_ik, h), 64 - (kCovScale[i] - kCovScale[k]), 31);
+    e.m = a_ik < 0 ? -static_cast<std::int32_t>(m.mag) : static_cast<std::int32_t>(m.mag);
+    e.shift = m.shift;
+    e.col = static_cast<std::uint32_t>(k);
+    return e;
+  };
+  fe_[0][0] = entry(0, kOmegaSun, kOne);
+  fe_[1][0] = entry(1, kOmegaCarrier, kOne);
+  fn_[0] = 1;
+  fn_[1] = 1;
+  for (std::size_t r = 2; r < 4; ++r) {
+    const Wide ar = r == 2 ? k_.a_sun_tcyc : k_.a_carrier_tcyc;
+    const Wide i_rc = r == 2 ? k_.i12 : k_.i22;  // M^-1[r][carrier]
+    std::uint32_t n = 0;
+    for (std::size_t j = 0; j < kEkfStates; ++j) {
+      if (pinned_[j] || j == kOmegaSun) continue;  // zero P rows, or a zero column of A
+      Wide a_rj = dtcyc[j] != 0 ? mul(ar, dtcyc[j]) : 0;
+      if (j == kTorqueMg1) a_rj = r == 2 ? k_.a_sun_mg1 : k_.a_carrier_mg1;
+      if (j == kTorqueMg2) a_rj = i_rc;
+      if (j == kOmegaCarrier) a_rj = -mul(i_rc, dload_dw);
+      if (j == kGradient) a_rj = -mul(i_rc, dload_da);
+      if (a_rj == 0) continue;
+      fe_[r][n++] = entry(r, j, a_rj);
+    }
+    fn_[r] = n;
+  }
+
+}
+
+// Explicit Euler (sec. 3.2.3): F = I + hA, x+ = x + h f(x), P+ = F P F^T + Q h, on the block form
+// F = [[Phi, Psi], [0, I]] (docs/cvt-estimator.md): only rows 0..3 of F differ from I, rows 0
+// and 1 of hA hold one entry (h on the speed), rows 2 and 3 at most nine (A[:, w_sun] = 0:
+// nothing in the model depends on w_sun). In the scaled domain F~_ik = F_ik 2^(c_i - c_k);
+// the identity part is added exactly and each entry of hA~ is a 31-bit mantissa (mul_s32).
 void Ekf::predict(Wide h) noexcept {
-  // Model (float ekf_model, drivetrain.hpp).
+  // Three frames side by side, not nested: the M0+ stack budget.
+  model_step(h);
+  build_transition(h, dload_dw_, dload_da_);
+  propagate_covariance(h);
+}
+
+// The model (float ekf_model, drivetrain.hpp): f, dT_cyc/dx (into z_), the load slopes, and
+// the state step x+ = x + h f(x).
+[[gnu::noinline]] void Ekf::model_step(Wide h) noexcept {
   const BinaryAngle ca = detail::rad_to_angle(crank_angle());
   const BinaryAngle c = ca + ca + detail::rad_to_angle(x_[kCycPhase]);
   const Wide sin_c = q32(sin(c)), cos_c = q32(cos(c));
@@ -343,33 +565,19 @@ void Ekf::predict(Wide h) noexcept {
   const Wide f2 = add(mul(k_.i11, qs), mul(k_.i12, qc));
   const Wide f3 = add(mul(k_.i12, qs), mul(k_.i22, qc));
 
-  // Rows 2, 3 of A.
+  // Rows 2, 3 of A: A[r][j] = M^-1[r] . (dQ_sun/dx_j, dQ_carrier/dx_j). The rider torque enters
+  // both generalised forces through gs, gc, so its columns are a_r dT_cyc/dx_j with the host's
+  // a_2 = i11 gs + i12 gc, a_3 = i12 gs + i22 gc; the others are single constants or slopes.
   const Wide dt_dcrank = mul(x_[kCycMax], cos_c);
-  EkfVector& dtcyc = z_;  // scratch (predict never runs inside an update)
+  EkfVector& dtcyc = z_;  // dT_cyc/dx; scratch (predict never runs inside an update)
   dtcyc.fill(0);
   dtcyc[kThetaSun] = mul(dt_dcrank, k_.gs);
   dtcyc[kThetaCarrier] = mul(dt_dcrank, k_.gc);
   dtcyc[kCycOffset] = kOne;
   dtcyc[kCycMax] = shape;
   dtcyc[kCycPhase] = mul_shift_inline(x_[kCycMax], cos_c, kStateFrac + 1);
-  std::array<EkfVector, 4>& f = f_;  // F[0:4, 0:10], Q31.32 (member scratch: stack budget)
-  for (EkfVector& row : f) row.fill(0);
-  f[0][kThetaSun] = kOne;
-  f[0][kOmegaSun] = h;
-  f[1][kThetaCarrier] = kOne;
-  f[1][kOmegaCarrier] = h;
-  for (std::size_t j = 0; j < kEkfStates; ++j) {
-    Wide dqs = mul(k_.gs, dtcyc[j]);
-    Wide dqc = mul(k_.gc, dtcyc[j]);
-    if (j == kTorqueMg1) dqs = add(dqs, k_.inv_kms);
-    if (j == kTorqueMg2) dqc = add(dqc, kOne);
-    if (j == kOmegaCarrier) dqc = sub(dqc, dload_dw);
-    if (j == kGradient) dqc = sub(dqc, dload_da);
-    f[2][j] = mul(h, add(mul(k_.i11, dqs), mul(k_.i12, dqc)));
-    f[3][j] = mul(h, add(mul(k_.i12, dqs), mul(k_.i22, dqc)));
-  }
-  f[2][kOmegaSun] = add(f[2][kOmegaSun], kOne);
-  f[3][kOmegaCarrier] = add(f[3][kOmegaCarrier], kOne);
+  dload_dw_ = dload_dw;
+  dload_da_ = dload_da;
 
   // x+ = x + h f(x), all increments from the old state.
   const Wide d0 = mul(h, x_[kOmegaSun]), d1 = mul(h, x_[kOmegaCarrier]);
@@ -379,29 +587,37 @@ void Ekf::predict(Wide h) noexcept {
   x_[kOmegaSun] = add(x_[kOmegaSun], d2);
   x_[kOmegaCarrier] = add(x_[kOmegaCarrier], d3);
 
-  // T~ = F~[0:4, :] P~.
+}
+
+// P~+ = F~ P~ F~^T + Q h with the hA~ rows of predict() (its own frame: the M0+ stack budget).
+[[gnu::noinline]] void Ekf::propagate_covariance(Wide h) noexcept {
+  // T~ = F~[0:4, :] P~ = P~[0:4, :] + hA~ P~, over the unpinned columns (pinned ones are 0).
   std::array<EkfVector, 4>& t = t_;
-  for (EkfVector& row : t) row.fill(0);
-  for (std::size_t i = 0; i < 4; ++i)
-    for (std::size_t k = 0; k < kEkfStates; ++k) {
-      const Wide fik = f[i][k];
-      if (fik == 0) continue;
-      const int shift = kStateFrac - (kCovScale[i] - kCovScale[k]);
-      for (std::size_t j = 0; j < kEkfStates; ++j)
-        t[i][j] = add(t[i][j], mul_shift_inline(fik, p_[k][j], shift));
+  for (std::size_t jj = 0; jj < n_live_; ++jj) {
+    const std::size_t j = live_[jj];
+    for (std::size_t i = 0; i < 4; ++i) {
+      Wide acc = p_[i][j];
+      for (std::uint32_t e = 0; e < fn_[i]; ++e) {
+        const detail::FEntry& f = fe_[i][e];
+        acc = add(acc, mul_s32(p_[f.col][j], f.m, f.shift));
+      }
+      t[i][j] = acc;
     }
+  }
   for (std::size_t i = 0; i < 4; ++i)
-    for (std::size_t j = 4; j < kEkfStates; ++j) {
+    for (std::size_t jj = 0; jj < n_live_; ++jj) {
+      const std::size_t j = live_[jj];
+      if (j < 4) continue;
       p_[i][j] = t[i][j];
       p_[j][i] = t[i][j];
     }
-  for (std::size_t i = 0; i < 4; ++i)
-    for (std::size_t j = i; j < 4; ++j) {
-      Wide acc = 0;
-      for (std::size_t k = 0; k < kEkfStates; ++k) {
-        if (f[j][k] == 0) continue;
-        acc = add(acc,
-                  mul_shift_inline(t[i][k], f[j][k], kStateFrac - (kCovScale[j] - kCovScale[k])));
+  // P~+ top-left = T~ F~[0:4, :]^T, upper triangle, mirrored (exact symmetry).
+  for (std::size_t j = 0; j < 4; ++j)
+    for (std::size_t i = 0; i <= j; ++i) {
+      Wide acc = t[i][j];
+      for (std::uint32_t e = 0; e < fn_[j]; ++e) {
+        const detail::FEntry& f = fe_[j][e];
+        acc = add(acc, mul_s32(t[i][f.col], f.m, f.shift));
       }
       p_[i][j] = acc;
       p_[j][i] = acc;
@@ -410,67 +626,182 @@ void Ekf::predict(Wide h) noexcept {
     if (active_[i] || i < 4) p_[i][i] = add(p_[i][i], mul(k_.process_density[i], h));
 }
 
-// Scalar Joseph update (float update_scalar), scaled: u~_i = u_i 2^(c_i + c_y),
-// s~ = s 2^(2 c_y), k~_i = u~_i / s~ = k_i 2^(c_i - c_y); then P~_ij -= k~_i z~_j + u~_i k~_j
-// has the same form as the float P_ij -= k_i z_j + u_i k_j.
-void Ekf::update_scalar(std::size_t channel, Wide innovation, const std::array<Wide, 2>& hrow,
-                        const std::array<std::size_t, 2>& hcol, std::uint32_t& faults,
-                        Wide extra_variance) noexcept {
+// Scalar Joseph update (float update_scalar) in the scaled domain: u~_i = u_i 2^(c_i + c_y),
+// s~ = s 2^(2 c_y), k~_i = u~_i / s~ = k_i 2^(c_i - c_y), and
+//   P~'_ij = P~_ij - u~_i k~_j - k~_i z~_j,  z~ = u~ - s~ k~,
+// the float form. Two gains, both from one reciprocal R of s~ refined to ~2^-60:
+// - the state step x_i += k_i nu = u~_i w 2^(c_y - c_i) uses w = nu / s~ rounded to a 32-bit
+//   mantissa (relative error <= 2^-32: the bound (a) of the equivalence tolerance);
+// - P uses k~' = u~ R32 as one block of 31-bit mantissas (K_j 2^-shP). The Joseph form is the
+//   exact covariance for any gain, and its first-order sensitivity to the gain is zero at
+//   k = u / s: with k' = k + d it equals the optimal-gain P plus s d d^T, here below
+//   2^-62 max P~_ii, i.e. <= 1 LSB. So the coarse block gain costs P nothing.
+int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
+                       std::uint32_t& faults, Wide extra_variance) noexcept {
   const int cy = kChannelScale[channel];
-  const std::array<int, 2> hs{kStateFrac - (cy - kCovScale[hcol[0]]),
-                              kStateFrac - (cy - kCovScale[hcol[1]])};
+  const std::array<detail::HEntry, 2>& hr = hm_[channel];
   EkfVector& u = u_;
-  for (std::size_t i = 0; i < kEkfStates; ++i)
-    u[i] = add(mul_shift_inline(hrow[0], p_[i][hcol[0]], hs[0]),
-               mul_shift_inline(hrow[1], p_[i][hcol[1]], hs[1]));
-  const Wide s = add(add(mul_shift_inline(hrow[0], u[hcol[0]], hs[0]),
-                         mul_shift_inline(hrow[1], u[hcol[1]], hs[1])),
-                     add(k_.measurement_variance[channel], extra_variance));
+  // A unit coefficient at equal scales (the torque channels) is a copy of P~'s column.
+  const bool unit = nh == 1 && hr[0].mag == 0x80000000U && hr[0].shift == 31 && hr[0].neg_mask == 0;
+  for (std::size_t ii = 0; ii < n_live_; ++ii) {
+    const std::size_t i = live_[ii];
+    if (unit) {
+      u[i] = p_[i][hr[0].col];
+      continue;
+    }
+    Wide acc = mul_u32(negate_if(p_[i][hr[0].col], hr[0].neg_mask), hr[0].mag, hr[0].shift);
+    if (nh > 1)
+      acc = add(acc, mul_u32(negate_if(p_[i][hr[1].col], hr[1].neg_mask), hr[1].mag, hr[1].shift));
+    u[i] = acc;
+  }
+  Wide s = unit ? u[hr[0].col]
+                : mul_u32(negate_if(u[hr[0].col], hr[0].neg_mask), hr[0].mag, hr[0].shift);
+  if (nh > 1) s = add(s, mul_u32(negate_if(u[hr[1].col], hr[1].neg_mask), hr[1].mag, hr[1].shift));
+  s = add(s, add(k_.measurement_variance[channel], extra_variance));
   if (s <= 0) {
     faults |= ekf_fault::kNonFiniteMeasurement;
-    return;
+    return -1;
   }
-  // 1 / s~ = inv 2^(n - 94) to 32 significant bits: s~ 2^n in [2^62, 2^63).
+  // R = 2^125 / S with S = s~ 2^n in [2^62, 2^63): a 32-bit estimate r0 = 2^94 / S (relative
+  // error <= 2^-31) and one Newton step R = r0 2^31 (1 + e), e = 1 - S r0 2^-94 (error squared,
+  // ~2^-62, plus the roundings: |R - 2^125 / S| / R < 2^-60).
   const int n = std::countl_zero(static_cast<std::uint64_t>(s)) - 1;
-  const std::uint64_t s_hi = (static_cast<std::uint64_t>(s) << n) >> 31;  // [2^31, 2^32)
-  const auto inv = static_cast<Wide>(((std::uint64_t{1} << 63) + s_hi / 2) / s_hi);
-  // nis = nu^2 2^(2 c_y) / s~, Q31.32.
-  const Wide nis =
-      mul_shift_inline(mul_shift_inline(innovation, inv, 32), innovation, 94 - 2 * cy - n);
+  const std::uint64_t big_s = static_cast<std::uint64_t>(s) << n;
+  const std::uint64_t s_hi = (big_s + (std::uint64_t{1} << 30)) >> 31;  // [2^31, 2^32]
+  const std::uint64_t r0 = ((std::uint64_t{1} << 63) + s_hi / 2) / s_hi;  // [2^31, 2^32]
+  const ebike::fixed::detail::U128 sr = ebike::fixed::detail::mul_wide(big_s, r0);
+  const auto t62 = static_cast<Wide>((sr.hi << 32) | (sr.lo >> 32));  // S r0 2^-32 ~ 2^62
+  const Wide e62 = (Wide{1} << 62) - t62;                               // e 2^62, |e| < 2^-29
+  const std::uint64_t big_r = (r0 << 31) + static_cast<std::uint64_t>(
+                                               mul_shift_inline(static_cast<Wide>(r0), e62, 31));
+  // w = nu / s~ = nu R 2^(n - 125): a 32-bit mantissa and its sign.
+  const Wide nu_sign = innovation < 0 ? -1 : 0;
+  const Mant w = normalise(ebike::fixed::detail::mul_wide(
+                               static_cast<std::uint64_t>(negate_if(innovation, nu_sign)), big_r),
+                           125 - n, 32);
+  // nis = nu^2 / s (Q31.32) = |nu| w 2^(2 c_y - 32).
+  const Wide nis = mul_u32_any(negate_if(innovation, nu_sign), w.mag, w.shift + 32 - 2 * cy);
   nis_[channel] = nis;
   if (!(nis <= k_.gate_nis)) {
     ++rejects_[channel];
     faults |= ekf_fault::kGated;
-    if (rejects_[channel] < k_.resync_after_rejects) return;
+    if (rejects_[channel] < k_.resync_after_rejects) return -1;
     faults |= ekf_fault::kResync;
   }
   rejects_[channel] = 0;
-  EkfVector& kg = kg_;  // k~, Q23.40
-  for (std::size_t i = 0; i < kEkfStates; ++i)
-    kg[i] = active_[i] ? mul_shift_inline(u[i], inv, 94 - kGainFrac - n) : 0;
-  for (std::size_t i = 0; i < kEkfStates; ++i)
-    x_[i] = add(x_[i], mul_shift_inline(kg[i], innovation, kGainFrac - (cy - kCovScale[i])));
-  // z = u - s k: zero in exact arithmetic on an active state, but kept as computed: with it the
-  // Joseph form is insensitive to first order to the 32-bit reciprocal's error in k (setting it
-  // to 0 raised the fixed-float difference 12x in the steady-ride test).
+  // State: x_i += u~_i w 2^(c_y - c_i) on the active states.
+  for (std::size_t ii = 0; ii < n_live_; ++ii) {
+    const std::size_t i = live_[ii];
+    if (!active_[i]) continue;
+    x_[i] = add(x_[i], mul_u32_any(negate_if(u[i], nu_sign), w.mag, w.shift + kCovScale[i] - cy));
+  }
+  // Covariance gain as a block: K_j = u~_j R32 2^-t with t = max(32, bits(max |u~|) + 1), so
+  // |K_j| < 2^31, and k~'_j = K_j 2^-shP, shP = 94 - n - t (R32 = R 2^-31 < 2^32).
+  Wide umax = 0;
+  for (std::size_t ii = 0; ii < n_live_; ++ii) {
+    const std::size_t i = live_[ii];
+    if (active_[i]) umax = abs_w(u[i]) > umax ? abs_w(u[i]) : umax;
+  }
+  const int ub = 64 - std::countl_zero(static_cast<std::uint64_t>(umax));
+  int t = ub + 1 > 32 ? ub + 1 : 32;
+  int sh = 94 - n - t;
+  if (sh < 0) {  // |k~| >= 2^31 (a degenerate s~): saturate the gain; Joseph keeps P valid
+    t += -sh;
+    sh = 0;
+  }
+  const std::uint64_t r32_wide = big_r >> 31;
+  const auto r32 = static_cast<std::uint32_t>(r32_wide > 0xFFFFFFFFULL ? 0xFFFFFFFFULL : r32_wide);
+  std::array<std::int32_t, kEkfStates>& kq = kq_;
   EkfVector& z = z_;
-  for (std::size_t j = 0; j < kEkfStates; ++j)
-    z[j] = sub(u[j], mul_shift_inline(s, kg[j], kGainFrac));
-  for (std::size_t i = 0; i < kEkfStates; ++i)
-    for (std::size_t j = i; j < kEkfStates; ++j) {
-      const Wide d =
-          add(mul_shift_inline(kg[i], z[j], kGainFrac), mul_shift_inline(u[i], kg[j], kGainFrac));
+  for (std::size_t ii = 0; ii < n_live_; ++ii) {
+    const std::size_t j = live_[ii];
+    std::int32_t kj = 0;
+    if (active_[j]) {
+      const Wide k64 = t <= 64 ? mul_u32(u[j], r32, t) : 0;
+      kj = static_cast<std::int32_t>(clamp_abs(k64, 0x7FFFFFFF));
+    }
+    kq[j] = kj;
+    z[j] = sub(u[j], mul_s32(s, kj, sh));
+  }
+  return sh;
+}
+
+// P~_ij -= u~_i k~'_j + k~'_i z~_j over the upper triangle of the unpinned states, mirrored (its
+// own frame: the M0+ stack budget).
+[[gnu::noinline]] void Ekf::joseph(int sh) noexcept {
+  const EkfVector& u = u_;
+  const EkfVector& z = z_;
+  const std::array<std::int32_t, kEkfStates>& kq = kq_;
+  // The rank-two correction u~_i k~'_j + k~'_i z~_j with u~ and z~ as 31-bit mantissas too
+  // (each with its own exponent), so that each term is one 32 x 32 -> 64-bit product:
+  // u~_i = U_i 2^eu_i, term = round(U_i K_j 2^-(sh - eu_i)). The mantissas cost a relative
+  // 2^-31 per term (u~_i k~'_j <= sqrt(P~_ii P~_jj) by Cauchy-Schwarz, so <= 2^-31 of the
+  // entry's natural scale per update, the order of P~'s own LSB at the small variances; the
+  // bound is in docs/cvt-estimator.md). Valid while no term reaches 2^62: |u~|, |z~| <
+  // 2^(31 + sh), decided once per update; otherwise the 64 x 32 kernel below.
+  Wide zmax = 0, uall = 0;
+  for (std::size_t ii = 0; ii < n_live_; ++ii) {
+    const std::size_t i = live_[ii];
+    zmax = abs_w(z[i]) > zmax ? abs_w(z[i]) : zmax;
+    uall = abs_w(u[i]) > uall ? abs_w(u[i]) : uall;
+  }
+  const int zb = 64 - std::countl_zero(static_cast<std::uint64_t>(zmax));
+  const int ua = 64 - std::countl_zero(static_cast<std::uint64_t>(uall));
+  if (ua < 31 + sh && zb < 31 + sh) {
+    std::array<detail::Term, kEkfStates>& um = um_;
+    std::array<detail::Term, kEkfStates>& zm = zm_;
+    const auto split = [sh](Wide v) {
+      const int b = 64 - std::countl_zero(static_cast<std::uint64_t>(abs_w(v)));
+      int e = b > 31 ? b - 31 : 0;  // v = m 2^e, |m| < 2^31
+      Wide m = e == 0 ? v : ((v + (Wide{1} << (e - 1))) >> e);
+      if (m > 0x7FFFFFFF || m < -0x7FFFFFFF) {  // rounding carried to 2^31: halving is exact
+        m /= 2;
+        ++e;
+      }
+      const int shift = sh - e;  // >= 0: b < 31 + sh
+      return detail::Term{m, shift, shift > 0 ? Wide{1} << (shift - 1) : 0};
+    };
+    for (std::size_t ii = 0; ii < n_live_; ++ii) {
+      const std::size_t i = live_[ii];
+      um[i] = split(u[i]);
+      zm[i] = split(z[i]);
+    }
+    for (std::size_t jj = 0; jj < n_live_; ++jj) {
+      const std::size_t j = live_[jj];
+      const Wide kj = kq[j];
+      const detail::Term zj = zm[j];
+      for (std::size_t ii = 0; ii <= jj; ++ii) {
+        const std::size_t i = live_[ii];
+        const detail::Term& ui = um[i];
+        const Wide d = ((ui.m * kj + ui.half) >> ui.shift) + ((zj.m * kq[i] + zj.half) >> zj.shift);
+        p_[i][j] = sub(p_[i][j], d);
+        p_[j][i] = p_[i][j];
+      }
+    }
+    return;
+  }
+  for (std::size_t jj = 0; jj < n_live_; ++jj) {
+    const std::size_t j = live_[jj];
+    const std::int32_t kj = kq[j];
+    const Wide zj = z[j];
+    for (std::size_t ii = 0; ii <= jj; ++ii) {
+      const std::size_t i = live_[ii];
+      const Wide d = add(mul_s32(u[i], kj, sh), mul_s32(zj, kq[i], sh));
       p_[i][j] = sub(p_[i][j], d);
       p_[j][i] = p_[i][j];
     }
+  }
 }
 
 void Ekf::condition(std::uint32_t& faults) noexcept {
-  x_[kCycPhase] = detail::wrap_pi(x_[kCycPhase]);
+  const Wide phase = detail::wrap_pi(x_[kCycPhase]);
+  if (phase != x_[kCycPhase]) torque_cached_ = false;
+  x_[kCycPhase] = phase;
   for (std::size_t i = 0; i < kEkfStates; ++i) {
     const Wide lim = k_.state_limit[i];
     if (abs_w(x_[i]) > lim) {
       x_[i] = clamp_abs(x_[i], lim);
+      torque_cached_ = false;
       faults |= ekf_fault::kStateClamped;
     }
   }
@@ -499,7 +830,7 @@ Estimate Ekf::make_estimate(std::uint32_t faults) const noexcept {
   e.mode = mode_;
   e.fault_bits = faults;
   if (!initialised_) return e;
-  e.cyclist_torque_nm = to_q<Torque>(cyclist_torque());
+  e.cyclist_torque_nm = to_q<Torque>(torque_cached_ ? torque_cache_ : cyclist_torque());
   e.cyclist_offset_nm = to_q<Torque>(x_[kCycOffset]);
   e.cyclist_max_nm = to_q<Torque>(x_[kCycMax]);
   e.cyclist_phase_rad = to_q<Phase>(x_[kCycPhase]);
@@ -518,20 +849,24 @@ Estimate Ekf::make_estimate(std::uint32_t faults) const noexcept {
 // predict(): the Cortex-M0+ stack budget).
 [[gnu::noinline]] void Ekf::correct(const Measurement& m, std::uint32_t invalid_channels,
                                     Wide crank_u, Wide mg1_u, std::uint32_t& faults) noexcept {
+  // The gain and state step, then the covariance update in a sibling frame (M0+ stack).
+  const auto update = [this](std::size_t channel, Wide innovation, std::uint32_t nh,
+                             std::uint32_t& f, Wide extra) {
+    const int sh = update_scalar(channel, innovation, nh, f, extra);
+    if (sh >= 0) joseph(sh);
+  };
   const bool crank_ok = (invalid_channels & ekf_invalid::kCrankAngle) == 0;
   const bool mg1_angle_ok = (invalid_channels & ekf_invalid::kMg1Angle) == 0;
   const bool mg1_speed_ok = (invalid_channels & ekf_invalid::kMg1Speed) == 0;
   const bool mg1_torque_ok = (invalid_channels & ekf_invalid::kMg1Torque) == 0;
   const bool mg2_ok = (invalid_channels & ekf_invalid::kMg2Torque) == 0;
   if (crank_ok) {
-    update_scalar(0, detail::wrap_pi(sub(crank_u, crank_angle())), {k_.gs, k_.gc},
-                  {kThetaSun, kThetaCarrier}, faults, 0);
+    update(0, detail::wrap_pi(sub(crank_u, crank_angle())), 2, faults, 0);
   } else {
     faults |= ekf_fault::kNonFiniteMeasurement;
   }
   if (mg1_angle_ok) {
-    update_scalar(1, detail::wrap_pi(sub(mg1_u, mul(x_[kThetaSun], k_.inv_kms))), {k_.inv_kms, 0},
-                  {kThetaSun, kThetaSun}, faults, 0);
+    update(1, detail::wrap_pi(sub(mg1_u, mul(x_[kThetaSun], k_.inv_kms))), 1, faults, 0);
   } else {
     faults |= ekf_fault::kNonFiniteMeasurement;
   }
@@ -542,22 +877,20 @@ Estimate Ekf::make_estimate(std::uint32_t faults) const noexcept {
   const Wide low = clamp_abs(sub(kOne, mul(abs_w(mg1_w), k_.inv_low_speed)), kOne);
   const Wide low2 = low > 0 ? mul(low, low) : 0;
   if (mg1_speed_ok) {
-    update_scalar(2, sub(Wide{m.mg1_speed_rad_s.raw()} << 13, mul(x_[kOmegaSun], k_.inv_kms)),
-                  {k_.inv_kms, 0}, {kOmegaSun, kOmegaSun}, faults,
-                  mul(low2, k_.low_speed_speed_variance));
+    update(2, sub(Wide{m.mg1_speed_rad_s.raw()} << 13, mul(x_[kOmegaSun], k_.inv_kms)), 1,
+                  faults, mul(low2, k_.low_speed_speed_variance));
   } else {
     faults |= ekf_fault::kNonFiniteMeasurement;
   }
   if (mg1_torque_ok) {
-    update_scalar(3, sub(Wide{m.mg1_torque_nm.raw()} << 9, x_[kTorqueMg1]), {kOne, 0},
-                  {kTorqueMg1, kTorqueMg1}, faults, mul(low2, k_.low_speed_torque_variance));
+    update(3, sub(Wide{m.mg1_torque_nm.raw()} << 9, x_[kTorqueMg1]), 1, faults,
+                  mul(low2, k_.low_speed_torque_variance));
   } else {
     faults |= ekf_fault::kNonFiniteMeasurement;
   }
   if (k_.mg2_fitted && m.mg2_valid) {
     if (mg2_ok) {
-      update_scalar(4, sub(Wide{m.mg2_torque_nm.raw()} << 9, x_[kTorqueMg2]), {kOne, 0},
-                    {kTorqueMg2, kTorqueMg2}, faults, 0);
+      update(4, sub(Wide{m.mg2_torque_nm.raw()} << 9, x_[kTorqueMg2]), 1, faults, 0);
     } else {
       faults |= ekf_fault::kNonFiniteMeasurement;
     }
@@ -566,6 +899,7 @@ Estimate Ekf::make_estimate(std::uint32_t faults) const noexcept {
 
 Estimate Ekf::step(const Measurement& m, std::uint32_t invalid_channels) noexcept {
   std::uint32_t faults = 0;
+  torque_cached_ = false;
   nis_ = {};
   Wide h = Wide{m.dt_s.raw()} * 2;  // Q0_31 -> Q31.32
   if (!(h > 0 && h <= k_.dt_max_s)) {

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
+
+#include "ebike/sim/rider.hpp"  // wrap_angle_rad
 
 namespace ebike::cvt {
 
@@ -110,12 +113,17 @@ CadenceController::CadenceController(const CadenceControlParams& params) noexcep
   inv_tau_ = 1.0 / p_.torque_rate_tau_s;
   inv_regen_fade_ = 1.0 / p_.regen_fade_speed_mps;
   inv_support_step_ = 1.0 / p_.support_step_mps;
+  stop_alpha_ = p_.dt_s / p_.stop_filter_tau_s;
 }
 
 void CadenceController::reset() noexcept {
   crank_target_rad_s_ = 0.0;
   mg1_target_rad_s_ = 0.0;
   torque_filtered_nm_ = 0.0;
+  peak_current_nm_ = 0.0;
+  peak_previous_nm_ = 0.0;
+  stop_filtered_nm_ = 0.0;
+  upper_half_ = false;
   guard_active_ = false;
   status_ = ControlStatus{};
 }
@@ -127,6 +135,13 @@ void CadenceController::reset(const Estimate& estimate) noexcept {
   mg1_target_rad_s_ =
       clampd(estimate.mg1_speed_rad_s, -mg1_target_max_rad_s_, mg1_target_max_rad_s_);
   torque_filtered_nm_ = estimate.cyclist_torque_nm;
+  const double envelope = clampd(estimate.cyclist_offset_nm + estimate.cyclist_max_nm,
+                                 -p_.max_torque_nm, p_.max_torque_nm);
+  peak_current_nm_ = envelope;
+  peak_previous_nm_ = envelope;
+  stop_filtered_nm_ = std::min(envelope, p_.torque_threshold_nm);
+  upper_half_ = std::isfinite(estimate.crank_angle_rad) &&
+                sim::wrap_angle_rad(estimate.crank_angle_rad) >= std::numbers::pi;
 }
 
 bool CadenceController::plausible(const Estimate& e) const noexcept {
@@ -162,11 +177,34 @@ Command CadenceController::step(const Estimate& e) noexcept {
   const double envelope =
       clampd(e.cyclist_offset_nm + e.cyclist_max_nm, -p_.max_torque_nm, p_.max_torque_nm);
 
+  // 1a. Stroke envelope, seed 002 sec. 3.3.2 ("the DC torque that connects all the torque sine
+  // peaks"): the largest envelope over the current and the previous crank half-turn, so that a
+  // peak is held until the next one; dropped when the rider stops (stop filter, sec. 3.3.2:
+  // "the crank should immediately be stopped"). A non-finite angle (it is not checked by
+  // plausible(), the law does not otherwise use it) keeps the half-turn.
+  const bool upper = std::isfinite(e.crank_angle_rad)
+                         ? sim::wrap_angle_rad(e.crank_angle_rad) >= std::numbers::pi
+                         : upper_half_;
+  if (upper != upper_half_) {
+    peak_previous_nm_ = peak_current_nm_;
+    peak_current_nm_ = envelope;
+    upper_half_ = upper;
+  } else {
+    peak_current_nm_ = std::max(peak_current_nm_, envelope);
+  }
+  stop_filtered_nm_ +=
+      stop_alpha_ * (std::min(envelope, p_.torque_threshold_nm) - stop_filtered_nm_);
+  if (stop_filtered_nm_ <= p_.stop_torque_nm) {
+    peak_current_nm_ = envelope;
+    peak_previous_nm_ = envelope;
+  }
+  s.envelope_nm = std::max(peak_current_nm_, peak_previous_nm_);
+
   // 1. Setpoint, seed 002 sec. 3.3.2: omega_crank = omega_opt C_v C_T.
   s.c_v = clampd(v * inv_v_switch_, -1.0, 1.0);
   s.c_t = 1.0;
   if (v > p_.v_fix_mps) {
-    s.c_t = clampd((envelope - p_.torque_threshold_nm) * inv_torque_span_, 0.0, 1.0);
+    s.c_t = clampd((s.envelope_nm - p_.torque_threshold_nm) * inv_torque_span_, 0.0, 1.0);
   }
   s.crank_request_rad_s = p_.omega_opt_rad_s * s.c_v * s.c_t;
 

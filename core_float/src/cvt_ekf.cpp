@@ -328,6 +328,7 @@ void Ekf::reset() noexcept {
   half_turn_travel_ = 0.0;
   half_turn_mean_nm_ = 0.0;
   below_exit_time_s_ = 0.0;
+  rebases_ = 0;
   initialised_ = false;
   mode_ = EstimatorMode::kStandstill;
 }
@@ -569,7 +570,34 @@ bool Ekf::finite() const noexcept {
   return acc == 0.0;  // any NaN or inf turns the sum into NaN
 }
 
+// The filter sees theta_sun and theta_carrier only through the MG1 angle theta_sun / K_ms and
+// the crank angle theta_crank = ((1+rho) theta_carrier - rho theta_sun) / K_rc (the measurement
+// rows, and the rider torque's sin(2 theta_crank + phi) in f and A); nothing else depends on the
+// angles. So subtracting n_m whole MG1 turns and n_k whole crank turns,
+//   d_sun = 2 pi n_m K_ms,  d_carrier = (2 pi n_k K_rc + rho d_sun) / (1 + rho)  (Willis),
+// changes every wrapped output, innovation and Jacobian entry by nothing (the crank angle by
+// exactly 2 pi n_k, the MG1 angle by 2 pi n_m), and P not at all (a shift). The unwrappers move
+// by the same turns so the unwrapped innovations stay identical too. n = trunc(angle / 2 pi)
+// leaves both angles within one turn of zero.
+void Ekf::rebase_angles() noexcept {
+  if (!(std::fabs(x_[kThetaSun]) > cfg_.rebase_above_rad ||
+        std::fabs(x_[kThetaCarrier]) > cfg_.rebase_above_rad))
+    return;
+  const DrivetrainParams& p = cfg_.drivetrain;
+  const double n_m = std::trunc(x_[kThetaSun] / p.k_mg1_sun / kTwoPi);
+  const double n_k = std::trunc(ekf_crank_angle_rad(p, x_) / kTwoPi);
+  const double d_sun = kTwoPi * n_m * p.k_mg1_sun;
+  const double d_carrier = (kTwoPi * n_k * p.k_ring_crank + p.rho * d_sun) / (1.0 + p.rho);
+  x_[kThetaSun] -= d_sun;
+  x_[kThetaCarrier] -= d_carrier;
+  mg1_unwrap_.shift(-kTwoPi * n_m);
+  crank_unwrap_.shift(-kTwoPi * n_k);
+  ++rebases_;
+}
+
 void Ekf::condition(std::uint32_t& faults) noexcept {
+  // Whole turns out of the angles before the bounds, so that they never reach theirs.
+  if (std::isfinite(x_[kThetaSun]) && std::isfinite(x_[kThetaCarrier])) rebase_angles();
   // State bounds keep every output bounded; phi is an angle of the shape (period 2 pi).
   x_[kCycPhase] = wrap_pi(x_[kCycPhase]);
   for (std::size_t i = 0; i < kEkfStates; ++i) {

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <numbers>
 
+#include "ebike/sim/rider.hpp"  // wrap_angle_rad: the one angle wrap of the float core
+
 namespace ebike::cvt {
 namespace {
 
@@ -42,10 +44,7 @@ double NoiseSource::gaussian() noexcept {
 double quantise_angle(double angle_rad, int steps) noexcept {
   const int n = std::max(steps, 1);
   const double step = kTwoPi / static_cast<double>(n);
-  double a = std::isfinite(angle_rad) ? std::fmod(angle_rad, kTwoPi) : 0.0;
-  if (a < 0.0) {
-    a += kTwoPi;
-  }
+  const double a = std::isfinite(angle_rad) ? sim::wrap_angle_rad(angle_rad) : 0.0;
   const double k = std::clamp(std::floor(a / step), 0.0, static_cast<double>(n - 1));
   return (k + 0.5) * step;
 }

@@ -37,6 +37,10 @@ endforeach()
 ebike_add_strategy_plugin(ebike_strategy_noassist ebike_strategy_noassist noassist.cpp)
 target_link_libraries(ebike_strategy_noassist PRIVATE ebike::plugin_sdk)
 
+# The CVT-drivetrain strategy (plugin ABI 1.1): Heidbuchel's cadence / support law.
+ebike_add_strategy_plugin(ebike_strategy_cvt_cadence ebike_strategy_cvt_cadence cvt_cadence.cpp)
+target_link_libraries(ebike_strategy_cvt_cadence PRIVATE ebike_builtin_law_adapter)
+
 # One target that builds them all (the daemon and the tests depend on it).
 add_custom_target(ebike_builtin_plugins DEPENDS ${EBIKE_BUILTIN_PLUGIN_TARGETS})
 

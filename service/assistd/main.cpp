@@ -72,7 +72,7 @@ int main(int argc, char** argv) {
   app.add_option("--strategy", strategy, "start-up strategy (plugin name)");
   app.add_option("--numeric", numeric, "numerics: float | fixed")
       ->check(CLI::IsMember({"float", "fixed"}));
-  app.add_option("--backend", backend, "backend: sim | replay | link");
+  app.add_option("--backend", backend, "backend: sim | replay | link | cvt_sim (the CVT bike)");
   app.add_option("--period-us", period_us, "control period in microseconds")
       ->check(CLI::Range(100u, 50000u));
   app.add_option("--socket", socket_path, "control socket path");

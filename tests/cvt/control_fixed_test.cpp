@@ -82,13 +82,21 @@ TEST_F(CadenceControllerFixedTest, BuildUpTakesTwoSeconds) {
   EXPECT_EQ(c.status().crank_target_rad_s, goal);
 }
 
-// GIVEN 70 rpm at 3 m/s WHEN the rider stops THEN the fixed target is 0 after 200 (+1) ticks
+// GIVEN 70 rpm at 3 m/s WHEN the rider stops THEN the hold drops after 28 ticks and the fixed
+// target is 0 200 (+1) ticks later
 TEST_F(CadenceControllerFixedTest, StopsWithin200ms) {
   CadenceController c(q);
   run(c, host::to_fixed(at(3.0, 20.0, fp.omega_opt_rad_s)), 6000);
   ASSERT_NEAR(c.status().crank_target_rad_s.to_double(), fp.omega_opt_rad_s, 1e-6);
   const Estimate stop = host::to_fixed(at(3.0, 0.0, fp.omega_opt_rad_s));
-  run(c, stop, 199);
+  // First the stop filter drops the envelope hold: ceil(ln(0.5 / 2) / ln(0.95)) = 28 ticks
+  // (0.95^27 = 0.2503 and 0.95^28 = 0.238 are far from the 0.25 boundary compared with the
+  // Q1_30 / Q8_23 rounding, so the fixed filter decides on the same tick).
+  run(c, stop, 27);
+  EXPECT_EQ(c.status().envelope_nm, Torque{20.0});
+  run(c, stop, 1);
+  EXPECT_EQ(c.status().envelope_nm, Torque{});
+  run(c, stop, 198);
   EXPECT_GT(c.status().crank_target_rad_s, CrankState{});
   run(c, stop, 2);
   EXPECT_EQ(c.status().crank_target_rad_s, CrankState{});
@@ -231,6 +239,7 @@ fc::Estimate synthetic(int tick, std::mt19937_64& rng, const fc::CadenceControlP
   e.cyclist_offset_nm = offset;
   e.cyclist_max_nm = amp;
   e.cyclist_phase_rad = -0.785;
+  e.crank_angle_rad = theta;  // drives the stroke-envelope hold's half-turns
   e.cyclist_torque_nm = amp * (0.5 * std::sin(2.0 * theta - 0.785) + 0.5) + offset;
   if (t >= 18.0 && tick % 97 == 0) e.cyclist_torque_nm = std::numeric_limits<double>::quiet_NaN();
   return e;
@@ -276,6 +285,9 @@ void check_equivalence(const fc::CadenceControlParams& fp, const std::vector<fc:
     ASSERT_EQ(s.step_through_fallback, z.step_through_fallback) << tick;
     ASSERT_EQ(s.saturated, z.saturated) << tick;
     ASSERT_EQ(s.backpedal, z.backpedal) << tick;
+    // The hold's decisions (half-turn, stop filter) are the same on every tick: the held
+    // envelopes differ only by the envelope sum's rounding (two Q9_22 casts, <= 2 x 2^-23).
+    ASSERT_NEAR(s.envelope_nm, z.envelope_nm.to_double(), 0x1p-22) << tick;
     counts[0] += s.crank_hold;
     counts[1] += s.step_through && !s.step_through_fallback;
     counts[2] += s.step_through_fallback;
@@ -296,7 +308,9 @@ void check_equivalence(const fc::CadenceControlParams& fp, const std::vector<fc:
     // Request: C_v, C_T (Q1_30 roundings, Q5_26 inverse constants, Q8_23 threshold), then
     // omega_opt (Q8_23 constant) and two roundings.
     const double d_cv = kHalf1 + v * kHalf5;
-    const double d_ct = kHalf1 + std::fabs(env - fp.torque_threshold_nm) * kHalf5 +
+    // C_T acts on the held stroke envelope: one of the previous envelopes (max and assignments
+    // only), so it carries the same rounding as an instantaneous one.
+    const double d_ct = kHalf1 + std::fabs(s.envelope_nm - fp.torque_threshold_nm) * kHalf5 +
                         kHalf8 / (fp.torque_full_nm - fp.torque_threshold_nm);
     const double e_req = fp.omega_opt_rad_s * (d_cv + d_ct + kHalf1) + 2.0 * kHalf8;
     // Rate limiter: on ramp ticks the state gains at most half an LSB of the quantised step;
@@ -399,6 +413,7 @@ TEST_F(CadenceControllerFixedTest, MatchesFloatLawOnRecordedRides) {
       e.cyclist_torque_nm = t.cyclist_torque_nm;
       e.cyclist_offset_nm = t.cyclist_equivalent.offset_nm;
       e.cyclist_max_nm = t.cyclist_equivalent.max_nm;
+      e.crank_angle_rad = t.crank_angle_rad;
       e.crank_speed_rad_s = t.crank_speed_rad_s;
       e.wheel_speed_rad_s = t.wheel_speed_rad_s;
       e.bike_speed_mps = t.bike_speed_mps;

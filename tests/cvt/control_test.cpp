@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -47,6 +48,14 @@ class CadenceControllerTest : public ::testing::Test {
   // The rider's torque on MG1 at steady state (drivetrain.hpp): K_ms rho / K_rc T_cyc.
   double induced(double torque) const { return d.k_mg1_sun * d.rho / d.k_ring_crank * torque; }
   double wheel_gain() const { return (1.0 + d.rho) / d.k_ring_crank; }
+  // Ticks until the stop filter, from s0 (clipped at T_threshold), reaches stop_torque_nm on an
+  // envelope of `to`: s_k = T + (s0 - T)(1 - alpha)^k, T = min(to, T_threshold).
+  int stop_detect_ticks(double s0, double to) const {
+    const double t = std::min(to, p.torque_threshold_nm);
+    const double alpha = p.dt_s / p.stop_filter_tau_s;
+    return static_cast<int>(
+        std::ceil(std::log((p.stop_torque_nm - t) / (s0 - t)) / std::log(1.0 - alpha)));
+  }
   // Runs n ticks on the same Estimate, returns the last command.
   static Command run(CadenceController& c, const Estimate& e, int n) {
     Command out{};
@@ -105,7 +114,57 @@ TEST_F(CadenceControllerTest, TorqueScalingIsLinear) {
   run(c, at(5.0, t_half), 6000);
   EXPECT_NEAR(c.status().c_t, 0.5, 1e-12);
   EXPECT_NEAR(c.status().crank_target_rad_s, 0.5 * p.omega_opt_rad_s, 1e-12);
-  run(c, at(5.0, p.torque_threshold_nm), 1000);
+  // A lower envelope takes over once the crank has turned through the rest of this half-turn and
+  // the next one (the stroke-envelope hold): two half-turn crossings.
+  Estimate low = at(5.0, p.torque_threshold_nm);
+  low.crank_angle_rad = 3.14159265358979323846 + 0.1;
+  run(c, low, 10);
+  EXPECT_NEAR(c.status().c_t, 0.5, 1e-12);
+  low.crank_angle_rad = 0.1;
+  run(c, low, 1000);
+  EXPECT_DOUBLE_EQ(c.status().c_t, 0.0);
+}
+
+// GIVEN a stroke whose envelope peaks at 8 N·m in one crank half-turn and dips to 1.5 N·m WHEN the
+// dip lasts into the next half-turn THEN C_T keeps using the 8 N·m peak (seed 002 sec. 3.3.2: the
+// envelope connects the peaks); once a whole half-turn passed without it, the envelope is 1.5
+TEST_F(CadenceControllerTest, StrokeEnvelopeHeldOverHalfTurn) {
+  CadenceController c(p);
+  const double pi = 3.14159265358979323846;
+  Estimate e = at(5.0, 8.0);
+  e.crank_angle_rad = 0.5;
+  run(c, e, 20);
+  EXPECT_DOUBLE_EQ(c.status().envelope_nm, 8.0);
+  e.cyclist_torque_nm = e.cyclist_offset_nm = 1.5;
+  e.crank_angle_rad = 2.9;
+  run(c, e, 20);
+  EXPECT_DOUBLE_EQ(c.status().envelope_nm, 8.0);
+  EXPECT_DOUBLE_EQ(c.status().c_t, 1.0);
+  e.crank_angle_rad = pi + 0.2;  // next half-turn: the previous one's peak still counts
+  run(c, e, 20);
+  EXPECT_DOUBLE_EQ(c.status().envelope_nm, 8.0);
+  e.crank_angle_rad = 2.0 * pi + 0.2;  // a whole half-turn at 1.5 N·m
+  c.step(e);
+  EXPECT_DOUBLE_EQ(c.status().envelope_nm, 1.5);
+  EXPECT_DOUBLE_EQ(c.status().c_t, 0.0);  // 1.5 N·m is below T_threshold
+}
+
+// GIVEN a held 8 N·m envelope WHEN the rider stops (envelope 0) within the same half-turn THEN the
+// hold is dropped on the first tick the low-passed envelope (clipped at T_threshold, time constant
+// stop_filter_tau_s) is at or below stop_torque_nm: k = ceil(ln(0.5 / 2) / ln(1 - dt / tau)) = 28
+TEST_F(CadenceControllerTest, StopFilterDropsTheHold) {
+  CadenceController c(p);
+  Estimate e = at(5.0, 8.0);
+  run(c, e, 200);
+  e.cyclist_torque_nm = e.cyclist_offset_nm = 0.0;
+  const double alpha = p.dt_s / p.stop_filter_tau_s;
+  const int k = static_cast<int>(
+      std::ceil(std::log(p.stop_torque_nm / p.torque_threshold_nm) / std::log(1.0 - alpha)));
+  ASSERT_EQ(k, 28);
+  run(c, e, k - 1);
+  EXPECT_DOUBLE_EQ(c.status().envelope_nm, 8.0);
+  c.step(e);
+  EXPECT_DOUBLE_EQ(c.status().envelope_nm, 0.0);
   EXPECT_DOUBLE_EQ(c.status().c_t, 0.0);
 }
 
@@ -130,7 +189,10 @@ TEST_F(CadenceControllerTest, StopsWithin200ms) {
   run(c, at(3.0, 20.0, p.omega_opt_rad_s), 6000);
   ASSERT_NEAR(c.status().crank_target_rad_s, p.omega_opt_rad_s, 1e-12);
   const Estimate stop = at(3.0, 0.0, p.omega_opt_rad_s);
-  run(c, stop, 100);
+  // The stop filter first takes k ticks to drop the envelope hold (StopFilterDropsTheHold):
+  // the ramp starts on tick k.
+  const int k = stop_detect_ticks(p.torque_threshold_nm, 0.0);
+  run(c, stop, k - 1 + 100);
   EXPECT_NEAR(c.status().crank_target_rad_s, 0.5 * p.omega_opt_rad_s, 1e-9);
   run(c, stop, 101);
   EXPECT_NEAR(c.status().crank_target_rad_s, 0.0, 1e-12);
@@ -221,7 +283,7 @@ TEST_F(CadenceControllerTest, BackpedalHoldsPedalsAndRegenerates) {
   CadenceController c(p);
   run(c, at(3.0, 20.0, p.omega_opt_rad_s), 6000);
   const Estimate back = at(3.0, -8.0, p.omega_opt_rad_s);
-  Command cmd = run(c, back, 201);
+  Command cmd = run(c, back, stop_detect_ticks(p.torque_threshold_nm, -8.0) - 1 + 201);
   EXPECT_NEAR(c.status().crank_target_rad_s, 0.0, 1e-12);
   EXPECT_TRUE(c.status().backpedal);
   EXPECT_NEAR(cmd.mg1_speed_target_rad_s, willis_mg1(back.wheel_speed_rad_s, 0.0), 1e-9);
@@ -285,6 +347,33 @@ TEST_F(CadenceControllerTest, SupportFactorFromLinearDecayModel) {
   // Interpolation between nodes is linear.
   const double mid = c.support_factor(4.5 * p.support_step_mps);
   EXPECT_NEAR(mid, 0.5 * (c.support_table()[5] + c.support_table()[4]), 1e-12);
+}
+
+// GIVEN the prototype's numbers WHEN the support table is built THEN a few nodes match f_s worked
+// out by hand from seed 002 sec. 3.3.4 (Willis-consistent G, seed-notes), not with the law's
+// helpers. Common: m_eq = (0.25 + 100 x 0.35^2) / 0.35^2 = 102.0408 kg; G = 1.34 / (21/52) =
+// 3.31810; k = 0.27 x 0.34 / (21/52) = 0.227314; crank = omega_opt = 7.330383 rad/s (C_v = 1).
+//  4 m/s: w = 11.428571; MG1 = (1.34 w - 0.403846 x 7.330383) / 0.0918 = 12.353939 / 0.0918
+//         = 134.5745 rad/s; T_lim = min(12 (1 - 134.5745 / 418.879) = 8.1447, 750 / 134.5745 =
+//         5.5731) = 5.5731; T_cyc,max = 0.9 x 5.5731 / 0.227314 = 22.0655; a = 3 - 0.4 = 2.6;
+//         f_s = 102.0408 x 2.6 x 0.35 / (3.31810 x 22.0655) - 1 = 92.857 / 73.215 - 1 = 0.2683.
+//  6 m/s: MG1 = (22.971429 - 2.960347) / 0.0918 = 217.9856; T_lim = min(5.7552, 3.4406) =
+//         3.4406; T_cyc,max = 13.6223; a = 2.4; f_s = 85.714 / 45.199 - 1 = 0.8963.
+//  9 m/s: MG1 = 31.496796 / 0.0918 = 343.1024; T_lim = min(12 (1 - 0.819096) = 2.1708,
+//         2.1859) = 2.1708 (the linear branch binds); T_cyc,max = 8.5950; a = 2.1;
+//         f_s = 75.0 / 28.519 - 1 = 1.6298.
+// 10 m/s: MG1 = 384.808; T_lim = 0.97607; T_cyc,max = 3.8645; f_s = 71.429 / 12.823 - 1 = 4.57
+//         -> clamped to support_max = 4.  0 m/s: T_lim = 12 (stall), f_s = 107.14 / 157.65 - 1 < 0
+//         -> 0. Tolerance 1e-3: the hand arithmetic carries 5-6 significant digits.
+TEST_F(CadenceControllerTest, SupportTableNodesPinnedByHand) {
+  CadenceController c(p);
+  ASSERT_DOUBLE_EQ(p.support_step_mps, 0.5);
+  const auto& t = c.support_table();
+  EXPECT_DOUBLE_EQ(t[0], 0.0);
+  EXPECT_NEAR(t[8], 0.2683, 1e-3);
+  EXPECT_NEAR(t[12], 0.8963, 1e-3);
+  EXPECT_NEAR(t[18], 1.6298, 1e-3);
+  EXPECT_DOUBLE_EQ(t[20], 4.0);
 }
 
 // GIVEN the support factor of the current speed WHEN the rider pedals forward THEN MG2 =

@@ -14,9 +14,12 @@
 
 #include "ebike/cvt/control.hpp"
 #include "ebike/cvt/ekf.hpp"
+#include "ebike/cvt/limiter.hpp"
 #include "ebike/cvt/simulator.hpp"
 #include "ebike/fixed/cvt/control.hpp"
+#include "ebike/fixed/cvt/limiter.hpp"
 #include "ebike/fixed/host/cvt_control_convert.hpp"
+#include "ebike/fixed/host/cvt_limiter_convert.hpp"
 
 namespace ebike::cvt {
 namespace {
@@ -236,6 +239,80 @@ TEST_P(CvtClosedLoopTest, BackpedalAtSpeedRegenerates) {
       r.truth[to].time_s, r.truth[from].mg2_work_j - r.truth[to].mg2_work_j, worst_crank);
 }
 
+// --- The safety limiter in the loop (ebike/cvt/limiter.hpp and its fixed twin) ------------
+
+// Law -> limiter -> simulator, both of the same numeric; safe mode forced over [safe_from, safe_to).
+Ride ride_limited(const Scenario& s, Numeric n, const CadenceControlParams& p,
+                  const CvtLimiterParams& lp, double safe_from_s, double safe_to_s) {
+  Simulator sim(s);
+  Law law(n, p);
+  CvtLimiter flt(lp);
+  fixed::cvt::CvtLimiter fix(fixed::host::to_fixed(lp));
+  Ride r;
+  Truth t = sim.truth();
+  law.reset(estimate_from(t));
+  const auto ticks = static_cast<std::size_t>(std::llround(s.duration_s / s.dt_s));
+  for (std::size_t i = 0; i < ticks; ++i) {
+    CvtLimiterInput in{};
+    in.estimate = estimate_from(t);
+    in.command = law.step(in.estimate);
+    in.assist_level = 3;
+    in.force_safe = t.time_s >= safe_from_s && t.time_s < safe_to_s;
+    const Command c = n == Numeric::kFloat
+                          ? flt.step(in)
+                          : fixed::host::to_double(fix.step(fixed::host::to_fixed(in)));
+    t = sim.step(c).truth;
+    r.truth.push_back(t);
+    r.command.push_back(c);
+  }
+  return r;
+}
+
+// GIVEN cruising at 20 km/h with the 8 N·m Wilberts rider WHEN safe mode is forced at 2 s, the
+// tick the rider stops pedalling, and held THEN MG2 is 0 from that tick, the crank is at rest
+// (< 5 rpm for good) within safe_stop_time_s = 200 ms, and the bike rolls on losing no more than
+// the road load takes in 1 s (plus 50 % for the transient), as a freewheeling bike would.
+// AND GIVEN safe mode forced at 1 s while the rider keeps pushing THEN the crank stops within
+// 500 ms and the bike keeps rolling (it does not brake: MG1 reacts the rider's torque at the
+// freewheel speed, docs/cvt-control.md)
+TEST_P(CvtClosedLoopTest, ForcedSafeModeStopsCrankBikeRollsOn) {
+  const CvtLimiterParams lp{};
+  const double rest = 5.0 * 2.0 * 3.14159265358979323846 / 60.0;
+  for (const double safe_at : {2.0, 1.0}) {
+    Scenario s = scenarios::stop_pedalling_at_speed();
+    s.program.segments[0].shape.magnitude_nm = 8.0;
+    s.duration_s = safe_at + 1.0;
+    const Ride r = ride_limited(s, GetParam(), p, lp, safe_at, s.duration_s);
+    const std::size_t from = tick_at(safe_at);
+    ASSERT_GT(std::fabs(r.truth[from - 1].crank_speed_rad_s), 0.5 * p.omega_opt_rad_s);
+    std::size_t last_moving = from;
+    for (std::size_t i = from; i < r.truth.size(); ++i) {
+      ASSERT_EQ(r.command[i].mg2_torque_target_nm, 0.0) << i;
+      ASSERT_TRUE(std::isfinite(r.command[i].mg1_speed_target_rad_s)) << i;
+      if (std::fabs(r.truth[i].crank_speed_rad_s) >= rest) last_moving = i;
+    }
+    const double stop_s = r.truth[last_moving].time_s - r.truth[from].time_s + 1e-3;
+    // A rider who stops: within safe_stop_time_s. A rider who keeps pushing is a disturbance that
+    // MG1's speed loop (about 20 Hz, plant.hpp) rejects only through its integral, and his push
+    // varies 1-7 N·m twice a turn: the crank wiggles longer; asserted against the 500 ms
+    // freewheel acceptance of issue 5 instead.
+    EXPECT_LE(stop_s, safe_at == 2.0 ? lp.safe_stop_time_s : 0.5) << safe_at;
+    const DrivetrainParams& d = s.drivetrain;
+    const double v0 = r.truth[from].bike_speed_mps;
+    const double v1 = r.truth.back().bike_speed_mps;
+    const double m_eq = carrier_inertia_kgm2(d) / (d.wheel_radius_m * d.wheel_radius_m);
+    const double coast_loss = load_torque_nm(d, v0, 0.0) / d.wheel_radius_m / m_eq * 1.0;
+    EXPECT_GT(v1, 0.8 * v0) << safe_at;
+    if (safe_at == 2.0) {
+      EXPECT_LE(std::fabs(v0 - v1), 1.5 * coast_loss + 0.01);
+    }
+    std::printf("safe mode at %.1f s (%s): crank < 5 rpm for good after %.0f ms; v %.3f -> %.3f "
+                "m/s in 1 s (road load alone -%.3f)\n",
+                safe_at, safe_at == 2.0 ? "rider stops" : "rider pushing", 1e3 * stop_s, v0, v1,
+                coast_loss);
+  }
+}
+
 // --- The same rides with the EKF in the loop (ebike/cvt/ekf.hpp, float) ----------------------
 
 struct EkfRide {
@@ -427,6 +504,50 @@ TEST_P(CvtClosedLoopEkfTest, BackpedalAtSpeedRegenerates) {
   std::printf("ekf backpedal: held from 2.75 s to %.2f s, MG2 regenerated %.0f J\n",
               r.ride.truth[to].time_s, r.ride.truth[from].mg2_work_j - r.ride.truth[to].mg2_work_j);
   report(s.name, r, 1.0, 2.0, 2.0, 3.0);
+}
+
+// GIVEN cruising at 20 km/h with the EKF (cold start at speed) and the 8 N·m Wilberts stroke rider
+// of the truth-fed test (4.3 N·m mean after the cadence feedback at 70 rpm, dipping to 1.1 N·m at
+// the dead centres; the EKF stays in constant-torque mode and reports the instantaneous torque)
+// WHEN the rider pedals 5 s (the cold start's spin-up and the 2 s build-up are over) and stops
+// THEN the stroke envelope holds C_T = 1 through the dips, so the crank runs at omega_opt +- 15 %
+// over the last turn before the stop; the crank is at rest (< 5 rpm for good) within 500 ms of the
+// stop; and the bike loses only what the road load takes
+TEST_P(CvtClosedLoopEkfTest, StopPedallingWilbertsRiderFreewheels) {
+  Scenario s = scenarios::stop_pedalling_at_speed();
+  s.program.segments[0].shape.magnitude_nm = 8.0;
+  s.program.segments[1].start_s = 5.0;
+  s.duration_s = 6.0;
+  const EkfRide r = ride_with_ekf(s, GetParam(), p);
+  expect_bounded(r.ride, p);
+  const std::size_t stop = tick_at(5.0);
+  const auto turn = static_cast<std::size_t>(2.0 * 3.14159265358979323846 / p.omega_opt_rad_s / 1e-3);
+  double lo = 1e9;
+  double hi = -1e9;
+  for (std::size_t i = stop - turn; i < stop; ++i) {
+    lo = std::min(lo, r.ride.truth[i].crank_speed_rad_s);
+    hi = std::max(hi, r.ride.truth[i].crank_speed_rad_s);
+  }
+  EXPECT_GT(lo, 0.85 * p.omega_opt_rad_s);
+  EXPECT_LT(hi, 1.15 * p.omega_opt_rad_s);
+  const double rest = 5.0 * 2.0 * 3.14159265358979323846 / 60.0;
+  std::size_t last_moving = stop;
+  for (std::size_t i = stop; i < r.ride.truth.size(); ++i) {
+    if (std::fabs(r.ride.truth[i].crank_speed_rad_s) >= rest) last_moving = i;
+  }
+  const double stop_time_s = r.ride.truth[last_moving].time_s - r.ride.truth[stop].time_s + 1e-3;
+  EXPECT_LE(stop_time_s, 0.5);
+  const DrivetrainParams& d = s.drivetrain;
+  const double v_stop = r.ride.truth[stop].bike_speed_mps;
+  const double m_eq = carrier_inertia_kgm2(d) / (d.wheel_radius_m * d.wheel_radius_m);
+  const double coast_loss = load_torque_nm(d, v_stop, 0.0) / d.wheel_radius_m / m_eq * 0.5;
+  const double v_after = r.ride.truth[stop + tick_at(0.5)].bike_speed_mps;
+  EXPECT_LE(std::fabs(v_stop - v_after), 1.5 * coast_loss + 0.01);
+  std::printf(
+      "ekf wilberts stop: crank %.2f..%.2f rad/s over the last turn; < 5 rpm for good after "
+      "%.0f ms; speed %.3f -> %.3f m/s in 0.5 s (road load alone: -%.3f)\n",
+      lo, hi, 1e3 * stop_time_s, v_stop, v_after, coast_loss);
+  report(s.name, r, 3.0, 5.0, 5.0, 5.5);
 }
 
 // GIVEN uphill_constant (5 %, 12 km/h, 12 N m mean Deruyter rider) with the EKF (cold start)

@@ -3,7 +3,8 @@
 // on_thread_start hook, so only allocations made on the loop thread while it runs are counted.
 // The runs include strategy swaps (built-in plugins), a plugin fault with the fallback switch,
 // fault resets, forced overruns and the simulator's laps, with the input-conditioning stage
-// off (the default) and on.
+// off (the default) and on; and on the CVT drivetrain (cvt_sim + the cvt_cadence plugin: EKF,
+// CVT limiter, swaps, a faulting strategy with the cvt_safe fallback, resets, overruns, laps).
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -11,6 +12,7 @@
 #include <new>
 #include <tuple>
 
+#include "cvt_test_support.hpp"
 #include "daemon_test_support.hpp"
 #include "ebike/assistd/daemon.hpp"
 
@@ -125,6 +127,67 @@ INSTANTIATE_TEST_SUITE_P(Numerics, LoopAllocationTest,
                          [](const auto& param_info) {
                            return std::string(to_string(std::get<0>(param_info.param))) +
                                   (std::get<1>(param_info.param) ? "_conditioning" : "");
+                         });
+
+class CvtLoopAllocationTest : public ::testing::TestWithParam<Numeric> {};
+
+TEST_P(CvtLoopAllocationTest, CvtTickNeverAllocatesThroughSwapsFaultsOverrunsAndLaps) {
+  // GIVEN the real daemon on cvt_sim with the cvt_cadence plugin WHEN thousands of CVT ticks run with set_param swaps, a NaN strategy and its fallback, resets, overruns and simulator laps THEN the loop thread allocated nothing
+  const auto dir = test::make_plugin_dir("alloc_cvt", {"cvt_cadence"}, {});
+  DaemonConfig config;
+  config.plugin_dir = dir;
+  config.strategy = "cvt_cadence";
+  config.backend.kind = "cvt_sim";
+  config.backend.cvt_sim.scenario = "uphill_constant";
+  config.backend.cvt_sim.duration_s = 0.3;  // 300 ticks per lap: several laps per run
+  config.loop = test::test_loop_config(1000, GetParam());
+  config.loop.overrun_limit = 50;  // as above: the 1.4 ms hook latches it, late wakes do not
+  config.loop.on_thread_start = [] { t_count_allocations = true; };
+  config.loop.on_thread_exit = [] { t_count_allocations = false; };
+  g_loop_allocations.store(0);
+  {
+    Daemon daemon(config);
+    ASSERT_EQ(daemon.start(), "");
+    ASSERT_EQ(g_loop_allocations.load(), 0u);
+    for (int i = 0; i < 10; ++i)
+      ASSERT_TRUE(daemon.set_param("mg2_max_torque_nm", 20.0 + i).ok);
+    auto bad = std::make_unique<test::ScriptedCvtStrategy>("nan", 0.0, 5.0, GetParam());
+    bad->misbehaviour = test::CvtMisbehaviour::kNaN;
+    bad->after_steps = 50;
+    ASSERT_TRUE(test::wait_for([&] {
+      daemon.service();
+      return !daemon.loop().swap_pending();
+    }));
+    ASSERT_EQ(daemon.loop().offer(std::move(bad)), nullptr);
+    ASSERT_TRUE(test::wait_for([&] {
+      daemon.service();
+      return daemon.loop().status().fallback_active;
+    }));
+    ASSERT_TRUE(daemon.reset_fault().ok);
+    daemon.loop().set_extra_tick_work_ns(1'400'000);  // > period: overruns and a deadline fault
+    ASSERT_TRUE(test::wait_for([&] { return daemon.loop().status().deadline_fault; }));
+    daemon.loop().set_extra_tick_work_ns(0);
+    ASSERT_TRUE(daemon.reset_fault().ok);
+    ASSERT_TRUE(daemon.switch_strategy("cvt_cadence", {}).ok);
+    const std::uint64_t until = daemon.loop().cycles() + 1500;
+    ASSERT_TRUE(
+        test::wait_for([&] { return daemon.loop().cycles() >= until; }, std::chrono::seconds(10)));
+    daemon.shutdown();
+    EXPECT_EQ(daemon.run(), 0);
+    const LoopStatus s = daemon.loop().status();
+    EXPECT_GE(s.swaps, 12u);
+    EXPECT_GE(s.strategy_faults, 1u);
+    EXPECT_GE(s.overruns, 3u);
+    EXPECT_GE(static_cast<CvtSimBackend&>(daemon.backend()).laps(), 2u);
+  }
+  EXPECT_EQ(g_loop_allocations.load(), 0u) << "heap allocations on the loop thread";
+  std::filesystem::remove_all(dir);
+}
+
+INSTANTIATE_TEST_SUITE_P(Numerics, CvtLoopAllocationTest,
+                         ::testing::Values(Numeric::kFloat, Numeric::kFixed),
+                         [](const auto& param_info) {
+                           return std::string(to_string(param_info.param));
                          });
 
 TEST(AllocationCounterTest, CountsAllocationsOfAMarkedThread) {

@@ -245,5 +245,58 @@ TEST_F(ConfigTest, WithoutATorqueSensorTableTheBackendsSensorIsUsed) {
   EXPECT_EQ(p.short_above_counts, law::ConditioningParams<flt::Numerics>{}.short_above_counts);
 }
 
+TEST_F(ConfigTest, CvtSimBackendAndEstimatorKeysReachTheirFields) {
+  // GIVEN [backend.cvt_sim] and [cvt.estimator] set WHEN parsed and validated THEN each field holds its value and the configuration is accepted
+  const DaemonConfig c = parsed(R"(
+[strategy]
+name = "cvt_cadence"
+numeric = "float"
+[backend]
+kind = "cvt_sim"
+[backend.cvt_sim]
+scenario = "uphill_constant"
+loop = false
+duration_s = 3.5
+mg2_fitted = false
+[cvt.estimator]
+scheme = "tustin"
+)");
+  EXPECT_EQ(c.backend.kind, "cvt_sim");
+  EXPECT_EQ(c.backend.cvt_sim.scenario, "uphill_constant");
+  EXPECT_FALSE(c.backend.cvt_sim.loop);
+  EXPECT_DOUBLE_EQ(c.backend.cvt_sim.duration_s, 3.5);
+  EXPECT_FALSE(c.backend.cvt_sim.mg2_fitted);
+  EXPECT_EQ(c.loop.cvt_scheme, cvt::Discretisation::kTustin);
+  EXPECT_EQ(validate(c), "");
+  // Every preset name is accepted (cvt::scenarios).
+  for (const std::string& name : cvt_scenario_names()) {
+    const DaemonConfig p = parsed("[backend.cvt_sim]\nscenario = \"" + name + "\"\n");
+    EXPECT_EQ(p.backend.cvt_sim.scenario, name);
+  }
+}
+
+TEST_F(ConfigTest, CvtErrorsNameTheKeyPositionAndWhy) {
+  // GIVEN an unknown scenario, a mistyped mg2_fitted, an unknown key, an unknown scheme, and a fixed loop with the Tustin scheme WHEN parsed or validated THEN each error names its key (with file:line:column where parsed) and the reason
+  const ConfigError scenario =
+      error_of("[backend]\nkind = \"cvt_sim\"\n[backend.cvt_sim]\nscenario = \"everest\"\n");
+  EXPECT_EQ(scenario.key, "backend.cvt_sim.scenario");
+  EXPECT_EQ(scenario.line, 4u);
+  EXPECT_EQ(scenario.column, 12u);
+  EXPECT_NE(scenario.message.find("start_from_standstill"), std::string::npos)
+      << scenario.message;
+  const ConfigError type = error_of("[backend.cvt_sim]\nmg2_fitted = 1\n");
+  EXPECT_EQ(type.key, "backend.cvt_sim.mg2_fitted");
+  EXPECT_NE(type.message.find("boolean"), std::string::npos);
+  EXPECT_EQ(error_of("[backend.cvt_sim]\nlaps = 3\n").key, "backend.cvt_sim.laps");
+  EXPECT_EQ(error_of("[backend.cvt_sim]\nduration_s = -1\n").key, "backend.cvt_sim.duration_s");
+  const ConfigError scheme = error_of("[cvt.estimator]\nscheme = \"rk4\"\n");
+  EXPECT_EQ(scheme.key, "cvt.estimator.scheme");
+  EXPECT_NE(scheme.to_string().find("test.toml:2:10"), std::string::npos) << scheme.to_string();
+  EXPECT_EQ(error_of("[cvt]\nlimiter = 1\n").key, "cvt.limiter");
+  const DaemonConfig fixed_tustin =
+      parsed("[strategy]\nnumeric = \"fixed\"\n[cvt.estimator]\nscheme = \"tustin\"\n");
+  EXPECT_NE(validate(fixed_tustin).find("cvt.estimator.scheme"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace ebike::assistd

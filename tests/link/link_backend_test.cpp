@@ -40,7 +40,7 @@ TEST_F(LinkBackendTest, OneSecondAt1kHzWithTheSimulatedPeerHasNoErrors) {
   // GIVEN the backend and a simulated peer on a socketpair WHEN the loop runs 1000 ticks at 1 kHz commanding a 10 N·m ramp THEN every frame is valid, no error of any kind is counted, the peer applied the commands and its interrupt clock saw ≈15 interrupts per frame
   // Without real-time priority a loaded 2-core machine can delay the peer thread's wake-up past
   // the reply bound; such a second is run again (up to 5 times). Integrity errors (CRC, start,
-  // length, I/O, more sequence errors than timeouts) fail at once in any attempt. If no second
+  // length, I/O, sequence errors without a timeout) fail at once in any attempt. If no second
   // is clean and the master loop itself woke later than the reply bound in every attempt, the
   // machine cannot hold 1 kHz for any thread: the test is skipped with the figures, not passed.
   constexpr int kAttempts = 5;
@@ -81,9 +81,12 @@ TEST_F(LinkBackendTest, OneSecondAt1kHzWithTheSimulatedPeerHasNoErrors) {
               0u)
         << "an integrity error, not a scheduling delay";
     // A reply that came after its timeout can still be in flight at the next exchange's drain
-    // and then be read as that exchange's (stale) reply: at most one sequence error per timeout.
-    EXPECT_LE(count(LinkError::OutOfOrderSequence) + count(LinkError::RepeatedSequence),
-              count(LinkError::Timeout));
+    // and then be read as that exchange's (stale) reply; while the peer stays that late, each
+    // following exchange reads its predecessor's reply. So sequence errors come only after a
+    // timeout, but a loaded machine can give several per timeout (a CI run saw 7 after 3).
+    if (count(LinkError::Timeout) == 0) {
+      EXPECT_EQ(count(LinkError::OutOfOrderSequence) + count(LinkError::RepeatedSequence), 0u);
+    }
     EXPECT_EQ(p.frames_rejected, 0u);
     EXPECT_EQ(peer.errors().total(), 0u);
     EXPECT_EQ(p.deadline_cuts, 0u);

@@ -49,7 +49,11 @@ TEST_F(BuiltinPluginTest, EveryLawOfTheCoresHasALoadedPlugin) {
     EXPECT_FALSE(info->params.empty()) << law;
   }
   ASSERT_NE(host_.find("noassist"), nullptr);
-  EXPECT_EQ(host_.list().size(), flt::AllLaws::size + 1);
+  for (std::string_view law : flt::AllLaws::names)
+    EXPECT_EQ(host_.find(law)->drivetrain, pluginhost::Drivetrain::kTorque) << law;
+  // Plus noassist and the one CVT-drivetrain strategy, cvt_cadence (cvt_plugin_test.cpp).
+  ASSERT_NE(host_.find("cvt_cadence"), nullptr);
+  EXPECT_EQ(host_.list().size(), flt::AllLaws::size + 2);
 }
 
 TEST_F(BuiltinPluginTest, ParametersHaveUnitsDefaultsFromTheCoreAndSaneRanges) {

@@ -4,6 +4,7 @@
 
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -103,6 +104,60 @@ TEST_F(PluginCheckerTest, ProgramExitCodesArePassAndFail) {
   const ProcessRun help = run(exe + " --help");
   EXPECT_EQ(help.exit_code, 0);
   EXPECT_NE(help.output.find("--tolerance-nm"), std::string::npos);
+}
+
+TEST_F(PluginCheckerTest, CvtBuiltinPluginPassesOnThePresetRides) {
+  // GIVEN the built-in cvt_cadence plugin WHEN checked on the five CVT presets cut to 2 s (EKF in the loop) THEN every ride has 2000 samples within the format bound, no fault, and PASS
+  pluginhost::PluginHost host(plugintest::kPluginDir);
+  ASSERT_TRUE(std::holds_alternative<std::string>(host.load("libebike_strategy_cvt_cadence.so")));
+  options_.cvt_duration_s = 2.0;
+  const CheckReport report = check_plugin(host, "cvt_cadence", options_);
+  EXPECT_EQ(report.drivetrain, pluginhost::Drivetrain::kCvt);
+  ASSERT_EQ(report.scenarios.size(), 5u);
+  const CvtTolerance bound = cvt_tolerance(2000);
+  double largest_mg1_error = 0.0;
+  for (const ScenarioResult& s : report.scenarios) {
+    SCOPED_TRACE(s.scenario);
+    EXPECT_EQ(s.error, "");
+    EXPECT_TRUE(s.cvt);
+    EXPECT_EQ(s.samples, 2000u);
+    EXPECT_EQ(s.cvt_tolerance.mg1_rad_s, bound.mg1_rad_s);
+    EXPECT_EQ(s.cvt_tolerance.mg2_nm, bound.mg2_nm);
+    EXPECT_LE(s.max_mg1_error_rad_s, bound.mg1_rad_s);
+    EXPECT_LE(s.max_mg2_error_nm, bound.mg2_nm);
+    EXPECT_EQ(s.out_of_range, 0u);
+    EXPECT_EQ(s.faults, 0u);
+    largest_mg1_error = std::max(largest_mg1_error, s.max_mg1_error_rad_s);
+  }
+  // The two numerics were really compared: the fixed arithmetic differs somewhere.
+  EXPECT_GT(largest_mg1_error, 0.0);
+  EXPECT_TRUE(report.passed());
+}
+
+TEST_F(PluginCheckerTest, InconsistentCvtPluginFails) {
+  // GIVEN a CVT plugin whose fixed MG2 target is 1 N·m above its float one WHEN checked THEN the MG2 error is 1 N·m and the verdict is FAIL
+  pluginhost::PluginHost host(plugintest::kBadPluginDir);
+  ASSERT_TRUE(std::holds_alternative<std::string>(host.load("libcvt_inconsistent.so")));
+  options_.cvt_duration_s = 0.5;
+  const CheckReport report = check_plugin(host, "cvt_inconsistent", options_);
+  ASSERT_EQ(report.scenarios.size(), 5u);
+  // 1 N·m, give or take the float-vs-Q8_23 rounding of 0.5 x the rider torque (2^-24 N·m).
+  EXPECT_NEAR(report.scenarios[0].max_mg2_error_nm, 1.0, 1e-6);
+  EXPECT_FALSE(report.scenarios[0].passed(report.tolerance_nm));
+  EXPECT_FALSE(report.passed());
+}
+
+TEST_F(PluginCheckerTest, ProgramChecksCvtPlugins) {
+  // GIVEN the checker program WHEN run on cvt_cadence and on the inconsistent CVT plugin THEN exit 0 with the drivetrain and PASS, then exit 1 with FAIL
+  const std::string exe = std::string(EBIKE_PLUGIN_CHECK_EXE) + " --cvt-duration-s 1 ";
+  const ProcessRun good = run(exe + plugintest::builtin_file("cvt_cadence").string());
+  EXPECT_EQ(good.exit_code, 0) << good.output;
+  EXPECT_NE(good.output.find("drivetrain  cvt"), std::string::npos) << good.output;
+  EXPECT_NE(good.output.find("stop_pedalling_at_speed"), std::string::npos) << good.output;
+  EXPECT_NE(good.output.find("\nPASS (tolerance MG1"), std::string::npos) << good.output;
+  const ProcessRun bad = run(exe + plugintest::bad_file("cvt_inconsistent").string());
+  EXPECT_EQ(bad.exit_code, 1) << bad.output;
+  EXPECT_NE(bad.output.find("\nFAIL"), std::string::npos) << bad.output;
 }
 
 }  // namespace

@@ -52,6 +52,17 @@ ebike_bad_plugin(dup_b ${bad_src}/bad_plugin.c "BAD_NAME=\"duplicate\"")
 ebike_bad_plugin(fails ${bad_src}/bad_plugin.c BAD_FAILS "BAD_NAME=\"fails\"")
 ebike_bad_plugin(inconsistent ${bad_src}/bad_plugin.c BAD_INCONSISTENT "BAD_NAME=\"inconsistent\"")
 ebike_bad_plugin(throwing ${bad_src}/throwing_plugin.cpp)
+# ABI 1.1: a 1.0-sized descriptor (garbage past struct_size), a size between 1.0 and 1.1, an
+# unknown drivetrain, a torque plugin with a CVT callback; the CVT test plugins.
+ebike_bad_plugin(v10_size ${bad_src}/bad_plugin.c BAD_V10_SIZE "BAD_NAME=\"ratio_v10\"")
+ebike_bad_plugin(between_sizes ${bad_src}/bad_plugin.c BAD_BETWEEN_SIZES)
+ebike_bad_plugin(unknown_drivetrain ${bad_src}/bad_plugin.c BAD_DRIVETRAIN)
+ebike_bad_plugin(torque_with_cvt ${bad_src}/bad_plugin.c BAD_TORQUE_WITH_CVT)
+ebike_bad_plugin(cvt_echo ${bad_src}/cvt_plugin.c)
+ebike_bad_plugin(cvt_no_step_q ${bad_src}/cvt_plugin.c CVT_NO_STEP_Q)
+ebike_bad_plugin(cvt_with_torque ${bad_src}/cvt_plugin.c CVT_WITH_TORQUE)
+ebike_bad_plugin(cvt_inconsistent ${bad_src}/cvt_plugin.c CVT_INCONSISTENT "CVT_NAME=\"cvt_inconsistent\"")
+ebike_bad_plugin(throwing_cvt ${bad_src}/throwing_plugin.cpp THROWING_CVT)
 
 add_dependencies(ebike_plugins_tests ${bad_targets} ebike_builtin_plugins)
 if(TARGET ebike-plugin-check)
@@ -64,3 +75,5 @@ target_compile_definitions(ebike_plugins_tests PRIVATE
   EBIKE_BAD_PLUGIN_DIR="${EBIKE_BAD_PLUGIN_DIR}"
   EBIKE_BINARY_DIR="${CMAKE_BINARY_DIR}"
   EBIKE_CMAKE_COMMAND="${CMAKE_COMMAND}")
+# The built-in plugins' headers (cvt_cadence.hpp: the unit of cvt_cadence_test.cpp).
+target_include_directories(ebike_plugins_tests PRIVATE ${PROJECT_SOURCE_DIR}/plugins/builtin/include)

@@ -8,6 +8,10 @@
 #include <utility>
 #include <variant>
 
+#include "ebike/cvt/drivetrain.hpp"
+#include "ebike/cvt/ekf.hpp"
+#include "ebike/cvt/simulator.hpp"
+#include "ebike/fixed/host/cvt_control_convert.hpp"
 #include "ebike/fixed/host/law_convert.hpp"
 #include "ebike/fixed/host/limiter_convert.hpp"
 #include "ebike/fixed/safety_limiter.hpp"
@@ -63,6 +67,66 @@ std::string_view PluginChain::law_name() const { return instance_->info().name; 
 harness::NumericKind PluginChain::numeric() const {
   return instance_->numeric() == Numeric::kFloat ? harness::NumericKind::Float
                                                  : harness::NumericKind::Fixed;
+}
+
+CvtTolerance cvt_tolerance(std::size_t ticks) noexcept {
+  // Half an LSB of each format of ebike/fixed/cvt/control.hpp, in its unit.
+  constexpr double h8 = 0x1p-24;   // Q8_23
+  constexpr double h12 = 0x1p-20;  // Q12_19
+  constexpr double h5 = 0x1p-27;   // Q5_26
+  constexpr double h6 = 0x1p-26;   // Q6_25
+  constexpr double h0 = 0x1p-32;   // Q0_31
+  constexpr double h1 = 0x1p-31;   // Q1_30
+  constexpr double h16 = 0x1p-16;  // Q16_15
+  // The domain: the law's plausibility bounds (beyond them both numerics hold MG1 and zero
+  // MG2) and the extremes of the plugin's ranges (cvt_cadence.hpp).
+  constexpr double v_max = 30.0, wheel_max = 100.0, crank_max = 50.0, torque_max = 250.0;
+  constexpr double omega_opt_max = 20.0, span_min = 0.1, threshold_max = 50.0;
+  constexpr double support_max = 4.0, regen_max = 4.0, rate_max = 4000.0;
+  constexpr double level_scale_max = 5.0 / 3.0, internal_mg2_max = 3.0 * 80.0;
+  const ebike::cvt::DrivetrainParams d{};
+  const ebike::cvt::CadenceControlParams law{};
+  const double willis_crank = d.k_ring_crank / (d.rho * d.k_mg1_sun);
+  const double k_ind = d.k_mg1_sun * d.rho / d.k_ring_crank;
+  const double g = (1.0 + d.rho) / d.k_ring_crank;
+  const double mg1_sat = law.mg1_speed_saturation * law.mg1_max_speed_rad_s;
+
+  // MG1, the terms of docs/cvt-control.md "Equivalence tolerance" at their largest.
+  const double d_cv = h1 + v_max * h5;
+  const double d_ct = h1 + (torque_max + threshold_max) * h5 + h8 / span_min;
+  const double e_req = omega_opt_max * (d_cv + d_ct + h1) + 2.0 * h8;
+  const double c_normal = (wheel_max + crank_max) * h5 + 2.0 * h12;
+  const double e_normal = willis_crank * e_req + c_normal;
+  // Guard: T_req <= T_stall on the linear branch; the power branch P / T_req is the smaller
+  // one only for T_req >= P / w_max.
+  const double d_ind = torque_max * h0 + h8;
+  const double d_req = d_ind / law.step_through_target + k_ind * torque_max * h1 + h8;
+  const double e_lin = law.mg1_max_speed_rad_s * (d_req / law.mg1_stall_torque_nm + 2.0 * h1 +
+                                                  law.mg1_stall_torque_nm * h1) +
+                       2.0 * h12;
+  const double t_pow = d.mg1_rated_power_w / law.mg1_max_speed_rad_s;
+  const double e_pow = d.mg1_rated_power_w / (t_pow * t_pow) * d_req + h16 / t_pow + h12;
+  const double e_guard = std::max(e_lin, e_pow);
+  // After a guard / saturation / dead-zone tick the limiter state is back-calculated from the
+  // MG1 target; the next normal tick maps it back through willis_crank (willis_crank · k = 1).
+  const double c_back = wheel_max * h5 + mg1_sat * h0 + 2.0 * 0x1p-22 + h6;
+  const double e_after_guard = willis_crank * c_back + e_guard + c_normal;
+  // A ramp adds half an LSB of the Q6_25 step per tick, at most every tick of the ride.
+  const double mg1 =
+      std::max(e_normal, e_after_guard) + static_cast<double>(ticks) * willis_crank * h6;
+
+  // MG2: the forward, backward and hold branches (f_s^d = 0, tau = 50 ms: the rate term is
+  // the quantisation of f_s^d times the bounded rate), then the level scale and the cap.
+  const double gt = g * torque_max;
+  const double e_w = torque_max * h5 + h12;
+  const double forward =
+      gt * (2.0 * h5 + h6 * support_max) + support_max * e_w + 2.0 * h12 + rate_max * h5;
+  const double backward =
+      gt * (h5 + v_max * h5 + 2.0 * h1) + regen_max * e_w + 3.0 * h12 + rate_max * h5;
+  const double hold = e_w + 2.0 * h12;
+  const double law_mg2 = std::max({forward, backward, hold}) + h8;
+  const double mg2 = level_scale_max * law_mg2 + internal_mg2_max * h1 + h8 + (h12 + h8);
+  return CvtTolerance{mg1, mg2};
 }
 
 bool CheckReport::passed() const noexcept {
@@ -133,6 +197,119 @@ std::map<std::string, double, std::less<>> plugin_params(const pluginhost::Plugi
   return values;
 }
 
+namespace {
+
+// The parameters of a CVT plugin: its defaults, the simulated plant's MG2 limit for
+// mg2_max_torque_nm, then the user's; snapped as for torque plugins.
+std::map<std::string, double, std::less<>> cvt_params(const pluginhost::PluginInfo& info,
+                                                      const ebike::cvt::Scenario& scenario,
+                                                      const CheckOptions& options) {
+  std::map<std::string, double, std::less<>> values;
+  for (const pluginhost::ParamInfo& p : info.params) {
+    double v = p.default_value;
+    const double plant_mg2 = scenario.plant.mg2.max_torque_nm;
+    if (p.name == "mg2_max_torque_nm" && plant_mg2 >= p.min_value && plant_mg2 <= p.max_value)
+      v = plant_mg2;
+    if (const auto u = options.params.find(p.name); u != options.params.end()) v = u->second;
+    values[p.name] = options.snap_params ? snap(v, p.min_value, p.max_value) : v;
+  }
+  for (const auto& [name, v] : options.params) values.emplace(name, v);
+  return values;
+}
+
+bool cvt_in_range(double value, double limit, double tolerance) {
+  return std::isfinite(value) && std::abs(value) <= limit + tolerance;
+}
+
+ScenarioResult check_cvt_ride(pluginhost::PluginHost& host, const pluginhost::PluginInfo& info,
+                              ebike::cvt::Scenario sc, const CheckOptions& options) {
+  namespace ec = ebike::cvt;
+  namespace fc = ebike::fixed::cvt;
+  ScenarioResult r;
+  r.cvt = true;
+  r.scenario = sc.name;
+  sc.duration_s = std::min(sc.duration_s, options.cvt_duration_s);
+  const auto ticks = static_cast<std::size_t>(std::llround(sc.duration_s / sc.dt_s));
+  const CvtTolerance bound = cvt_tolerance(ticks);
+  r.cvt_tolerance.mg1_rad_s = options.cvt_tolerance_mg1_rad_s.value_or(bound.mg1_rad_s);
+  r.cvt_tolerance.mg2_nm = options.cvt_tolerance_mg2_nm.value_or(bound.mg2_nm);
+  const std::uint8_t level = options.assist_level != 0 ? options.assist_level : kAutoAssistLevel;
+
+  const auto values = cvt_params(info, sc, options);
+  auto float_instance = host.create(info.name, Numeric::kFloat, values);
+  auto fixed_instance = host.create(info.name, Numeric::kFixed, values);
+  if (auto* e = std::get_if<pluginhost::HostError>(&float_instance)) r.error = e->message;
+  if (auto* e = std::get_if<pluginhost::HostError>(&fixed_instance)) r.error = e->message;
+  if (!r.error.empty()) return r;
+  pluginhost::StrategyInstance& flt_plugin = *std::get<0>(float_instance);
+  pluginhost::StrategyInstance& fix_plugin = *std::get<0>(fixed_instance);
+
+  ec::Simulator sim(sc);
+  ec::EkfConfig ekf_config{};
+  ekf_config.drivetrain = sc.drivetrain;
+  ec::Ekf ekf(ekf_config);
+  const double mg1_limit = sc.plant.mg1.max_speed_rad_s;
+  const double mg2_limit = sc.plant.mg2.max_torque_nm;
+  const fc::Duration dt_q = ebike::fixed::from_double<fc::Duration>(sc.dt_s);
+
+  // One tick's inputs: the Estimate quantised once; the float plugin gets the exact doubles of
+  // the Q words. The brake flag is the rider's brake of the last tick.
+  pluginhost::CvtInputFloat in_f{};
+  pluginhost::CvtInputFixed in_q{};
+  const auto prepare = [&](const ec::Estimate& e, bool brake) {
+    in_q.estimate = ebike::fixed::host::to_fixed(e);
+    in_q.dt_s = dt_q;
+    in_q.assist_level = level;
+    in_q.brake = brake;
+    in_f.estimate = ebike::fixed::host::to_double(in_q.estimate);
+    in_f.dt_s = dt_q.to_double();
+    in_f.assist_level = level;
+    in_f.brake = brake;
+  };
+  prepare(ekf.step(sim.initial_measurement()), sim.truth().brake_force_n > 0.0);
+  if (flt_plugin.reset_cvt(pluginhost::CvtSeedFloat{{}, in_f}) != StepStatus::kOk) ++r.faults;
+  if (fix_plugin.reset_cvt(pluginhost::CvtSeedFixed{{}, in_q}) != StepStatus::kOk) ++r.faults;
+
+  for (std::size_t i = 0; i < ticks; ++i) {
+    ec::Command a{};
+    fc::Command b_q{};
+    if (flt_plugin.step_cvt(in_f, a) != StepStatus::kOk) ++r.faults;
+    if (fix_plugin.step_cvt(in_q, b_q) != StepStatus::kOk) ++r.faults;
+    const ec::Command b = ebike::fixed::host::to_double(b_q);
+    track(r.max_mg1_error_rad_s, &r.worst_mg1_tick, i, a.mg1_speed_target_rad_s,
+          b.mg1_speed_target_rad_s);
+    track(r.max_mg2_error_nm, &r.worst_mg2_tick, i, a.mg2_torque_target_nm, b.mg2_torque_target_nm);
+    for (const ec::Command& c : {a, b}) {
+      if (!cvt_in_range(c.mg1_speed_target_rad_s, mg1_limit, r.cvt_tolerance.mg1_rad_s) ||
+          !cvt_in_range(c.mg2_torque_target_nm, mg2_limit, r.cvt_tolerance.mg2_nm)) {
+        ++r.out_of_range;
+      }
+    }
+    const ec::SimStep st = sim.step(a);
+    prepare(ekf.step(st.measurement), st.truth.brake_force_n > 0.0);
+  }
+  r.samples = ticks;
+  return r;
+}
+
+CheckReport check_cvt_plugin(pluginhost::PluginHost& host, const pluginhost::PluginInfo& info,
+                             const CheckOptions& options, CheckReport report) {
+  namespace presets = ebike::cvt::scenarios;
+  if (!(options.cvt_duration_s > 0.0)) {
+    report.errors.push_back("CVT ride duration must be positive");
+    return report;
+  }
+  for (const ebike::cvt::Scenario& sc :
+       {presets::start_from_standstill(), presets::stop_pedalling_at_speed(),
+        presets::standstill_foot_on_pedal(), presets::backpedal_at_speed(),
+        presets::uphill_constant()}) {
+    report.scenarios.push_back(check_cvt_ride(host, info, sc, options));
+  }
+  return report;
+}
+
+}  // namespace
+
 CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name,
                          const CheckOptions& options) {
   CheckReport report;
@@ -142,12 +319,15 @@ CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name,
     report.errors.push_back("no plugin named '" + std::string(name) + "' is loaded");
     return report;
   }
+  report.drivetrain = info->drivetrain;
   if (!info->provides_float || !info->provides_fixed) {
     report.errors.push_back("plugin '" + info->name + "' provides only " +
                             (info->provides_float ? "float" : "fixed") +
                             " numerics: the checker compares float and fixed and needs both");
     return report;
   }
+  if (info->drivetrain == pluginhost::Drivetrain::kCvt)
+    return check_cvt_plugin(host, *info, options, std::move(report));
   const std::vector<fs::path> files = scenario_files(options.scenario_dir);
   if (files.empty())
     report.errors.push_back("no *.toml scenario in '" + options.scenario_dir.string() + "'");

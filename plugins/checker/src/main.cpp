@@ -4,6 +4,7 @@
 #include <fmt/core.h>
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
@@ -27,6 +28,8 @@ void print_descriptor(const PluginInfo& info) {
   fmt::print("numerics    {}{}{}\n", info.provides_float ? "float" : "",
              info.provides_float && info.provides_fixed ? " + " : "",
              info.provides_fixed ? "fixed" : "");
+  fmt::print("drivetrain  {}\n",
+             info.drivetrain == ebike::pluginhost::Drivetrain::kCvt ? "cvt" : "torque");
   fmt::print("description {}\n", info.description);
   fmt::print("parameters  {}\n", info.params.size());
   for (const auto& p : info.params) {
@@ -35,7 +38,26 @@ void print_descriptor(const PluginInfo& info) {
   }
 }
 
+void print_cvt_report(const ebike::plugincheck::CheckReport& report) {
+  fmt::print("\n{:<26} {:>8} {:>14} {:>14} {:>6} {:>6}  {}\n", "ride", "samples", "max|dMG1|rad/s",
+             "max|dMG2|Nm", "range", "faults", "verdict");
+  for (const auto& s : report.scenarios) {
+    if (!s.error.empty()) {
+      fmt::print("{:<26} {}  FAIL\n", s.scenario, s.error);
+      continue;
+    }
+    fmt::print("{:<26} {:>8} {:>14.3e} {:>14.3e} {:>6} {:>6}  {}\n", s.scenario, s.samples,
+               s.max_mg1_error_rad_s, s.max_mg2_error_nm, s.out_of_range, s.faults,
+               s.passed(report.tolerance_nm) ? "PASS" : "FAIL");
+  }
+  for (const auto& e : report.errors) fmt::print("error: {}\n", e);
+}
+
 void print_report(const ebike::plugincheck::CheckReport& report) {
+  if (report.drivetrain == ebike::pluginhost::Drivetrain::kCvt) {
+    print_cvt_report(report);
+    return;
+  }
   fmt::print("\n{:<30} {:>8} {:>12} {:>12} {:>7} {:>6} {:>6}  {}\n", "scenario", "samples",
              "max|dlaw|Nm", "max|dmot|Nm", "states", "range", "faults", "verdict");
   for (const auto& s : report.scenarios) {
@@ -85,6 +107,21 @@ int main(int argc, char** argv) {
                  "for a scenario without one")
       ->capture_default_str()
       ->check(CLI::Range(0u, 5u));
+  double cvt_duration_s = 4.0;
+  double tolerance_mg1 = -1.0;
+  double tolerance_mg2 = -1.0;
+  app.add_option("--cvt-duration-s", cvt_duration_s,
+                 "CVT plugins: length of each preset ride (cut), s")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--tolerance-mg1-rad-s", tolerance_mg1,
+                 "CVT plugins: largest |float - fixed| MG1 target per sample, rad/s (default: "
+                 "the Q-format bound of the built-in CVT law for the ride's length)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--tolerance-mg2-nm", tolerance_mg2,
+                 "CVT plugins: largest |float - fixed| MG2 target per sample, N·m (default: the "
+                 "Q-format bound of the built-in CVT law)")
+      ->check(CLI::NonNegativeNumber);
   CLI11_PARSE(app, argc, argv);
 
   ebike::plugincheck::CheckOptions options;
@@ -92,6 +129,9 @@ int main(int argc, char** argv) {
   options.tolerance_nm = tolerance_nm;
   options.snap_params = !no_snap;
   options.assist_level = static_cast<std::uint8_t>(assist_level);
+  options.cvt_duration_s = cvt_duration_s;
+  if (tolerance_mg1 >= 0.0) options.cvt_tolerance_mg1_rad_s = tolerance_mg1;
+  if (tolerance_mg2 >= 0.0) options.cvt_tolerance_mg2_nm = tolerance_mg2;
   for (const std::string& arg : param_args) {
     const auto eq = arg.find('=');
     try {
@@ -122,7 +162,17 @@ int main(int argc, char** argv) {
   const auto report = ebike::plugincheck::check_plugin(host, name, options);
   print_report(report);
   const bool passed = report.passed();
-  fmt::print("\n{} (tolerance {:g} N·m)\n", passed ? "PASS" : "FAIL", tolerance_nm);
+  if (report.drivetrain == ebike::pluginhost::Drivetrain::kCvt && !report.scenarios.empty()) {
+    ebike::plugincheck::CvtTolerance t{};
+    for (const auto& s : report.scenarios) {
+      t.mg1_rad_s = std::max(t.mg1_rad_s, s.cvt_tolerance.mg1_rad_s);
+      t.mg2_nm = std::max(t.mg2_nm, s.cvt_tolerance.mg2_nm);
+    }
+    fmt::print("\n{} (tolerance MG1 {:g} rad/s on the longest ride, MG2 {:g} N·m)\n",
+               passed ? "PASS" : "FAIL", t.mg1_rad_s, t.mg2_nm);
+  } else {
+    fmt::print("\n{} (tolerance {:g} N·m)\n", passed ? "PASS" : "FAIL", tolerance_nm);
+  }
   std::fflush(stdout);
   return passed ? 0 : 1;
 }

@@ -48,6 +48,23 @@ BackendMade make_replay(const BackendConfig& config) {
           {}};
 }
 
+BackendMade make_cvt_sim(const BackendConfig& config) {
+  std::optional<cvt::Scenario> scenario = cvt_scenario_by_name(config.cvt_sim.scenario);
+  if (!scenario) {
+    std::string known;
+    for (const auto& n : cvt_scenario_names()) known += (known.empty() ? "" : ", ") + n;
+    return {nullptr, "backend.cvt_sim.scenario: unknown scenario \"" + config.cvt_sim.scenario +
+                         "\" (known: " + known + ")"};
+  }
+  if (config.cvt_sim.duration_s < 0.0 || !std::isfinite(config.cvt_sim.duration_s))
+    return {nullptr, "backend.cvt_sim.duration_s: must be a finite value >= 0"};
+  if (config.cvt_sim.duration_s > 0.0) scenario->duration_s = config.cvt_sim.duration_s;
+  scenario->drivetrain.mg2_fitted = config.cvt_sim.mg2_fitted;
+  // One loop period per tick, as the sim backend.
+  scenario->dt_s = static_cast<double>(config.period_us) * 1e-6;
+  return {std::make_unique<CvtSimBackend>(*scenario, config.cvt_sim.loop), {}};
+}
+
 // [backend.link]: transport = "spidev" | "unix"; device, speed_hz, mode (spidev);
 // socket (unix: a simulated motor controller, ebike-link-peer); reply_timeout_fraction.
 BackendMade make_link(const BackendConfig& config) {
@@ -114,6 +131,7 @@ const std::map<std::string, BackendMaker, std::less<>>& backend_makers() {
       {"sim", make_sim},
       {"replay", make_replay},
       {"link", make_link},
+      {"cvt_sim", make_cvt_sim},
   };
   return makers;
 }
@@ -134,6 +152,82 @@ BackendMade make_backend(const BackendConfig& config) {
             "backend.kind: unknown backend \"" + config.kind + "\" (known: " + known + ")"};
   }
   return it->second(config);
+}
+
+const std::vector<std::string>& cvt_scenario_names() {
+  static const std::vector<std::string> names = {
+      "start_from_standstill", "stop_pedalling_at_speed", "standstill_foot_on_pedal",
+      "backpedal_at_speed", "uphill_constant"};
+  return names;
+}
+
+std::optional<cvt::Scenario> cvt_scenario_by_name(std::string_view name) {
+  namespace s = cvt::scenarios;
+  if (name == "start_from_standstill") return s::start_from_standstill();
+  if (name == "stop_pedalling_at_speed") return s::stop_pedalling_at_speed();
+  if (name == "standstill_foot_on_pedal") return s::standstill_foot_on_pedal();
+  if (name == "backpedal_at_speed") return s::backpedal_at_speed();
+  if (name == "uphill_constant") return s::uphill_constant();
+  return std::nullopt;
+}
+
+// ---------------------------------------------------------------------------------------------
+// CvtSimBackend
+
+CvtSimBackend::CvtSimBackend(const cvt::Scenario& scenario, bool loop)
+    : sim_(scenario), loop_(loop), scenario_name_(scenario.name) {
+  next_ = sim_.initial_measurement();
+  publish_truth();
+}
+
+void CvtSimBackend::publish_truth() noexcept {
+  const cvt::Truth& t = sim_.truth();
+  bike_speed_mps_.store(t.bike_speed_mps, std::memory_order_relaxed);
+  crank_speed_rad_s_.store(t.crank_speed_rad_s, std::memory_order_relaxed);
+  cyclist_torque_nm_.store(t.cyclist_torque_nm, std::memory_order_relaxed);
+  mg2_torque_nm_.store(t.mg2_torque_nm, std::memory_order_relaxed);
+}
+
+void CvtSimBackend::read_cvt(CvtFrame& frame) noexcept {
+  const std::uint64_t steps = steps_.load(std::memory_order_relaxed);
+  frame.time_us = static_cast<std::uint64_t>(static_cast<double>(steps) * sim_.scenario().dt_s *
+                                             1e6);
+  frame.measurement = next_;
+  frame.brake = sim_.truth().brake_force_n > 0.0;
+  frame.valid = !finished_.load(std::memory_order_relaxed);
+  frame.restarted = restarted_;
+  restarted_ = false;
+}
+
+void CvtSimBackend::write_cvt(const cvt::Command& command) noexcept {
+  if (finished_.load(std::memory_order_relaxed)) return;
+  // The simulator sanitises the command itself (no NaN or unbounded value comes out).
+  next_ = sim_.step(command).measurement;
+  steps_.store(steps_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+  publish_truth();
+  if (sim_.finished()) {
+    if (loop_) {
+      sim_.reset();
+      next_ = sim_.initial_measurement();
+      restarted_ = true;
+      laps_.store(laps_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+    } else {
+      finished_.store(true, std::memory_order_relaxed);
+    }
+  }
+}
+
+BackendStatus CvtSimBackend::status() const {
+  BackendStatus s;
+  s.ok = true;
+  s.finished = finished_.load(std::memory_order_relaxed);
+  std::ostringstream d;
+  d << "simulated CVT bike (seed 002), scenario " << scenario_name_
+    << (loop_ ? " (looping, lap " : " (lap ") << laps_.load(std::memory_order_relaxed) + 1
+    << "), MG2 " << (sim_.scenario().drivetrain.mg2_fitted ? "fitted" : "not fitted")
+    << ", true bike speed " << bike_speed_mps() << " m/s";
+  s.description = d.str();
+  return s;
 }
 
 // ---------------------------------------------------------------------------------------------

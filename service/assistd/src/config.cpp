@@ -210,6 +210,31 @@ void read_backend(Reader& r, const toml::table& t, DaemonConfig& c) {
       }
       return true;
     }
+    if (key == "cvt_sim") {
+      if (const auto* s = r.table(v, path)) {
+        r.keys(*s, path, [&](const std::string& k, const std::string& p, const toml::node& n) {
+          if (k == "scenario") {
+            std::string name;
+            if (r.string(n, p, name)) {
+              if (!cvt_scenario_by_name(name)) {
+                std::string known;
+                for (const auto& x : cvt_scenario_names()) known += (known.empty() ? "" : ", ") + x;
+                r.fail(n.source(), p, "unknown scenario \"" + name + "\" (known: " + known + ")");
+              } else {
+                c.backend.cvt_sim.scenario = name;
+              }
+            }
+            return true;
+          }
+          if (k == "loop") return r.boolean(n, p, c.backend.cvt_sim.loop), true;
+          if (k == "duration_s")
+            return r.number(n, p, c.backend.cvt_sim.duration_s, 0.0, 1e9), true;
+          if (k == "mg2_fitted") return r.boolean(n, p, c.backend.cvt_sim.mg2_fitted), true;
+          return false;
+        });
+      }
+      return true;
+    }
     if (key == "replay") {
       if (const auto* s = r.table(v, path)) {
         r.keys(*s, path, [&](const std::string& k, const std::string& p, const toml::node& n) {
@@ -243,6 +268,31 @@ void read_backend(Reader& r, const toml::table& t, DaemonConfig& c) {
         }
         options[std::string(k.str())] = os.str();
       }
+    }
+    return true;
+  });
+}
+
+// [cvt]: the CVT drivetrain's loop stages. [cvt.estimator] scheme = the EKF's discretisation.
+void read_cvt(Reader& r, const toml::table& t, DaemonConfig& c) {
+  r.keys(t, "cvt", [&](const std::string& key, const std::string& path, const toml::node& v) {
+    if (key != "estimator") return false;
+    if (const auto* e = r.table(v, path)) {
+      r.keys(*e, path, [&](const std::string& k, const std::string& p, const toml::node& n) {
+        if (k != "scheme") return false;
+        std::string name;
+        if (r.string(n, p, name)) {
+          const auto scheme = parse_scheme(name);
+          if (!scheme)
+            r.fail(n.source(), p,
+                   "must be \"explicit_euler\", \"implicit_euler\", \"tustin\" or \"zoh\", "
+                   "found \"" +
+                       name + "\"");
+          else
+            c.loop.cvt_scheme = *scheme;
+        }
+        return true;
+      });
     }
     return true;
   });
@@ -446,7 +496,7 @@ ConfigResult parse_config(std::string_view toml_text, std::string_view source_na
   r.keys(root, "", [&](const std::string& key, const std::string& path, const toml::node& v) {
     const toml::table* t = nullptr;
     if (key != "daemon" && key != "strategy" && key != "loop" && key != "backend" &&
-        key != "telemetry" && key != "limiter" && key != "conditioning")
+        key != "telemetry" && key != "limiter" && key != "conditioning" && key != "cvt")
       return false;
     t = r.table(v, path);
     if (t == nullptr) return true;
@@ -462,6 +512,8 @@ ConfigResult parse_config(std::string_view toml_text, std::string_view source_na
       read_telemetry(r, *t, config);
     else if (key == "conditioning")
       read_conditioning(r, *t, config);
+    else if (key == "cvt")
+      read_cvt(r, *t, config);
     else
       read_limiter(r, *t, config);
     return true;
@@ -490,6 +542,12 @@ std::string validate(const DaemonConfig& c) {
     for (const auto& n : backend_names()) known += (known.empty() ? "" : ", ") + n;
     return "backend.kind: unknown backend \"" + c.backend.kind + "\" (known: " + known + ")";
   }
+  if (c.backend.kind == "cvt_sim" && !cvt_scenario_by_name(c.backend.cvt_sim.scenario))
+    return "backend.cvt_sim.scenario: unknown scenario \"" + c.backend.cvt_sim.scenario + "\"";
+  // The fixed-point EKF implements explicit Euler only (ebike/fixed/cvt/ekf.hpp).
+  if (c.loop.numeric == Numeric::kFixed && c.loop.cvt_scheme != cvt::Discretisation::kExplicitEuler)
+    return "cvt.estimator.scheme: the fixed-point estimator has explicit_euler only (found " +
+           std::string(to_string(c.loop.cvt_scheme)) + ")";
   if (c.backend.kind == "replay" && c.backend.replay.file.empty())
     return "backend.replay.file: required for the replay backend";
   // The conditioning parameters as the stage will see them (the backend's own sensor is only

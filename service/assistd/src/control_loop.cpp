@@ -11,6 +11,9 @@
 #include <stdexcept>
 
 #include "ebike/fixed/host/conditioning_convert.hpp"
+#include "ebike/fixed/host/cvt_control_convert.hpp"
+#include "ebike/fixed/host/cvt_ekf_convert.hpp"
+#include "ebike/fixed/host/cvt_limiter_convert.hpp"
 #include "ebike/fixed/host/law_convert.hpp"
 #include "ebike/fixed/host/limiter_convert.hpp"
 
@@ -47,6 +50,33 @@ void store_max(std::atomic<std::int64_t>& target, std::int64_t value) noexcept {
     target.store(value, std::memory_order_relaxed);
 }
 
+constexpr double kTwoPi = 6.283185307179586476925;
+
+// The estimator's unwrapped crank angle into [0, 2π): what a CVT plugin sees (cvt_io.hpp).
+double wrap_turn(double angle_rad) noexcept {
+  if (!std::isfinite(angle_rad)) return 0.0;
+  double a = std::fmod(angle_rad, kTwoPi);
+  if (a < 0.0) a += kTwoPi;
+  return a >= kTwoPi ? 0.0 : a;
+}
+
+cvt::EkfConfig ekf_config(const cvt::DrivetrainParams& drivetrain, cvt::Discretisation scheme,
+                          double dt_s) noexcept {
+  cvt::EkfConfig c;
+  c.drivetrain = drivetrain;
+  c.scheme = scheme;
+  c.dt_nominal_s = dt_s;
+  return c;
+}
+
+cvt::CvtLimiterParams cvt_limiter_params(cvt::CvtLimiterParams p,
+                                         const cvt::DrivetrainParams& drivetrain,
+                                         double dt_s) noexcept {
+  p.drivetrain = drivetrain;
+  p.dt_s = dt_s;
+  return p;
+}
+
 #if defined(__SANITIZE_ADDRESS__)
 constexpr bool kAddressSanitizer = true;
 #else
@@ -62,6 +92,38 @@ std::string_view to_string(Numeric numeric) noexcept {
 std::optional<Numeric> parse_numeric(std::string_view text) noexcept {
   if (text == "float") return Numeric::kFloat;
   if (text == "fixed") return Numeric::kFixed;
+  return std::nullopt;
+}
+
+std::string_view to_string(Drivetrain drivetrain) noexcept {
+  return drivetrain == Drivetrain::kCvt ? "cvt" : "torque";
+}
+
+std::optional<Drivetrain> parse_drivetrain(std::string_view text) noexcept {
+  if (text == "torque") return Drivetrain::kTorque;
+  if (text == "cvt") return Drivetrain::kCvt;
+  return std::nullopt;
+}
+
+std::string_view to_string(cvt::Discretisation scheme) noexcept {
+  switch (scheme) {
+    case cvt::Discretisation::kZoh:
+      return "zoh";
+    case cvt::Discretisation::kExplicitEuler:
+      return "explicit_euler";
+    case cvt::Discretisation::kImplicitEuler:
+      return "implicit_euler";
+    case cvt::Discretisation::kTustin:
+      return "tustin";
+  }
+  return "unknown";
+}
+
+std::optional<cvt::Discretisation> parse_scheme(std::string_view text) noexcept {
+  if (text == "zoh") return cvt::Discretisation::kZoh;
+  if (text == "explicit_euler") return cvt::Discretisation::kExplicitEuler;
+  if (text == "implicit_euler") return cvt::Discretisation::kImplicitEuler;
+  if (text == "tustin") return cvt::Discretisation::kTustin;
   return std::nullopt;
 }
 
@@ -121,6 +183,8 @@ ControlLoop::ControlLoop(LoopConfig config, Backend& backend, std::unique_ptr<St
                          std::unique_ptr<Strategy> fallback)
     : config_(std::move(config)),
       backend_(backend),
+      drivetrain_(backend.drivetrain()),
+      cvt_params_(backend.cvt_drivetrain()),
       fallback_(std::move(fallback)),
       float_limiter_(config_.limiter),
       fixed_limiter_(fixed::host::to_fixed(config_.limiter)),
@@ -128,6 +192,12 @@ ControlLoop::ControlLoop(LoopConfig config, Backend& backend, std::unique_ptr<St
       fixed_conditioning_(fixed::host::to_fixed(config_.conditioning)),
       period_ns_(static_cast<std::int64_t>(config_.period_us) * 1000),
       dt_s_(static_cast<double>(config_.period_us) * 1e-6),
+      float_ekf_(ekf_config(cvt_params_, config_.cvt_scheme, dt_s_)),
+      fixed_ekf_(fixed::host::to_fixed(ekf_config(cvt_params_, config_.cvt_scheme, dt_s_))),
+      float_cvt_limiter_(cvt_limiter_params(config_.cvt_limiter, cvt_params_, dt_s_)),
+      fixed_cvt_limiter_(
+          fixed::host::to_fixed(cvt_limiter_params(config_.cvt_limiter, cvt_params_, dt_s_))),
+      dt_fixed_(fixed::from_double<fixed::cvt::Duration>(dt_s_)),
       telemetry_(config_.telemetry_capacity),
       assist_level_(config_.assist_level) {
   if (config_.period_us == 0) throw std::invalid_argument("loop.period_us must be > 0");
@@ -142,12 +212,27 @@ ControlLoop::ControlLoop(LoopConfig config, Backend& backend, std::unique_ptr<St
     throw std::invalid_argument("fallback strategy numeric differs from the loop's");
   if (initial && initial->numeric() != config_.numeric)
     throw std::invalid_argument("initial strategy numeric differs from the loop's");
+  if (fallback_->drivetrain() != drivetrain_)
+    throw std::invalid_argument("fallback strategy drives the " +
+                                std::string(to_string(fallback_->drivetrain())) +
+                                " drivetrain, the backend the " +
+                                std::string(to_string(drivetrain_)));
+  if (initial && initial->drivetrain() != drivetrain_)
+    throw std::invalid_argument("initial strategy drives the " +
+                                std::string(to_string(initial->drivetrain())) +
+                                " drivetrain, the backend the " +
+                                std::string(to_string(drivetrain_)));
+  if (drivetrain_ == Drivetrain::kCvt && config_.numeric == Numeric::kFixed &&
+      config_.cvt_scheme != cvt::Discretisation::kExplicitEuler)
+    throw std::invalid_argument("cvt.estimator.scheme: the fixed estimator has explicit_euler only");
   // Start on the fallback when no strategy is given: the rider gets no assist, never garbage.
   active_ = initial ? initial.release() : fallback_.get();
   active_published_.store(active_, std::memory_order_release);
   fallback_active_.store(active_ == fallback_.get(), std::memory_order_relaxed);
   seed_float_.last_input.dt_s = dt_s_;
   seed_fixed_.last_input = fixed::host::to_fixed(seed_float_.last_input);
+  cvt_seed_float_.last_input.dt_s = dt_s_;
+  cvt_seed_fixed_.last_input.dt_s = dt_fixed_;
   static_cast<void>(reset_with_seed(*active_, 0.0));
 }
 
@@ -201,7 +286,9 @@ void ControlLoop::stop() {
 }
 
 std::unique_ptr<Strategy> ControlLoop::offer(std::unique_ptr<Strategy> strategy) {
-  if (!strategy || strategy->numeric() != config_.numeric) return strategy;
+  if (!strategy || strategy->numeric() != config_.numeric ||
+      strategy->drivetrain() != drivetrain_)
+    return strategy;
   Strategy* expected = nullptr;
   if (!pending_.compare_exchange_strong(expected, strategy.get(), std::memory_order_acq_rel))
     return strategy;
@@ -252,6 +339,7 @@ LoopStatus ControlLoop::status() const {
   LoopStatus s;
   s.running = running();
   s.numeric = config_.numeric;
+  s.drivetrain = drivetrain_;
   s.period_us = config_.period_us;
   s.cycles = cycles_.load(std::memory_order_relaxed);
   s.overruns = overruns_.load(std::memory_order_relaxed);
@@ -282,6 +370,25 @@ LoopStatus ControlLoop::status() const {
   s.fault_resets = fault_resets_.load(std::memory_order_relaxed);
   s.wake_latency = latency_.summary();
   s.warnings = warnings_;
+  if (drivetrain_ == Drivetrain::kCvt) {
+    CvtLoopStatus& c = s.cvt;
+    c.scheme = config_.cvt_scheme;
+    c.estimator_mode = est_mode_.load(std::memory_order_relaxed);
+    c.estimate_valid = est_valid_.load(std::memory_order_relaxed);
+    c.estimator_fault_bits = est_faults_.load(std::memory_order_relaxed);
+    c.estimator_latched_faults = est_latched_.load(std::memory_order_relaxed);
+    c.cyclist_torque_nm = est_torque_nm_.load(std::memory_order_relaxed);
+    c.crank_speed_rad_s = est_crank_rad_s_.load(std::memory_order_relaxed);
+    c.bike_speed_mps = est_bike_mps_.load(std::memory_order_relaxed);
+    c.gradient_rad = est_gradient_rad_.load(std::memory_order_relaxed);
+    c.mg1_speed_rad_s = est_mg1_rad_s_.load(std::memory_order_relaxed);
+    c.mg1_speed_target_rad_s = mg1_target_rad_s_.load(std::memory_order_relaxed);
+    c.mg1_speed_requested_rad_s = mg1_requested_rad_s_.load(std::memory_order_relaxed);
+    c.mg2_torque_nm = s.motor_torque_nm;
+    c.mg2_torque_requested_nm = mg2_requested_nm_.load(std::memory_order_relaxed);
+    c.safe_mode = cvt_safe_mode_.load(std::memory_order_relaxed);
+    c.freewheel_mg1_rad_s = freewheel_mg1_rad_s_.load(std::memory_order_relaxed);
+  }
   return s;
 }
 
@@ -306,7 +413,10 @@ void ControlLoop::run() noexcept {
       ++consecutive_;
       if (consecutive_ >= config_.overrun_limit && !deadline_fault_) {
         // Zero torque now, not at the next tick: the loop is already late.
-        backend_.write(0.0);
+        if (drivetrain_ == Drivetrain::kCvt)
+          write_cvt_hold();
+        else
+          backend_.write(0.0);
         motor_torque_nm_.store(0.0, std::memory_order_relaxed);
         deadline_fault_ = true;
         deadline_fault_cycle_.store(cycle_ - 1,
@@ -325,12 +435,21 @@ void ControlLoop::run() noexcept {
     }
     consecutive_published_.store(consecutive_, std::memory_order_relaxed);
   }
-  backend_.write(0.0);
+  if (drivetrain_ == Drivetrain::kCvt)
+    write_cvt_hold();
+  else
+    backend_.write(0.0);
   motor_torque_nm_.store(0.0, std::memory_order_relaxed);
   if (config_.on_thread_exit) config_.on_thread_exit();
 }
 
 StrategyStatus ControlLoop::reset_with_seed(Strategy& strategy, double command_nm) noexcept {
+  if (drivetrain_ == Drivetrain::kCvt) {
+    // Bumpless: the seeds hold the command that last reached the motors and the last input
+    // (command_nm is the torque drivetrain's).
+    return config_.numeric == Numeric::kFixed ? strategy.reset_cvt_fixed(cvt_seed_fixed_)
+                                              : strategy.reset_cvt_float(cvt_seed_float_);
+  }
   if (config_.numeric == Numeric::kFixed) {
     law::AssistSeed<fixed::Numerics> seed = seed_fixed_;
     seed.last_command.motor_torque_nm = fixed::from_double<fixed::Numerics::Torque>(command_nm);
@@ -355,6 +474,8 @@ void ControlLoop::handle_requests() noexcept {
     fixed_limiter_.rider_reset();
     float_conditioning_.rider_reset();
     fixed_conditioning_.rider_reset();
+    float_cvt_limiter_.reset();
+    fixed_cvt_limiter_.reset();
     deadline_fault_ = false;
     strategy_fault_latched_ = false;
     consecutive_ = 0;
@@ -476,6 +597,10 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
   latency_.record(latency_ns);
   handle_requests();
   take_pending();  // cycle boundary: this cycle runs only the strategy taken here
+  if (drivetrain_ == Drivetrain::kCvt) {
+    tick_cvt(latency_ns, wake_ns);
+    return;
+  }
 
   BackendFrame frame;
   backend_.read(frame);
@@ -600,6 +725,195 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
   conditioning_bits_.store(conditioning_bits, std::memory_order_relaxed);
   limiter_latched_.store(out.latched, std::memory_order_relaxed);
   limiter_state_.store(out.state, std::memory_order_relaxed);
+  ++cycle_;
+  cycles_.store(cycle_, std::memory_order_release);
+}
+
+// ---------------------------------------------------------------------------------------------
+// ControlLoop: the CVT drivetrain's tick
+
+void ControlLoop::write_cvt_hold() noexcept {
+  cvt_written_.mg2_torque_target_nm = 0.0;
+  backend_.write_cvt(cvt_written_);
+}
+
+ControlLoop::CvtOut ControlLoop::run_cvt_float(const CvtFrame& frame, std::uint8_t level,
+                                               bool step_strategy, bool force_safe) noexcept {
+  CvtOut out;
+  // No fresh measurement: the estimate is held (the limiter's safe mode needs its wheel speed).
+  if (frame.valid) est_float_ = float_ekf_.step(frame.measurement);
+  pluginhost::CvtInputFloat in;
+  in.estimate = est_float_;
+  in.estimate.crank_angle_rad = wrap_turn(est_float_.crank_angle_rad);
+  in.dt_s = dt_s_;
+  in.assist_level = level;
+  in.brake = frame.brake;
+  cvt::Command cmd{};
+  if (step_strategy && active_->step_cvt_float(in, cmd) == StrategyStatus::kFault) {
+    out.strategy_fault = true;
+    cmd = cvt::Command{};
+  }
+  out.requested = cmd;
+  const std::uint32_t bad_mask = cvt::kCvtLimBadMg1Command | cvt::kCvtLimBadMg2Command;
+  const bool bad_before = (float_cvt_limiter_.status().fault_bits & bad_mask) != 0u;
+  cvt::CvtLimiterInput li;
+  li.command = cmd;
+  li.estimate = est_float_;
+  li.assist_level = level;
+  li.brake = frame.brake;
+  li.force_safe = force_safe || out.strategy_fault;
+  out.written = float_cvt_limiter_.step(li);
+  const cvt::CvtLimiterStatus& st = float_cvt_limiter_.status();
+  // The limiter latches a non-finite or far out-of-range command: a new latch is the
+  // strategy's fault, as kBadCommand on the torque drivetrain.
+  if (!bad_before && (st.fault_bits & bad_mask) != 0u) out.strategy_fault = true;
+  out.estimate = est_float_;
+  out.limiter_faults = st.fault_bits;
+  out.safe_mode = st.safe_mode;
+  out.latched = float_cvt_limiter_.latched();
+  out.freewheel_mg1_rad_s = st.freewheel_mg1_rad_s;
+  if (frame.valid) cvt_seed_float_.last_input = in;
+  cvt_seed_float_.last_command = out.written;
+  return out;
+}
+
+ControlLoop::CvtOut ControlLoop::run_cvt_fixed(const CvtFrame& frame, std::uint8_t level,
+                                               bool step_strategy, bool force_safe) noexcept {
+  CvtOut out;
+  if (frame.valid) {
+    // The backend's SI measurement into Q formats; NaN / out-of-range channels are marked
+    // invalid for the filter (cvt_ekf_convert.hpp), as the float filter rejects them.
+    const fixed::host::FixedEkfInput m = fixed::host::to_fixed_ekf_input(frame.measurement);
+    est_fixed_ = fixed_ekf_.step(m.m, m.invalid);
+  }
+  pluginhost::CvtInputFixed in;
+  in.estimate = est_fixed_;  // the fixed estimate's crank angle is already one turn
+  in.dt_s = dt_fixed_;
+  in.assist_level = level;
+  in.brake = frame.brake;
+  fixed::cvt::Command cmd{};
+  if (step_strategy && active_->step_cvt_fixed(in, cmd) == StrategyStatus::kFault) {
+    out.strategy_fault = true;
+    cmd = fixed::cvt::Command{};
+  }
+  out.requested = fixed::host::to_double(cmd);
+  const std::uint32_t bad_mask = fixed::cvt::kCvtLimBadMg1Command | fixed::cvt::kCvtLimBadMg2Command;
+  const bool bad_before = (fixed_cvt_limiter_.status().fault_bits & bad_mask) != 0u;
+  fixed::cvt::CvtLimiterInput li;
+  li.command = cmd;
+  li.estimate = est_fixed_;
+  li.assist_level = level;
+  li.brake = frame.brake;
+  li.force_safe = force_safe || out.strategy_fault;
+  const fixed::cvt::Command limited = fixed_cvt_limiter_.step(li);
+  const fixed::cvt::CvtLimiterStatus& st = fixed_cvt_limiter_.status();
+  if (!bad_before && (st.fault_bits & bad_mask) != 0u) out.strategy_fault = true;
+  out.written = fixed::host::to_double(limited);
+  out.estimate = fixed::host::to_double(est_fixed_);
+  out.limiter_faults = st.fault_bits;
+  out.safe_mode = st.safe_mode;
+  out.latched = fixed_cvt_limiter_.latched();
+  out.freewheel_mg1_rad_s = st.freewheel_mg1_rad_s.to_double();
+  if (frame.valid) cvt_seed_fixed_.last_input = in;
+  cvt_seed_fixed_.last_command = limited;
+  return out;
+}
+
+void ControlLoop::tick_cvt(std::int64_t latency_ns, std::int64_t wake_ns) noexcept {
+  CvtFrame frame;
+  backend_.read_cvt(frame);
+  if (frame.restarted) {
+    // The backend's state jumped (a new simulator lap): the filter starts from the next sample.
+    float_ekf_.reset();
+    fixed_ekf_.reset();
+  }
+  const std::uint8_t level = assist_level_.load(std::memory_order_relaxed);
+
+  std::uint32_t daemon_bits = 0;
+  if (!frame.valid) daemon_bits |= to_bits(DaemonFault::kBackendInvalid);
+  // After a deadline fault the strategy is not stepped (it may be what is slow); without fresh
+  // data there is nothing to step it on. Both, and the fallback, run the limiter's safe mode.
+  const bool step_strategy = frame.valid && !deadline_fault_;
+  const bool force_safe = !frame.valid || deadline_fault_ || active_ == fallback_.get();
+  const CvtOut out = config_.numeric == Numeric::kFixed
+                         ? run_cvt_fixed(frame, level, step_strategy, force_safe)
+                         : run_cvt_float(frame, level, step_strategy, force_safe);
+  if (out.strategy_fault) {
+    strategy_faults_.store(strategy_faults_.load(std::memory_order_relaxed) + 1,
+                           std::memory_order_relaxed);
+    last_strategy_fault_cycle_.store(cycle_, std::memory_order_relaxed);
+    strategy_fault_latched_ = true;
+  }
+  cvt::Command written = out.written;
+  // The limiter's output is finite and bounded by construction; this is the last guard before
+  // the motors (MG1 held, MG2 off).
+  if (!std::isfinite(written.mg1_speed_target_rad_s))
+    written.mg1_speed_target_rad_s = cvt_written_.mg1_speed_target_rad_s;
+  if (!std::isfinite(written.mg2_torque_target_nm)) written.mg2_torque_target_nm = 0.0;
+  backend_.write_cvt(written);
+  cvt_written_ = written;
+  motor_torque_nm_.store(written.mg2_torque_target_nm, std::memory_order_relaxed);
+
+  const std::int64_t extra_ns = extra_work_ns_.load(std::memory_order_relaxed);
+  if (extra_ns > 0) busy_wait_ns(extra_ns);
+
+  const std::uint32_t ran_generation = generation_;
+  if (out.strategy_fault) switch_to_fallback();  // from the next cycle on
+  if (strategy_fault_latched_) daemon_bits |= to_bits(DaemonFault::kStrategyFault);
+  if (deadline_fault_) daemon_bits |= to_bits(DaemonFault::kDeadlineFault);
+  if (active_ == fallback_.get() && strategy_fault_latched_)
+    daemon_bits |= to_bits(DaemonFault::kFallbackActive);
+  if (consecutive_ > 0) daemon_bits |= to_bits(DaemonFault::kOverrun);
+
+  const cvt::Estimate& e = out.estimate;
+  const std::uint32_t est_latched = config_.numeric == Numeric::kFixed
+                                        ? fixed_ekf_.latched_faults()
+                                        : float_ekf_.latched_faults();
+  TelemetryRecord rec;
+  rec.cycle = cycle_;
+  rec.time_us = static_cast<std::uint64_t>(wake_ns / 1000);
+  rec.wake_latency_ns = latency_ns;
+  rec.pedal_torque_nm = e.cyclist_torque_nm;
+  rec.cadence_rad_s = e.crank_speed_rad_s;
+  rec.wheel_speed_mps = e.bike_speed_mps;
+  rec.strategy_torque_nm = out.requested.mg2_torque_target_nm;
+  rec.motor_torque_nm = written.mg2_torque_target_nm;
+  rec.fault_bits = daemon_bits;  // the CVT limiter's bits have their own field
+  rec.strategy_generation = ran_generation;
+  rec.limiter_state = out.safe_mode ? 1 : 0;
+  rec.assist_level = level;
+  rec.cvt_mg1_speed_target_rad_s = written.mg1_speed_target_rad_s;
+  rec.cvt_mg1_speed_requested_rad_s = out.requested.mg1_speed_target_rad_s;
+  rec.cvt_mg2_torque_nm = written.mg2_torque_target_nm;
+  rec.cvt_mg2_torque_requested_nm = out.requested.mg2_torque_target_nm;
+  rec.est_cyclist_torque_nm = e.cyclist_torque_nm;
+  rec.est_bike_speed_mps = e.bike_speed_mps;
+  rec.est_gradient_rad = e.gradient_rad;
+  rec.est_fault_bits = e.fault_bits;
+  rec.cvt_limiter_faults = out.limiter_faults;
+  rec.est_mode = static_cast<std::uint8_t>(e.mode);
+  rec.est_valid = e.valid;
+  rec.cvt = true;
+  telemetry_.push(rec);
+
+  daemon_bits_.store(daemon_bits, std::memory_order_relaxed);
+  limiter_bits_.store(out.limiter_faults, std::memory_order_relaxed);
+  limiter_latched_.store(out.latched, std::memory_order_relaxed);
+  limiter_state_.store(out.safe_mode ? 1 : 0, std::memory_order_relaxed);
+  est_mode_.store(static_cast<std::uint8_t>(e.mode), std::memory_order_relaxed);
+  est_valid_.store(e.valid, std::memory_order_relaxed);
+  est_faults_.store(e.fault_bits, std::memory_order_relaxed);
+  est_latched_.store(est_latched, std::memory_order_relaxed);
+  est_torque_nm_.store(e.cyclist_torque_nm, std::memory_order_relaxed);
+  est_crank_rad_s_.store(e.crank_speed_rad_s, std::memory_order_relaxed);
+  est_bike_mps_.store(e.bike_speed_mps, std::memory_order_relaxed);
+  est_gradient_rad_.store(e.gradient_rad, std::memory_order_relaxed);
+  est_mg1_rad_s_.store(e.mg1_speed_rad_s, std::memory_order_relaxed);
+  mg1_target_rad_s_.store(written.mg1_speed_target_rad_s, std::memory_order_relaxed);
+  mg1_requested_rad_s_.store(out.requested.mg1_speed_target_rad_s, std::memory_order_relaxed);
+  mg2_requested_nm_.store(out.requested.mg2_torque_target_nm, std::memory_order_relaxed);
+  cvt_safe_mode_.store(out.safe_mode, std::memory_order_relaxed);
+  freewheel_mg1_rad_s_.store(out.freewheel_mg1_rad_s, std::memory_order_relaxed);
   ++cycle_;
   cycles_.store(cycle_, std::memory_order_release);
 }

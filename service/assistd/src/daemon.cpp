@@ -4,6 +4,7 @@
 #include <sstream>
 #include <thread>
 
+#include "ebike/assistd/cvt_safe_strategy.hpp"
 #include "ebike/assistd/notify.hpp"
 #include "ebike/assistd/plugin_strategy.hpp"
 
@@ -57,6 +58,71 @@ Json conditioning_fault_counts_json(const std::array<std::uint16_t, law::kFaultC
   for (const law::FaultSpec& f : law::kFaultTable)
     j[std::string(f.name)] = counts[static_cast<std::size_t>(f.code)];
   return j;
+}
+
+// Names of the set bits of a word, from a table of (bit, name).
+template <std::size_t N>
+std::vector<std::string> bit_names(std::uint32_t bits,
+                                   const std::pair<std::uint32_t, const char*> (&table)[N]) {
+  std::vector<std::string> names;
+  for (const auto& [bit, name] : table)
+    if ((bits & bit) != 0u) names.emplace_back(name);
+  return names;
+}
+
+// cvt::CvtLimiterFault (ebike/cvt/limiter.hpp).
+std::vector<std::string> cvt_limiter_fault_names(std::uint32_t bits) {
+  static constexpr std::pair<std::uint32_t, const char*> kNames[] = {
+      {cvt::kCvtLimEstimateInvalid, "estimate_invalid"},
+      {cvt::kCvtLimAssistOff, "assist_off"},
+      {cvt::kCvtLimBrake, "brake"},
+      {cvt::kCvtLimSpeedFade, "speed_fade"},
+      {cvt::kCvtLimOverSpeed, "over_speed"},
+      {cvt::kCvtLimPowerLimited, "power_limited"},
+      {cvt::kCvtLimMg2Slew, "mg2_slew"},
+      {cvt::kCvtLimMg1Clamped, "mg1_clamped"},
+      {cvt::kCvtLimMg1Slew, "mg1_slew"},
+      {cvt::kCvtLimForcedSafe, "forced_safe"},
+      {cvt::kCvtLimBadMg1Command, "bad_mg1_command"},
+      {cvt::kCvtLimBadMg2Command, "bad_mg2_command"},
+      {cvt::kCvtLimBadConfig, "bad_config"},
+  };
+  return bit_names(bits, kNames);
+}
+
+// cvt::ekf_fault (ebike/cvt/ekf.hpp; the fixed filter uses the same values).
+std::vector<std::string> estimator_fault_names(std::uint32_t bits) {
+  static constexpr std::pair<std::uint32_t, const char*> kNames[] = {
+      {cvt::ekf_fault::kNonFiniteMeasurement, "non_finite_measurement"},
+      {cvt::ekf_fault::kGated, "gated"},
+      {cvt::ekf_fault::kResync, "resync"},
+      {cvt::ekf_fault::kVarianceClamped, "variance_clamped"},
+      {cvt::ekf_fault::kStateClamped, "state_clamped"},
+      {cvt::ekf_fault::kBadDt, "bad_dt"},
+      {cvt::ekf_fault::kFilterReset, "filter_reset"},
+  };
+  return bit_names(bits, kNames);
+}
+
+std::string_view estimator_mode_name(std::uint8_t mode) {
+  switch (static_cast<cvt::EstimatorMode>(mode)) {
+    case cvt::EstimatorMode::kStandstill:
+      return "standstill";
+    case cvt::EstimatorMode::kConstantTorque:
+      return "constant_torque";
+    case cvt::EstimatorMode::kSine:
+      return "sine";
+  }
+  return "unknown";
+}
+
+// The refusal of a strategy of the other drivetrain (start-up, switch, set_param).
+std::string drivetrain_mismatch(std::string_view strategy, Drivetrain strategy_drivetrain,
+                                std::string_view backend, Drivetrain backend_drivetrain) {
+  return "strategy " + std::string(strategy) + " drives the " +
+         std::string(to_string(strategy_drivetrain)) + " drivetrain, but the " +
+         std::string(backend) + " backend is a " + std::string(to_string(backend_drivetrain)) +
+         " drivetrain: refused";
 }
 
 Json params_json(const ParamValues& params) {
@@ -114,20 +180,34 @@ std::string Daemon::start() {
   for (const auto& error : host_->load_all())
     std::fprintf(stderr, "assistd: plugin refused: %s\n", error.message.c_str());
 
-  auto made =
-      make_plugin_strategy(*host_, config_.strategy, config_.loop.numeric, config_.strategy_params);
-  if (auto* error = std::get_if<std::string>(&made))
-    return "strategy.name: " + config_.strategy + ": " + *error;
-  // The fallback exists from the start so that switching to it needs nothing from the heap.
-  auto fallback = make_plugin_strategy(*host_, config_.fallback, config_.loop.numeric, {});
-  if (auto* error = std::get_if<std::string>(&fallback))
-    return "strategy.fallback: " + config_.fallback + ": " + *error;
-
+  // The backend first: its drivetrain decides which strategies may run.
   BackendConfig backend_config = config_.backend;
   backend_config.period_us = config_.loop.period_us;
   BackendMade backend = make_backend(backend_config);
   if (!backend.backend) return backend.error;
   backend_ = std::move(backend.backend);
+  const Drivetrain drivetrain = backend_->drivetrain();
+
+  auto made =
+      make_plugin_strategy(*host_, config_.strategy, config_.loop.numeric, config_.strategy_params);
+  if (auto* error = std::get_if<std::string>(&made))
+    return "strategy.name: " + config_.strategy + ": " + *error;
+  if (const Drivetrain d = std::get<0>(made)->drivetrain(); d != drivetrain)
+    return "strategy.name: " + drivetrain_mismatch(config_.strategy, d, backend_->name(), drivetrain);
+  // The fallback exists from the start so that switching to it needs nothing from the heap.
+  // CVT: the built-in safe strategy (cvt_safe_strategy.hpp); strategy.fallback names the
+  // torque drivetrain's.
+  std::variant<std::unique_ptr<Strategy>, std::string> fallback;
+  if (drivetrain == Drivetrain::kCvt) {
+    fallback = std::unique_ptr<Strategy>(std::make_unique<CvtSafeStrategy>(config_.loop.numeric));
+  } else {
+    fallback = make_plugin_strategy(*host_, config_.fallback, config_.loop.numeric, {});
+    if (auto* error = std::get_if<std::string>(&fallback))
+      return "strategy.fallback: " + config_.fallback + ": " + *error;
+    if (const Drivetrain d = std::get<0>(fallback)->drivetrain(); d != drivetrain)
+      return "strategy.fallback: " +
+             drivetrain_mismatch(config_.fallback, d, backend_->name(), drivetrain);
+  }
 
   LoopConfig loop_config = config_.loop;
   if (std::string error =
@@ -173,6 +253,10 @@ std::string Daemon::status_line() {
     std::lock_guard lock(state_mutex_);
     active = loop_->active_strategy();
     o << "cycle " << s.cycles << ", " << active->name() << " (" << to_string(s.numeric) << ")";
+  }
+  if (s.drivetrain == Drivetrain::kCvt) {
+    o << ", cvt: est " << s.cvt.cyclist_torque_nm << " N·m " << s.cvt.bike_speed_mps << " m/s "
+      << estimator_mode_name(s.cvt.estimator_mode) << (s.cvt.safe_mode ? ", SAFE MODE" : "");
   }
   o << ", overruns " << s.overruns << ", wake p99 "
     << static_cast<double>(s.wake_latency.p99_ns) * 1e-3 << " us";
@@ -237,6 +321,7 @@ ControlReply Daemon::status() {
   j["cycles"] = s.cycles;
   j["period_us"] = s.period_us;
   j["numeric"] = std::string(to_string(s.numeric));
+  j["drivetrain"] = std::string(to_string(s.drivetrain));
   j["assist_level"] = s.assist_level;
   j["motor_torque_nm"] = s.motor_torque_nm;
   j["deadline"] = Json{{"overruns", s.overruns},
@@ -258,6 +343,7 @@ ControlReply Daemon::status() {
     }
     j["strategy"] = Json{{"name", std::string(active->name())},
                          {"numeric", std::string(to_string(active->numeric()))},
+                         {"drivetrain", std::string(to_string(active->drivetrain()))},
                          {"params", params_json(active->params())},
                          {"generation", s.generation},
                          {"fallback", std::string(loop_->fallback_strategy().name())},
@@ -275,10 +361,41 @@ ControlReply Daemon::status() {
                      {"strategy_faults", s.strategy_faults},
                      {"last_strategy_fault_cycle", s.last_strategy_fault_cycle},
                      {"resets", s.fault_resets}};
-  j["limiter"] = Json{{"state", std::string(limiter_state_name(s.limiter_state))},
-                      {"latched", s.limiter_latched},
-                      {"fault_bits", s.limiter_fault_bits},
-                      {"faults", fault_names(s.limiter_fault_bits)}};
+  if (s.drivetrain == Drivetrain::kCvt) {
+    const CvtLoopStatus& c = s.cvt;
+    j["limiter"] = Json{{"kind", "cvt"},
+                        {"state", c.safe_mode ? "safe" : "normal"},
+                        {"latched", s.limiter_latched},
+                        {"fault_bits", s.limiter_fault_bits},
+                        {"faults", cvt_limiter_fault_names(s.limiter_fault_bits)},
+                        {"freewheel_mg1_rad_s", c.freewheel_mg1_rad_s}};
+    j["estimator"] = Json{{"enabled", true},
+                          {"kind", "ekf10"},
+                          {"numeric", std::string(to_string(s.numeric))},
+                          {"scheme", std::string(to_string(c.scheme))},
+                          {"mode", std::string(estimator_mode_name(c.estimator_mode))},
+                          {"valid", c.estimate_valid},
+                          {"fault_bits", c.estimator_fault_bits},
+                          {"faults", estimator_fault_names(c.estimator_fault_bits)},
+                          {"latched_fault_bits", c.estimator_latched_faults},
+                          {"latched_faults", estimator_fault_names(c.estimator_latched_faults)},
+                          {"cyclist_torque_nm", c.cyclist_torque_nm},
+                          {"crank_speed_rad_s", c.crank_speed_rad_s},
+                          {"bike_speed_mps", c.bike_speed_mps},
+                          {"gradient_rad", c.gradient_rad},
+                          {"mg1_speed_rad_s", c.mg1_speed_rad_s}};
+    j["cvt"] = Json{{"mg1_speed_target_rad_s", c.mg1_speed_target_rad_s},
+                    {"mg1_speed_requested_rad_s", c.mg1_speed_requested_rad_s},
+                    {"mg2_torque_nm", c.mg2_torque_nm},
+                    {"mg2_torque_requested_nm", c.mg2_torque_requested_nm},
+                    {"safe_mode", c.safe_mode}};
+  } else {
+    j["limiter"] = Json{{"state", std::string(limiter_state_name(s.limiter_state))},
+                        {"latched", s.limiter_latched},
+                        {"fault_bits", s.limiter_fault_bits},
+                        {"faults", fault_names(s.limiter_fault_bits)}};
+    j["estimator"] = Json{{"enabled", false}};
+  }
   j["conditioning"] =
       Json{{"enabled", s.conditioning_enabled},
            {"fault_bits", s.conditioning_fault_bits},
@@ -321,6 +438,7 @@ ControlReply Daemon::list_plugins() {
                         {"path", p.path.string()},
                         {"abi", std::to_string(p.abi_major) + "." + std::to_string(p.abi_minor)},
                         {"numerics", numerics},
+                        {"drivetrain", p.drivetrain == pluginhost::Drivetrain::kCvt ? "cvt" : "torque"},
                         {"params", params}});
   }
   return ControlReply::success(std::move(list));
@@ -346,6 +464,10 @@ ControlReply Daemon::do_switch(const std::string& strategy,
   auto made = make_plugin_strategy(*host_, strategy, config_.loop.numeric, params);
   if (auto* error = std::get_if<std::string>(&made)) return ControlReply::failure(*error);
   std::unique_ptr<Strategy> incoming = std::move(std::get<0>(made));
+  // offer() would hand it back as well; refused here with the reason.
+  if (incoming->drivetrain() != loop_->drivetrain())
+    return ControlReply::failure(drivetrain_mismatch(strategy, incoming->drivetrain(),
+                                                     backend_->name(), loop_->drivetrain()));
 
   const auto deadline = std::chrono::steady_clock::now() + kSwapTimeout;
   std::uint64_t seen_before = 0;
@@ -375,7 +497,9 @@ ControlReply Daemon::do_switch(const std::string& strategy,
     std::this_thread::sleep_for(50us);
   }
   std::lock_guard lock(state_mutex_);
-  Json j{{"strategy", strategy}, {"numeric", std::string(to_string(config_.loop.numeric))}};
+  Json j{{"strategy", strategy},
+         {"numeric", std::string(to_string(config_.loop.numeric))},
+         {"drivetrain", std::string(to_string(loop_->drivetrain()))}};
   for (auto it = swap_history_.rbegin(); it != swap_history_.rend(); ++it) {
     if (it->reason == SwapReason::kRequest) {
       j["swap_cycle"] = it->cycle;

@@ -2,6 +2,9 @@
 
 namespace ebike::assistd {
 
+static_assert(static_cast<std::uint32_t>(Drivetrain::kTorque) == EBIKE_DRIVETRAIN_TORQUE);
+static_assert(static_cast<std::uint32_t>(Drivetrain::kCvt) == EBIKE_DRIVETRAIN_CVT);
+
 namespace {
 constexpr StrategyStatus from_host(pluginhost::StepStatus s) noexcept {
   return s == pluginhost::StepStatus::kOk ? StrategyStatus::kOk : StrategyStatus::kFault;
@@ -12,7 +15,9 @@ PluginStrategy::PluginStrategy(std::unique_ptr<pluginhost::StrategyInstance> ins
     : instance_(std::move(instance)),
       name_(instance_->info().name),
       numeric_(instance_->numeric() == pluginhost::Numeric::kFixed ? Numeric::kFixed
-                                                                   : Numeric::kFloat) {
+                                                                   : Numeric::kFloat),
+      drivetrain_(instance_->info().drivetrain == pluginhost::Drivetrain::kCvt ? Drivetrain::kCvt
+                                                                              : Drivetrain::kTorque) {
   const auto& infos = instance_->info().params;
   const auto& values = instance_->param_values();
   for (std::size_t i = 0; i < infos.size() && i < values.size(); ++i)
@@ -32,6 +37,21 @@ StrategyStatus PluginStrategy::reset_float(const law::AssistSeed<flt::Numerics>&
 }
 StrategyStatus PluginStrategy::reset_fixed(const law::AssistSeed<fixed::Numerics>& seed) noexcept {
   return from_host(instance_->reset(seed));
+}
+
+StrategyStatus PluginStrategy::step_cvt_float(const pluginhost::CvtInputFloat& in,
+                                              cvt::Command& out) noexcept {
+  return from_host(instance_->step_cvt(in, out));
+}
+StrategyStatus PluginStrategy::step_cvt_fixed(const pluginhost::CvtInputFixed& in,
+                                              fixed::cvt::Command& out) noexcept {
+  return from_host(instance_->step_cvt(in, out));
+}
+StrategyStatus PluginStrategy::reset_cvt_float(const pluginhost::CvtSeedFloat& seed) noexcept {
+  return from_host(instance_->reset_cvt(seed));
+}
+StrategyStatus PluginStrategy::reset_cvt_fixed(const pluginhost::CvtSeedFixed& seed) noexcept {
+  return from_host(instance_->reset_cvt(seed));
 }
 
 std::variant<std::unique_ptr<Strategy>, std::string> make_plugin_strategy(

@@ -88,6 +88,13 @@ TelemetryHub::TelemetryHub(SpscRing<TelemetryRecord>& ring, const std::filesyste
     // One occurrence counter per conditioning fault code, named after it.
     for (const law::FaultSpec& f : law::kFaultTable)
       std::fprintf(csv_, ",count_%.*s", static_cast<int>(f.name.size()), f.name.data());
+    // The CVT drivetrain's columns (zero on the torque drivetrain), after every torque column
+    // so that readers of the columns above by position are unaffected.
+    std::fputs(
+        ",cvt_mg1_speed_target_rad_s,cvt_mg1_speed_requested_rad_s,cvt_mg2_torque_nm,"
+        "cvt_mg2_torque_requested_nm,est_cyclist_torque_nm,est_bike_speed_mps,est_gradient_rad,"
+        "est_mode,est_valid,est_faults,cvt_limiter_faults",
+        csv_);
     std::fputc('\n', csv_);
   }
 }
@@ -151,6 +158,11 @@ void TelemetryHub::write_csv(const TelemetryRecord& r) {
                static_cast<unsigned>(r.assist_level), r.conditioning_faults);
   for (const std::uint16_t n : r.conditioning_fault_counts)
     std::fprintf(csv_, ",%u", static_cast<unsigned>(n));
+  std::fprintf(csv_, ",%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%u,%u,0x%08" PRIx32 ",0x%08" PRIx32,
+               r.cvt_mg1_speed_target_rad_s, r.cvt_mg1_speed_requested_rad_s, r.cvt_mg2_torque_nm,
+               r.cvt_mg2_torque_requested_nm, r.est_cyclist_torque_nm, r.est_bike_speed_mps,
+               r.est_gradient_rad, static_cast<unsigned>(r.est_mode), r.est_valid ? 1u : 0u,
+               r.est_fault_bits, r.cvt_limiter_faults);
   std::fputc('\n', csv_);
   csv_rows_.fetch_add(1, std::memory_order_relaxed);
 }

@@ -93,10 +93,14 @@ StrategyInstance::~StrategyInstance() {
 
 const PluginInfo& StrategyInstance::info() const noexcept { return library_->info(); }
 
+bool StrategyInstance::is_torque() const noexcept {
+  return library_->info().drivetrain == Drivetrain::kTorque;
+}
+
 StepStatus StrategyInstance::step(const law::AssistInput<flt::Numerics>& in,
                                   law::AssistCommand<flt::Numerics>& out) noexcept {
   out = {};
-  if (numeric_ != Numeric::kFloat) return StepStatus::kFault;
+  if (numeric_ != Numeric::kFloat || !is_torque()) return StepStatus::kFault;
   const ebike_input_f64 c_in = abi::to_c(in);
   ebike_output_f64 c_out{0.0};
   if (call_plugin(library_->descriptor().step_f64, handle_, &c_in, &c_out) != 0)
@@ -108,7 +112,7 @@ StepStatus StrategyInstance::step(const law::AssistInput<flt::Numerics>& in,
 StepStatus StrategyInstance::step(const law::AssistInput<fixed::Numerics>& in,
                                   law::AssistCommand<fixed::Numerics>& out) noexcept {
   out = {};
-  if (numeric_ != Numeric::kFixed) return StepStatus::kFault;
+  if (numeric_ != Numeric::kFixed || !is_torque()) return StepStatus::kFault;
   const ebike_input_q c_in = abi::to_c(in);
   ebike_output_q c_out{0};
   if (call_plugin(library_->descriptor().step_q, handle_, &c_in, &c_out) != 0)
@@ -118,17 +122,58 @@ StepStatus StrategyInstance::step(const law::AssistInput<fixed::Numerics>& in,
 }
 
 StepStatus StrategyInstance::reset(const law::AssistSeed<flt::Numerics>& seed) noexcept {
-  if (numeric_ != Numeric::kFloat) return StepStatus::kFault;
+  if (numeric_ != Numeric::kFloat || !is_torque()) return StepStatus::kFault;
   const ebike_seed_f64 c_seed = abi::to_c(seed);
   return call_plugin(library_->descriptor().reset_f64, handle_, &c_seed) == 0 ? StepStatus::kOk
                                                                               : StepStatus::kFault;
 }
 
 StepStatus StrategyInstance::reset(const law::AssistSeed<fixed::Numerics>& seed) noexcept {
-  if (numeric_ != Numeric::kFixed) return StepStatus::kFault;
+  if (numeric_ != Numeric::kFixed || !is_torque()) return StepStatus::kFault;
   const ebike_seed_q c_seed = abi::to_c(seed);
   return call_plugin(library_->descriptor().reset_q, handle_, &c_seed) == 0 ? StepStatus::kOk
                                                                             : StepStatus::kFault;
+}
+
+// The CVT callbacks exist (validate_descriptor) exactly when the drivetrain is kCvt and the
+// numeric was declared, and the torque ones exactly when it is kTorque: checking the drivetrain
+// and the numeric is what keeps every call below off a NULL pointer.
+StepStatus StrategyInstance::step_cvt(const CvtInputFloat& in, cvt::Command& out) noexcept {
+  out = {};
+  if (numeric_ != Numeric::kFloat || is_torque()) return StepStatus::kFault;
+  const ebike_cvt_input_f64 c_in = abi::to_c(in);
+  ebike_cvt_output_f64 c_out{0.0, 0.0};
+  if (call_plugin(library_->descriptor().step_cvt_f64, handle_, &c_in, &c_out) != 0)
+    return StepStatus::kFault;
+  out = abi::from_c(c_out);
+  return StepStatus::kOk;
+}
+
+StepStatus StrategyInstance::step_cvt(const CvtInputFixed& in, fixed::cvt::Command& out) noexcept {
+  out = {};
+  if (numeric_ != Numeric::kFixed || is_torque()) return StepStatus::kFault;
+  const ebike_cvt_input_q c_in = abi::to_c(in);
+  ebike_cvt_output_q c_out{0, 0};
+  if (call_plugin(library_->descriptor().step_cvt_q, handle_, &c_in, &c_out) != 0)
+    return StepStatus::kFault;
+  out = abi::from_c(c_out);
+  return StepStatus::kOk;
+}
+
+StepStatus StrategyInstance::reset_cvt(const CvtSeedFloat& seed) noexcept {
+  if (numeric_ != Numeric::kFloat || is_torque()) return StepStatus::kFault;
+  const ebike_cvt_seed_f64 c_seed = abi::to_c(seed);
+  return call_plugin(library_->descriptor().reset_cvt_f64, handle_, &c_seed) == 0
+             ? StepStatus::kOk
+             : StepStatus::kFault;
+}
+
+StepStatus StrategyInstance::reset_cvt(const CvtSeedFixed& seed) noexcept {
+  if (numeric_ != Numeric::kFixed || is_torque()) return StepStatus::kFault;
+  const ebike_cvt_seed_q c_seed = abi::to_c(seed);
+  return call_plugin(library_->descriptor().reset_cvt_q, handle_, &c_seed) == 0
+             ? StepStatus::kOk
+             : StepStatus::kFault;
 }
 
 // ---------------------------------------------------------------------------------------------

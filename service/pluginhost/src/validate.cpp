@@ -105,6 +105,51 @@ std::string size_message(std::uint32_t size) {
          ".0) and at most " + std::to_string(EBIKE_PLUGIN_MAX_DESCRIPTOR_SIZE);
 }
 
+std::string set_but_expected_null(const char* what, const char* drivetrain, const char* uses) {
+  return std::string(drivetrain) + " drivetrain but " + what + " is set, expected NULL (a " +
+         drivetrain + " plugin uses " + uses + ")";
+}
+
+// The callbacks the drivetrain and the numerics require, and NULL for the other drivetrain's.
+std::string check_callbacks(const ebike_plugin_descriptor& d) {
+  if (d.drivetrain != EBIKE_DRIVETRAIN_TORQUE && d.drivetrain != EBIKE_DRIVETRAIN_CVT) {
+    return "drivetrain " + std::to_string(d.drivetrain) +
+           ", expected EBIKE_DRIVETRAIN_TORQUE (0) or EBIKE_DRIVETRAIN_CVT (1)";
+  }
+  const bool wants_float = (d.numerics & EBIKE_NUMERIC_FLOAT) != 0;
+  const bool wants_fixed = (d.numerics & EBIKE_NUMERIC_FIXED) != 0;
+  if (d.drivetrain == EBIKE_DRIVETRAIN_TORQUE) {
+    if (wants_float && d.reset_f64 == nullptr)
+      return "declares float numerics but reset_f64 is NULL, expected a function";
+    if (wants_float && d.step_f64 == nullptr)
+      return "declares float numerics but step_f64 is NULL, expected a function";
+    if (wants_fixed && d.reset_q == nullptr)
+      return "declares fixed numerics but reset_q is NULL, expected a function";
+    if (wants_fixed && d.step_q == nullptr)
+      return "declares fixed numerics but step_q is NULL, expected a function";
+    constexpr const char* kUses = "reset_f64/step_f64/reset_q/step_q";
+    if (d.reset_cvt_f64 != nullptr) return set_but_expected_null("reset_cvt_f64", "torque", kUses);
+    if (d.step_cvt_f64 != nullptr) return set_but_expected_null("step_cvt_f64", "torque", kUses);
+    if (d.reset_cvt_q != nullptr) return set_but_expected_null("reset_cvt_q", "torque", kUses);
+    if (d.step_cvt_q != nullptr) return set_but_expected_null("step_cvt_q", "torque", kUses);
+    return {};
+  }
+  if (wants_float && d.reset_cvt_f64 == nullptr)
+    return "CVT drivetrain declares float numerics but reset_cvt_f64 is NULL, expected a function";
+  if (wants_float && d.step_cvt_f64 == nullptr)
+    return "CVT drivetrain declares float numerics but step_cvt_f64 is NULL, expected a function";
+  if (wants_fixed && d.reset_cvt_q == nullptr)
+    return "CVT drivetrain declares fixed numerics but reset_cvt_q is NULL, expected a function";
+  if (wants_fixed && d.step_cvt_q == nullptr)
+    return "CVT drivetrain declares fixed numerics but step_cvt_q is NULL, expected a function";
+  constexpr const char* kUses = "the *_cvt_* callbacks";
+  if (d.reset_f64 != nullptr) return set_but_expected_null("reset_f64", "CVT", kUses);
+  if (d.step_f64 != nullptr) return set_but_expected_null("step_f64", "CVT", kUses);
+  if (d.reset_q != nullptr) return set_but_expected_null("reset_q", "CVT", kUses);
+  if (d.step_q != nullptr) return set_but_expected_null("step_q", "CVT", kUses);
+  return {};
+}
+
 }  // namespace
 
 ResolvedPath resolve_plugin_path(const fs::path& plugin_dir, const fs::path& file) {
@@ -146,6 +191,14 @@ std::string validate_descriptor(const ebike_plugin_descriptor* descriptor,
   }
   if (size < kMinDescriptorSize || size > EBIKE_PLUGIN_MAX_DESCRIPTOR_SIZE)
     return size_message(size);
+  // Between the 1.0 and the 1.1 size the copy below would take part of a field (half a
+  // function pointer): no ABI version has such a descriptor.
+  if (size > kMinDescriptorSize && size < kDescriptorSize11) {
+    return "descriptor struct_size " + std::to_string(size) + " bytes, between ABI " +
+           std::to_string(EBIKE_PLUGIN_ABI_MAJOR) + ".0 (" + std::to_string(kMinDescriptorSize) +
+           ") and " + std::to_string(EBIKE_PLUGIN_ABI_MAJOR) + ".1 (" +
+           std::to_string(kDescriptorSize11) + "), expected one of them or more";
+  }
   // A newer minor's descriptor is longer: only our known prefix is read. An older minor's is
   // shorter: the fields it lacks read as zero (a 1.0 plugin is a torque-drivetrain plugin).
   out = ebike_plugin_descriptor{};
@@ -168,18 +221,7 @@ std::string validate_descriptor(const ebike_plugin_descriptor* descriptor,
   }
   if (out.create == nullptr) return "create is NULL, expected a function";
   if (out.destroy == nullptr) return "destroy is NULL, expected a function";
-  if ((out.numerics & EBIKE_NUMERIC_FLOAT) != 0) {
-    if (out.reset_f64 == nullptr)
-      return "declares float numerics but reset_f64 is NULL, expected a function";
-    if (out.step_f64 == nullptr)
-      return "declares float numerics but step_f64 is NULL, expected a function";
-  }
-  if ((out.numerics & EBIKE_NUMERIC_FIXED) != 0) {
-    if (out.reset_q == nullptr)
-      return "declares fixed numerics but reset_q is NULL, expected a function";
-    if (out.step_q == nullptr)
-      return "declares fixed numerics but step_q is NULL, expected a function";
-  }
+  if (std::string e = check_callbacks(out); !e.empty()) return e;
   if (out.param_count > EBIKE_PLUGIN_MAX_PARAMS) {
     return "param_count " + std::to_string(out.param_count) + ", expected at most " +
            std::to_string(EBIKE_PLUGIN_MAX_PARAMS);
@@ -196,6 +238,7 @@ std::string validate_descriptor(const ebike_plugin_descriptor* descriptor,
   info.abi_minor = out.abi_minor;
   info.provides_float = (out.numerics & EBIKE_NUMERIC_FLOAT) != 0;
   info.provides_fixed = (out.numerics & EBIKE_NUMERIC_FIXED) != 0;
+  info.drivetrain = out.drivetrain == EBIKE_DRIVETRAIN_CVT ? Drivetrain::kCvt : Drivetrain::kTorque;
   std::set<std::string, std::less<>> seen;
   for (std::uint32_t i = 0; i < out.param_count; ++i) {
     const ebike_param_desc& p = out.params[i];

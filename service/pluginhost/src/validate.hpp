@@ -16,6 +16,8 @@ namespace ebike::pluginhost::detail {
 
 // The fields ABI 1.0 defines: everything up to and including step_q.
 inline constexpr std::size_t kMinDescriptorSize = EBIKE_PLUGIN_DESCRIPTOR_SIZE_1_0;
+// The fields ABI 1.1 defines (drivetrain and the CVT callbacks): our whole descriptor.
+inline constexpr std::size_t kDescriptorSize11 = sizeof(ebike_plugin_descriptor);
 // Longest name/version accepted (and the bound of every string scan of plugin memory).
 inline constexpr std::size_t kMaxNameLength = 64;
 inline constexpr std::size_t kMaxTextLength = 1024;

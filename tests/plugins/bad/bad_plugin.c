@@ -98,6 +98,12 @@ step_q(void* p, const ebike_input_q* in, ebike_output_q* out) {
 #define DESC_SIZE 8192u
 #elif defined(BAD_UNDERSIZED)
 #define DESC_SIZE 40u
+#elif defined(BAD_V10_SIZE)
+/* An ABI 1.0 plugin: the host must not read past step_q (the 1.1 fields below hold garbage). */
+#define DESC_SIZE ((uint32_t)EBIKE_PLUGIN_DESCRIPTOR_SIZE_1_0)
+#elif defined(BAD_BETWEEN_SIZES)
+/* Part of the 1.1 fields: the drivetrain and half of a function pointer. */
+#define DESC_SIZE ((uint32_t)(EBIKE_PLUGIN_DESCRIPTOR_SIZE_1_0 + 4u))
 #else
 #define DESC_SIZE ((uint32_t)sizeof(ebike_plugin_descriptor))
 #endif
@@ -120,13 +126,47 @@ step_q(void* p, const ebike_input_q* in, ebike_output_q* out) {
 #define DESC_STEP_Q step_q
 #endif
 
+#if defined(BAD_V10_SIZE) || defined(BAD_DRIVETRAIN)
+#define DESC_DRIVETRAIN 7u
+#else
+#define DESC_DRIVETRAIN EBIKE_DRIVETRAIN_TORQUE
+#endif
+
+#if defined(BAD_V10_SIZE) || defined(BAD_TORQUE_WITH_CVT)
+/* A CVT callback that must never be called (a torque plugin, or beyond a 1.0 struct_size). */
+static int step_cvt_q(void* p, const ebike_cvt_input_q* in, ebike_cvt_output_q* out) {
+  (void)p;
+  (void)in;
+  out->mg1_speed_target_rad_s_q12_19 = 1;
+  out->mg2_torque_target_nm_q8_23 = 1;
+  return 0;
+}
+#define DESC_STEP_CVT_Q step_cvt_q
+#else
+#define DESC_STEP_CVT_Q NULL
+#endif
+
 static const ebike_plugin_descriptor kDescriptor = {
-    DESC_SIZE,     DESC_MAJOR,       EBIKE_PLUGIN_ABI_MINOR,
-    BAD_NAME,      "0.0.1",          "a test plugin",
-    DESC_NUMERICS, DESC_PARAM_COUNT, kParams,
-    create,        destroy,          reset_f64,
-    step_f64,      reset_q,          DESC_STEP_Q,
-    EBIKE_DRIVETRAIN_TORQUE, NULL, NULL, NULL, NULL,
+    DESC_SIZE,
+    DESC_MAJOR,
+    EBIKE_PLUGIN_ABI_MINOR,
+    BAD_NAME,
+    "0.0.1",
+    "a test plugin",
+    DESC_NUMERICS,
+    DESC_PARAM_COUNT,
+    kParams,
+    create,
+    destroy,
+    reset_f64,
+    step_f64,
+    reset_q,
+    DESC_STEP_Q,
+    DESC_DRIVETRAIN,
+    NULL,
+    NULL,
+    NULL,
+    DESC_STEP_CVT_Q,
 };
 
 #if defined(BAD_MISSING_SYMBOL)

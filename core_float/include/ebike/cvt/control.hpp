@@ -43,6 +43,16 @@ struct CadenceControlParams {
   // 1 at and above torque_full_nm.
   double torque_threshold_nm = 2.0;
   double torque_full_nm = 6.0;
+  // Stroke envelope (docs/cvt-control.md, "The stroke envelope"): C_T uses the largest envelope
+  // of the current and the previous crank half-turn (one stroke of the two-per-turn shapes), so
+  // the dips between the peaks of a stroke that the estimator reports instantaneously (constant-
+  // torque mode) do not slow the crank. The hold is dropped at once when the envelope, clipped
+  // at T_threshold and low-passed with stop_filter_tau_s, falls to stop_torque_nm: the rider
+  // stopped (sec. 3.3.2: "the crank should immediately be stopped"). 0.5 N·m sits below the
+  // weakest dip of a rider who holds C_T = 1 (Wilberts: 26 % of the mean, 0.9 N·m) and above
+  // the EKF's noise on a coasting rider once filtered.
+  double stop_torque_nm = 0.5;
+  double stop_filter_tau_s = 0.01;
 
   // --- Rate limiter (seed 002 sec. 3.3.3) ---
   double build_up_time_s = 2.0;  // (dw/dt)max = omega_opt * C_v(v_fix) / 2 s
@@ -99,6 +109,7 @@ struct ControlStatus {
   double crank_target_rad_s = 0.0;   // after the rate limiter (and the MG1 back-calculation)
   double c_v = 0.0;
   double c_t = 0.0;
+  double envelope_nm = 0.0;  // the held stroke envelope C_T used
   double support_factor = 0.0;    // f_s(v) used this tick
   double torque_rate_nm_s = 0.0;  // dT/dt estimate
   bool standstill = false;
@@ -169,11 +180,16 @@ class CadenceController {
   double inv_tau_ = 0.0;
   double inv_regen_fade_ = 0.0;
   double inv_support_step_ = 0.0;
+  double stop_alpha_ = 0.0;  // dt / stop_filter_tau_s
 
   // State.
   double crank_target_rad_s_ = 0.0;
   double mg1_target_rad_s_ = 0.0;  // last command
   double torque_filtered_nm_ = 0.0;
+  double peak_current_nm_ = 0.0;   // envelope maximum in the current crank half-turn
+  double peak_previous_nm_ = 0.0;  // ... in the previous one
+  double stop_filtered_nm_ = 0.0;  // clipped envelope, low-passed (stop detection)
+  bool upper_half_ = false;        // crank angle in [pi, 2 pi)
   bool guard_active_ = false;
   ControlStatus status_{};
 };

@@ -115,6 +115,13 @@ struct EkfConfig {
   double static_band_mps = 0.05;                   // must match the plant's load_torque_nm band
   double dt_nominal_s = 1.0e-3;
   double dt_max_s = 0.05;
+  // Angle re-basing (docs/cvt-estimator.md): once |theta_sun| or |theta_carrier| exceeds this,
+  // whole turns of the MG1 and crank angles are taken out of both (and out of the sensor
+  // unwrappers), which changes no wrapped output, no innovation and no Jacobian. 2^16 rad is
+  // 3.6 min of sun travel at 300 rad/s and keeps the fixed twin's gear-constant rounding
+  // (2^-33 relative) below 1e-5 rad on the crank angle; without it the angles reach their
+  // state limit (1e9 rad, 38 days at 300 rad/s) and are clamped every step.
+  double rebase_above_rad = 65536.0;
 };
 
 // --- The model, exposed for the Jacobian and scheme tests -------------------------------------
@@ -151,6 +158,9 @@ class AngleUnwrapper {
  public:
   double unwrap(double wrapped_rad) noexcept;
   void reset() noexcept { started_ = false; }
+  // Moves the unwrapped angle by delta_rad (whole turns when re-basing); the next step is
+  // still taken from the last wrapped sample.
+  void shift(double delta_rad) noexcept { unwrapped_ += delta_rad; }
   [[nodiscard]] double value() const noexcept { return unwrapped_; }
 
  private:
@@ -181,6 +191,8 @@ class Ekf {
   [[nodiscard]] std::uint32_t latched_faults() const noexcept { return latched_; }
   // The mean rider torque the sine-mode thresholds use (crank-angle average, last half turn).
   [[nodiscard]] double mode_torque_nm() const noexcept { return half_turn_mean_nm_; }
+  // How often the angles were re-based since construction or the last reset().
+  [[nodiscard]] std::uint32_t rebase_count() const noexcept { return rebases_; }
 
   // Test hook: start from a given state and covariance (the mode is re-evaluated next step).
   void set_state(const EkfVector& x, const EkfMatrix& p, EstimatorMode mode) noexcept;
@@ -196,6 +208,7 @@ class Ekf {
   void fold_sine_into_offset() noexcept;
   void pin(std::size_t i, double value) noexcept;
   void condition(std::uint32_t& faults) noexcept;
+  void rebase_angles() noexcept;
   [[nodiscard]] bool finite() const noexcept;
   [[nodiscard]] Estimate make_estimate(std::uint32_t faults) const noexcept;
 
@@ -217,6 +230,7 @@ class Ekf {
   double half_turn_travel_ = 0.0;
   double half_turn_mean_nm_ = 0.0;  // crank-angle mean of T_cyc over the last half turn
   double below_exit_time_s_ = 0.0;  // time with T_cyc below sine_exit_nm (stalled crank)
+  std::uint32_t rebases_ = 0;
   bool initialised_ = false;
 };
 

@@ -49,6 +49,8 @@ struct CadenceControlParams {
   BikeSpeed v_fix_mps{};
   Torque torque_threshold_nm{};
   Q5_26 inv_torque_span{};  // 1 / (T_full - T_threshold), per N·m
+  Torque stop_torque_nm{};  // stroke-envelope hold dropped at or below this (filtered)
+  Fraction stop_alpha{};    // dt / stop_filter_tau_s
   CrankState rise_step{};   // per tick
   CrankState fall_step{};   // per tick
   BikeSpeed standstill_speed_mps{};
@@ -94,6 +96,7 @@ struct ControlStatus {
   CrankState crank_target_rad_s{};
   Fraction c_v{};
   Fraction c_t{};
+  Torque envelope_nm{};  // the held stroke envelope C_T used
   Q5_26 support_factor{};
   TorqueRate torque_rate_nm_s{};
   bool standstill = false;
@@ -125,6 +128,10 @@ class CadenceController {
   CrankState crank_target_{};
   MotorSpeed mg1_target_{};
   Torque torque_filtered_{};
+  Torque peak_current_{};   // envelope maximum in the current crank half-turn
+  Torque peak_previous_{};  // ... in the previous one
+  Torque stop_filtered_{};  // envelope clipped at T_threshold, low-passed
+  bool upper_half_ = false;  // crank angle in [pi, 2 pi): the binary angle's top bit
   bool guard_active_ = false;
   ControlStatus status_{};
 };

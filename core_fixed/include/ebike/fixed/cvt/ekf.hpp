@@ -71,6 +71,9 @@ struct EkfConstants {
   Wide i11 = 0, i12 = 0, i22 = 0, gs = 0, gc = 0, inv_kms = 0, k_ms = 0, wheel_radius_m = 0;
   // Wilberts load with the radius folded in: mg r, mg c_r r, c_v r, rho c_x A r (and half).
   Wide mg_r = 0, mg_cr_r = 0, cv_r = 0, cxa_r = 0, half_cxa_r = 0;
+  // Jacobian coefficients: rows 2, 3 of A on the rider torque, i11 gs + i12 gc and
+  // i12 gs + i22 gc, and on T_MG1, i11 / K_ms and i12 / K_ms.
+  Wide a_sun_tcyc = 0, a_carrier_tcyc = 0, a_sun_mg1 = 0, a_carrier_mg1 = 0;
   Wide inv_static_band = 0;  // 1 / static_band_mps
   // Initialisation: theta_carrier = a theta_crank + b theta_sun; T_off = t T_mg1.
   Wide carrier_from_crank = 0, carrier_from_sun = 0, offset_from_mg1 = 0;
@@ -100,6 +103,27 @@ Wide mul_shift(Wide a, Wide b, int shift) noexcept;
 // BinaryAngle.
 Wide counts_to_rad(Wide counts) noexcept;
 BinaryAngle rad_to_angle(Wide rad) noexcept;
+// An entry of hA~ (the scaled F minus I) as a signed 31-bit mantissa: value m 2^-shift,
+// multiplying state col.
+struct FEntry {
+  std::int32_t m = 0;
+  int shift = 0;
+  std::uint32_t col = 0;
+};
+// A covariance-update factor as a 31-bit mantissa m (in an int64) with the right shift of its
+// product and that shift's rounding constant.
+struct Term {
+  std::int64_t m = 0;
+  int shift = 0;
+  std::int64_t half = 0;
+};
+// A measurement coefficient as an unsigned 32-bit mantissa and a sign mask (0 or -1).
+struct HEntry {
+  std::uint32_t mag = 0;
+  std::int64_t neg_mask = 0;
+  int shift = 0;
+  std::uint32_t col = 0;
+};
 // Into [-pi, pi] (unchanged inside).
 Wide wrap_pi(Wide rad) noexcept;
 }  // namespace detail
@@ -122,11 +146,17 @@ class Ekf {
   [[nodiscard]] const std::array<Wide, kEkfMeasurements>& last_nis() const noexcept { return nis_; }
 
  private:
+  void build_rows() noexcept;
   void initialise(Wide crank_rad, Wide mg1_rad, const Measurement& m, bool mg2_ok) noexcept;
   void predict(Wide h) noexcept;
-  void update_scalar(std::size_t channel, Wide innovation, const std::array<Wide, 2>& hrow,
-                     const std::array<std::size_t, 2>& hcol, std::uint32_t& faults,
-                     Wide extra_variance) noexcept;
+  void propagate_covariance(Wide h) noexcept;
+  void model_step(Wide h) noexcept;
+  void build_transition(Wide h, Wide dload_dw, Wide dload_da) noexcept;
+  void joseph(int sh) noexcept;
+  // Gain and state step of one channel; returns the covariance gain's shift for joseph(), or
+  // -1 when the channel was not used.
+  [[nodiscard]] int update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
+                                  std::uint32_t& faults, Wide extra_variance) noexcept;
   void correct(const Measurement& m, std::uint32_t invalid_channels, Wide crank_u, Wide mg1_u,
                std::uint32_t& faults) noexcept;
   void update_modes(Wide h) noexcept;
@@ -141,11 +171,17 @@ class Ekf {
   EkfConstants k_;
   EkfVector x_{};
   EkfMatrix p_{};
-  // predict()'s F[0:4, :] and F P rows: members, not locals, to keep step() within the
+  // predict()'s hA~ rows and F P rows: members, not locals, to keep step() within the
   // Cortex-M0+ stack budget of the codegen check.
-  std::array<EkfVector, 4> f_{};
+  std::array<std::array<detail::FEntry, kEkfStates>, 4> fe_{};
+  std::array<std::uint32_t, 4> fn_{};
   std::array<EkfVector, 4> t_{};
-  EkfVector u_{}, kg_{}, z_{};  // update_scalar()'s P h, gain and z; fold's g and g^T P
+  EkfVector u_{}, kg_{}, z_{};  // update_scalar()'s P h and z; fold's g and g^T P
+  std::array<std::int32_t, kEkfStates> kq_{};  // update_scalar()'s block gain mantissas
+  std::array<detail::Term, kEkfStates> um_{}, zm_{};  // and u~, z~ as mantissas
+  std::array<std::array<detail::HEntry, 2>, kEkfMeasurements> hm_{};
+  std::array<std::uint8_t, kEkfStates> live_{};  // unpinned states, ascending
+  std::size_t n_live_ = 0;
   std::array<bool, kEkfStates> active_{};
   std::array<bool, kEkfStates> pinned_{};
   std::array<Wide, kEkfMeasurements> nis_{};
@@ -157,6 +193,9 @@ class Ekf {
   std::uint32_t latched_ = 0;
   std::uint32_t steps_since_init_ = 0;
   Wide half_turn_sum_ = 0, half_turn_travel_ = 0, half_turn_mean_nm_ = 0, below_exit_time_s_ = 0;
+  Wide dload_dw_ = 0, dload_da_ = 0;  // model_step()'s load slopes for build_transition()
+  Wide torque_cache_ = 0;  // T_cyc of the current state, when torque_cached_
+  bool torque_cached_ = false;
   bool initialised_ = false;
 };
 

@@ -61,6 +61,11 @@ inline fixed::cvt::EkfConstants to_fixed(const ebike::cvt::EkfConfig& c) noexcep
   k.cv_r = q32_from_double(p.c_rolling_viscous_ns_per_m * r);
   k.cxa_r = q32_from_double(cxa * r);
   k.half_cxa_r = q32_from_double(0.5 * cxa * r);
+  k.a_sun_tcyc = q32_from_double((m.m22 * -p.rho - m.m12 * (1.0 + p.rho)) / (det * p.k_ring_crank));
+  k.a_carrier_tcyc =
+      q32_from_double((-m.m12 * -p.rho + m.m11 * (1.0 + p.rho)) / (det * p.k_ring_crank));
+  k.a_sun_mg1 = q32_from_double(m.m22 / det / p.k_mg1_sun);
+  k.a_carrier_mg1 = q32_from_double(-m.m12 / det / p.k_mg1_sun);
   k.inv_static_band = q32_from_double(1.0 / c.static_band_mps);
   k.carrier_from_crank = q32_from_double(p.k_ring_crank / (1.0 + p.rho));
   k.carrier_from_sun = q32_from_double(p.rho / (1.0 + p.rho));

@@ -15,6 +15,16 @@
 //   fractional bits (Q16_15, Q8_23, Q0_31), so the two numerics hold the same values and
 //   differ only by their arithmetic (the role of harness::quantised for the built-in chains).
 // - Units: N·m; tolerances are absolute.
+// - CVT drivetrain (ABI 1.1): instead of the scenario files, the presets of
+//   ebike::cvt::scenarios (each cut to cvt_duration_s). The float instance rides each one
+//   closed-loop: cvt::Simulator → float EKF (ebike/cvt/ekf.hpp) → plugin → simulator. Each
+//   tick's Estimate is quantised once with the host converter (fixed::host::to_fixed); the
+//   fixed instance gets the Q words and the float instance their exact doubles, so the two
+//   differ only by their arithmetic, as in the core laws' equivalence test. MG1 target and MG2
+//   target are compared per sample (cvt_tolerance(), or the user's values); both instances'
+//   outputs must be finite and within the simulated plant's limits (|MG1| <= its maximum
+//   speed, |MG2| <= its maximum torque, plus the tolerance); no step or reset may fault.
+//   The rider's brake (the preset's brake force) reaches the plugin as the brake flag.
 #pragma once
 
 #include <cstddef>
@@ -22,6 +32,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -57,6 +68,21 @@ class PluginChain final : public harness::Chain {
 
 inline constexpr std::uint8_t kAutoAssistLevel = 3;
 
+// Per-sample float-vs-fixed tolerances of a CVT plugin (MG1 target, MG2 target).
+struct CvtTolerance {
+  double mg1_rad_s = 0.0;
+  double mg2_nm = 0.0;
+};
+
+// The default CVT tolerances: the worst case, over every branch and every input the law's
+// plausibility bounds admit, of the per-tick error bound that docs/cvt-control.md
+// ("Equivalence tolerance") propagates from the Q formats of the built-in cvt_cadence law
+// (ebike/fixed/cvt/control.hpp), with its parameters anywhere in the plugin's ranges (but
+// diff_support_s = 0 and torque_rate_tau_s = 50 ms, the defaults), at any assist level, for a
+// ride of `ticks` ticks: the rate limiter's step rounding and the step-through fallback add up
+// over a ride (derivation: docs/plugins.md, "Checking a CVT plugin").
+[[nodiscard]] CvtTolerance cvt_tolerance(std::size_t ticks) noexcept;
+
 struct CheckOptions {
   std::filesystem::path scenario_dir;
   double tolerance_nm = 1e-4;
@@ -66,6 +92,11 @@ struct CheckOptions {
   // assist-level schedule, and kAutoAssistLevel for a scenario without one (it would ride with
   // assist off, level 0, and check nothing).
   std::uint8_t assist_level = 0;
+  // CVT plugins: each preset ride is cut to this many seconds (the presets run 5..15 s).
+  double cvt_duration_s = 4.0;
+  // CVT plugins: per-sample tolerances; unset = cvt_tolerance(ticks of the ride).
+  std::optional<double> cvt_tolerance_mg1_rad_s;
+  std::optional<double> cvt_tolerance_mg2_nm;
 };
 
 struct ScenarioResult {
@@ -79,10 +110,22 @@ struct ScenarioResult {
   std::size_t faults = 0;        // steps that faulted (either numeric)
   double rated_torque_nm = 0.0;
   std::string error;  // set when the scenario could not run (load, create)
+  // CVT drivetrain: the rides compare MG1 / MG2 targets (the torque fields above stay 0;
+  // out_of_range counts non-finite or beyond-the-plant targets of either numeric).
+  bool cvt = false;
+  double max_mg1_error_rad_s = 0.0;
+  double max_mg2_error_nm = 0.0;
+  std::size_t worst_mg1_tick = 0;
+  std::size_t worst_mg2_tick = 0;
+  CvtTolerance cvt_tolerance{};  // what this ride was checked against
   [[nodiscard]] bool passed(double tolerance_nm) const noexcept {
-    return error.empty() && samples > 0 && max_law_error_nm <= tolerance_nm &&
-           max_motor_error_nm <= tolerance_nm && state_mismatches == 0 && out_of_range == 0 &&
-           faults == 0;
+    if (!error.empty() || samples == 0 || out_of_range != 0 || faults != 0) return false;
+    if (cvt) {
+      return max_mg1_error_rad_s <= cvt_tolerance.mg1_rad_s &&
+             max_mg2_error_nm <= cvt_tolerance.mg2_nm;
+    }
+    return max_law_error_nm <= tolerance_nm && max_motor_error_nm <= tolerance_nm &&
+           state_mismatches == 0;
   }
 };
 
@@ -90,6 +133,7 @@ struct CheckReport {
   std::vector<ScenarioResult> scenarios;
   std::vector<std::string> errors;  // problems not tied to one scenario
   double tolerance_nm = 0.0;
+  pluginhost::Drivetrain drivetrain = pluginhost::Drivetrain::kTorque;
   [[nodiscard]] bool passed() const noexcept;
 };
 
@@ -100,7 +144,8 @@ struct CheckReport {
 [[nodiscard]] std::map<std::string, double, std::less<>> plugin_params(
     const pluginhost::PluginInfo& info, const sim::Scenario& scenario, const CheckOptions& options);
 
-// Checks the loaded plugin `name` over every scenario of options.scenario_dir.
+// Checks the loaded plugin `name`: a torque plugin over every scenario of
+// options.scenario_dir, a CVT plugin over the ebike::cvt::scenarios presets.
 [[nodiscard]] CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name,
                                        const CheckOptions& options);
 

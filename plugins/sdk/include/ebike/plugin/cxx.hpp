@@ -13,6 +13,8 @@
 //         ebike::plugin::make_descriptor<&make>("name", "1.0.0", "what it does",
 //                                               EBIKE_NUMERIC_FLOAT | EBIKE_NUMERIC_FIXED, kParams);
 //     extern "C" const ebike_plugin_descriptor* ebike_plugin_entry(void) { return &kDescriptor; }
+//   A CVT-drivetrain plugin (ABI 1.1) overrides the *_cvt_* callbacks instead and uses
+//   make_cvt_descriptor with the same arguments.
 // - Threads as in abi.h: the factory and the destructor run on the management thread; reset()
 //   and step() on the control thread, where an exception (which a real-time callback must not
 //   throw anyway) becomes a non-zero return (a fault for the host), never an unwind into C.
@@ -49,6 +51,15 @@ class Instance {
   }
   virtual int reset_q(const ebike_seed_q& /*seed*/) { return kNotProvided; }
   virtual int step_q(const ebike_input_q& /*in*/, ebike_output_q& /*out*/) { return kNotProvided; }
+  // CVT drivetrain (ABI 1.1; descriptors from make_cvt_descriptor).
+  virtual int reset_cvt_f64(const ebike_cvt_seed_f64& /*seed*/) { return kNotProvided; }
+  virtual int step_cvt_f64(const ebike_cvt_input_f64& /*in*/, ebike_cvt_output_f64& /*out*/) {
+    return kNotProvided;
+  }
+  virtual int reset_cvt_q(const ebike_cvt_seed_q& /*seed*/) { return kNotProvided; }
+  virtual int step_cvt_q(const ebike_cvt_input_q& /*in*/, ebike_cvt_output_q& /*out*/) {
+    return kNotProvided;
+  }
 };
 
 using Factory = std::unique_ptr<Instance> (*)(std::uint32_t numeric, const double* values,
@@ -115,6 +126,36 @@ struct Callbacks {
       return kException;
     }
   }
+  static int reset_cvt_f64(void* instance, const ebike_cvt_seed_f64* seed) noexcept {
+    try {
+      return static_cast<Instance*>(instance)->reset_cvt_f64(*seed);
+    } catch (...) {
+      return kException;
+    }
+  }
+  static int step_cvt_f64(void* instance, const ebike_cvt_input_f64* in,
+                          ebike_cvt_output_f64* out) noexcept {
+    try {
+      return static_cast<Instance*>(instance)->step_cvt_f64(*in, *out);
+    } catch (...) {
+      return kException;
+    }
+  }
+  static int reset_cvt_q(void* instance, const ebike_cvt_seed_q* seed) noexcept {
+    try {
+      return static_cast<Instance*>(instance)->reset_cvt_q(*seed);
+    } catch (...) {
+      return kException;
+    }
+  }
+  static int step_cvt_q(void* instance, const ebike_cvt_input_q* in,
+                        ebike_cvt_output_q* out) noexcept {
+    try {
+      return static_cast<Instance*>(instance)->step_cvt_q(*in, *out);
+    } catch (...) {
+      return kException;
+    }
+  }
 };
 
 }  // namespace detail
@@ -166,6 +207,41 @@ constexpr ebike_plugin_descriptor make_descriptor(const char* name, const char* 
                                                   const char* description,
                                                   std::uint32_t numerics) noexcept {
   return make_descriptor<Make>(name, version, description, numerics, nullptr, 0u);
+}
+
+// A complete descriptor for a C++ plugin of the CVT drivetrain (ABI 1.1): the *_cvt_* callbacks
+// of the numerics it declares, the torque callbacks NULL (the host refuses anything else).
+template <Factory Make>
+constexpr ebike_plugin_descriptor make_cvt_descriptor(const char* name, const char* version,
+                                                      const char* description,
+                                                      std::uint32_t numerics,
+                                                      const ebike_param_desc* params,
+                                                      std::uint32_t param_count) noexcept {
+  using C = detail::Callbacks<Make>;
+  const bool has_float = (numerics & EBIKE_NUMERIC_FLOAT) != 0;
+  const bool has_fixed = (numerics & EBIKE_NUMERIC_FIXED) != 0;
+  return ebike_plugin_descriptor{
+      static_cast<std::uint32_t>(sizeof(ebike_plugin_descriptor)),
+      EBIKE_PLUGIN_ABI_MAJOR,
+      EBIKE_PLUGIN_ABI_MINOR,
+      name,
+      version,
+      description,
+      numerics,
+      param_count,
+      params,
+      &C::create,
+      &C::destroy,
+      nullptr,
+      nullptr,
+      nullptr,
+      nullptr,
+      EBIKE_DRIVETRAIN_CVT,
+      has_float ? &C::reset_cvt_f64 : nullptr,
+      has_float ? &C::step_cvt_f64 : nullptr,
+      has_fixed ? &C::reset_cvt_q : nullptr,
+      has_fixed ? &C::step_cvt_q : nullptr,
+  };
 }
 
 }  // namespace ebike::plugin

@@ -7,12 +7,20 @@
 //   (a backend whose I/O could block does it with non-blocking calls and reports stale data),
 //   no logging. open()/close() run on the management thread.
 // - write(0) is always safe; on any backend fault the loop writes zero torque.
+// - Drivetrain: a backend drives one drivetrain, fixed for its life (drivetrain()). Torque
+//   backends use read()/write(); a CVT backend (the power-split CVT of seed 002, e.g. cvt_sim)
+//   uses read_cvt()/write_cvt() instead: measurements as ebike/cvt/signals.hpp (wrapped sensor
+//   angles, SI), command = MG1 target speed + MG2 target torque. The loop calls only the pair
+//   of its backend's drivetrain; the other pair keeps its safe default (no data / ignored).
 #pragma once
 
 #include <cstdint>
 #include <optional>
 #include <string>
 
+#include "ebike/assistd/drivetrain.hpp"
+#include "ebike/cvt/drivetrain.hpp"
+#include "ebike/cvt/signals.hpp"
 #include "ebike/float/conditioning/torque_sensor.hpp"
 #include "ebike/law/conditioning.hpp"
 
@@ -34,6 +42,15 @@ struct BackendFrame {
   law::RawSensorInput raw{};
 };
 
+// One tick of a CVT backend: the estimator's measurement vector and the rider's brake.
+struct CvtFrame {
+  std::uint64_t time_us = 0;  // backend time of the sample
+  cvt::Measurement measurement{};
+  bool brake = false;
+  bool valid = true;  // false: no fresh data this tick (the loop forces the limiter's safe mode)
+  bool restarted = false;  // the backend's state jumped (a new simulator lap): restart the estimator
+};
+
 struct BackendStatus {
   bool ok = true;
   bool finished = false;     // replay reached its end
@@ -51,7 +68,15 @@ class Backend {
   // Control thread, once per tick, in this order: read, then write with this tick's command.
   virtual void read(BackendFrame& frame) noexcept = 0;
   virtual void write(double motor_torque_nm) noexcept = 0;
+  // CVT drivetrain (drivetrain() == kCvt), control thread, once per tick in this order.
+  // Defaults: no data; commands ignored.
+  virtual void read_cvt(CvtFrame& frame) noexcept { frame.valid = false; }
+  virtual void write_cvt(const cvt::Command& /*command*/) noexcept {}
   // Management thread.
+  [[nodiscard]] virtual Drivetrain drivetrain() const noexcept { return Drivetrain::kTorque; }
+  // The CVT's gears, inertias and motors (the estimator's and the limiter's model); only
+  // meaningful for a CVT backend.
+  [[nodiscard]] virtual cvt::DrivetrainParams cvt_drivetrain() const { return {}; }
   [[nodiscard]] virtual BackendStatus status() const = 0;
   [[nodiscard]] virtual const char* name() const noexcept = 0;
   // The torque sensor and ADC front end behind raw.torque_adc_counts, when the backend knows

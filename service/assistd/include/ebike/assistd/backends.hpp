@@ -10,6 +10,11 @@
 // - replay: a recorded ride (CSV, format in docs/daemon.md), parsed fully at construction.
 //   realtime = true plays it against the monotonic clock (the sample whose time has come);
 //   false plays one row per tick. At the end: loop, or valid = false (zero torque) + finished.
+// - cvt_sim: ebike::cvt::Simulator (the power-split CVT bike of seed 002) over one of the
+//   cvt::scenarios presets, by name; drivetrain kCvt (read_cvt / write_cvt). write_cvt() steps
+//   it one loop period with the command held; with loop = true it starts over at the end of
+//   the scenario (Simulator::reset(): fixed-size state, no allocation) and flags the frame
+//   `restarted` so that the estimator starts over too.
 // - Adding a backend (the motor-controller link): one line in backend_makers() (backends.cpp).
 #pragma once
 
@@ -23,7 +28,10 @@
 #include <string_view>
 #include <vector>
 
+#include <optional>
+
 #include "ebike/assistd/backend.hpp"
+#include "ebike/cvt/simulator.hpp"
 #include "ebike/sim/scenario.hpp"
 #include "ebike/sim/simulator.hpp"
 
@@ -41,11 +49,19 @@ struct ReplayBackendConfig {
   bool loop = false;
 };
 
+struct CvtSimBackendConfig {
+  std::string scenario = "start_from_standstill";  // a cvt::scenarios preset (cvt_scenario_names())
+  bool loop = true;                                // start over at the end of the scenario
+  double duration_s = 0.0;                         // > 0: overrides the scenario's duration
+  bool mg2_fitted = true;  // false: the MG2-less roller-stand variant (seed 002 sec. 4.3)
+};
+
 struct BackendConfig {
   std::string kind = "sim";
   std::uint32_t period_us = 1000;  // the loop period (the sim steps with it)
   SimBackendConfig sim{};
   ReplayBackendConfig replay{};
+  CvtSimBackendConfig cvt_sim{};
   // Options of backends defined elsewhere ([backend.<kind>] tables other than sim/replay),
   // values as text; the backend validates its own keys and names them in its errors.
   std::map<std::string, std::map<std::string, std::string, std::less<>>, std::less<>> options;
@@ -63,6 +79,10 @@ using BackendMaker = std::function<BackendMade(const BackendConfig&)>;
 [[nodiscard]] const std::map<std::string, BackendMaker, std::less<>>& backend_makers();
 [[nodiscard]] std::vector<std::string> backend_names();
 [[nodiscard]] BackendMade make_backend(const BackendConfig& config);
+
+// The cvt::scenarios presets by name ("start_from_standstill", …), and their names in order.
+[[nodiscard]] std::optional<cvt::Scenario> cvt_scenario_by_name(std::string_view name);
+[[nodiscard]] const std::vector<std::string>& cvt_scenario_names();
 
 // ---------------------------------------------------------------------------------------------
 
@@ -90,6 +110,61 @@ class SimBackend final : public Backend {
   std::uint64_t steps_ = 0;
   std::atomic<std::uint64_t> laps_{0};
   std::atomic<bool> finished_{false};
+};
+
+// The simulated CVT bike (drivetrain kCvt). The torque pair read()/write() is unused: no data,
+// commands ignored.
+class CvtSimBackend final : public Backend {
+ public:
+  CvtSimBackend(const cvt::Scenario& scenario, bool loop);
+
+  void read(BackendFrame& frame) noexcept override { frame.valid = false; }
+  void write(double /*motor_torque_nm*/) noexcept override {}
+  void read_cvt(CvtFrame& frame) noexcept override;
+  void write_cvt(const cvt::Command& command) noexcept override;
+  [[nodiscard]] Drivetrain drivetrain() const noexcept override { return Drivetrain::kCvt; }
+  [[nodiscard]] cvt::DrivetrainParams cvt_drivetrain() const override {
+    return sim_.scenario().drivetrain;
+  }
+  [[nodiscard]] BackendStatus status() const override;
+  [[nodiscard]] const char* name() const noexcept override { return "cvt_sim"; }
+
+  // The simulator's truth at the end of the last step (any thread; relaxed, for tests and
+  // status).
+  [[nodiscard]] double bike_speed_mps() const noexcept {
+    return bike_speed_mps_.load(std::memory_order_relaxed);
+  }
+  [[nodiscard]] double crank_speed_rad_s() const noexcept {
+    return crank_speed_rad_s_.load(std::memory_order_relaxed);
+  }
+  [[nodiscard]] double cyclist_torque_nm() const noexcept {
+    return cyclist_torque_nm_.load(std::memory_order_relaxed);
+  }
+  [[nodiscard]] double mg2_torque_nm() const noexcept {
+    return mg2_torque_nm_.load(std::memory_order_relaxed);
+  }
+  [[nodiscard]] std::uint64_t laps() const noexcept {
+    return laps_.load(std::memory_order_relaxed);
+  }
+  [[nodiscard]] std::uint64_t steps() const noexcept {
+    return steps_.load(std::memory_order_relaxed);
+  }
+
+ private:
+  void publish_truth() noexcept;
+
+  cvt::Simulator sim_;
+  bool loop_;
+  std::string scenario_name_;
+  cvt::Measurement next_{};  // what the next read_cvt() returns (the last step's sensors)
+  bool restarted_ = false;
+  std::atomic<std::uint64_t> steps_{0};
+  std::atomic<std::uint64_t> laps_{0};
+  std::atomic<bool> finished_{false};
+  std::atomic<double> bike_speed_mps_{0.0};
+  std::atomic<double> crank_speed_rad_s_{0.0};
+  std::atomic<double> cyclist_torque_nm_{0.0};
+  std::atomic<double> mg2_torque_nm_{0.0};
 };
 
 // One recorded sample (SI units, as BackendFrame).

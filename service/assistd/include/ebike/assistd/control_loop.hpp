@@ -25,6 +25,16 @@
 //   turns them into the strategy's and the limiter's input, the strategy's command is scaled
 //   by the stage's assist_scale before the limiter, and the stage's fault word goes to
 //   telemetry and status. Otherwise the frame's SI fields are used as they are.
+// - Drivetrain: the backend's (Backend::drivetrain()), fixed at construction; every strategy
+//   (initial, fallback, offered) must be of it. CVT tick (seed 002, docs/daemon.md "CVT"):
+//   backend.read_cvt → EKF (cvt::Ekf or fixed::cvt::Ekf by the numeric; the backend's
+//   drivetrain parameters; LoopConfig::cvt_scheme) → strategy step_cvt → CvtLimiter (safe mode
+//   forced on a strategy fault, a deadline fault, an invalid frame and while the fallback runs)
+//   → backend.write_cvt → telemetry. The torque limiter and the conditioning stage do not run.
+//   Hot swap as above, seeded with the CVT command that last reached the motors and the last
+//   CvtInput. The CVT fallback (the daemon's CvtSafeStrategy) runs under the limiter's safe
+//   mode: MG2 0 and MG1 ramping to the speed that holds the crank still, until a new strategy
+//   is swapped in.
 #pragma once
 
 #include <array>
@@ -32,13 +42,19 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
 #include "ebike/assistd/backend.hpp"
 #include "ebike/assistd/strategy.hpp"
 #include "ebike/assistd/telemetry.hpp"
+#include "ebike/cvt/ekf.hpp"
+#include "ebike/cvt/limiter.hpp"
+#include "ebike/fixed/cvt/ekf.hpp"
+#include "ebike/fixed/cvt/limiter.hpp"
 #include "ebike/fixed/conditioning/stage.hpp"
 #include "ebike/fixed/safety_limiter.hpp"
 #include "ebike/float/conditioning/stage.hpp"
@@ -46,6 +62,10 @@
 #include "ebike/law/safety.hpp"
 
 namespace ebike::assistd {
+
+[[nodiscard]] std::string_view to_string(cvt::Discretisation scheme) noexcept;
+// "explicit_euler", "implicit_euler", "tustin", "zoh".
+[[nodiscard]] std::optional<cvt::Discretisation> parse_scheme(std::string_view text) noexcept;
 
 struct LoopConfig {
   std::uint32_t period_us = 1000;  // 1 kHz
@@ -59,6 +79,11 @@ struct LoopConfig {
   law::LimiterParams<flt::Numerics> limiter{};  // converted to Q formats for the fixed core
   bool conditioning_enabled = false;            // conditioning.enabled
   law::ConditioningParams<flt::Numerics> conditioning{};  // converted for the fixed core
+  // CVT drivetrain only. The EKF's discretisation ([cvt.estimator] scheme; the fixed filter
+  // has explicit Euler only) and the CVT limiter's parameters (its drivetrain and dt_s are
+  // replaced by the backend's drivetrain and the loop period).
+  cvt::Discretisation cvt_scheme = cvt::Discretisation::kExplicitEuler;
+  cvt::CvtLimiterParams cvt_limiter{};
   // Called once on the loop thread before the first tick and once after the last (never on the
   // tick path). Tests use them to mark the thread; production leaves them empty.
   std::function<void()> on_thread_start;
@@ -100,10 +125,31 @@ struct SwapEvent {
   std::int64_t cost_ns = 0;  // time the loop spent on the swap (take + reset + retire)
 };
 
+// The CVT stages of the last tick (LoopStatus::cvt; all zero on the torque drivetrain).
+struct CvtLoopStatus {
+  cvt::Discretisation scheme = cvt::Discretisation::kExplicitEuler;
+  std::uint8_t estimator_mode = 0;  // cvt::EstimatorMode
+  bool estimate_valid = false;
+  std::uint32_t estimator_fault_bits = 0;      // cvt::ekf_fault bits of the last step
+  std::uint32_t estimator_latched_faults = 0;  // since start (or the last lap restart)
+  double cyclist_torque_nm = 0.0;
+  double crank_speed_rad_s = 0.0;
+  double bike_speed_mps = 0.0;
+  double gradient_rad = 0.0;
+  double mg1_speed_rad_s = 0.0;             // estimated
+  double mg1_speed_target_rad_s = 0.0;      // reached the motors
+  double mg1_speed_requested_rad_s = 0.0;   // the strategy's
+  double mg2_torque_nm = 0.0;               // reached the motors
+  double mg2_torque_requested_nm = 0.0;     // the strategy's
+  bool safe_mode = false;                   // the limiter's safe mode (forced or latched)
+  double freewheel_mg1_rad_s = 0.0;         // the safe-mode MG1 target
+};
+
 // Everything status needs, read from the loop's atomics (management thread).
 struct LoopStatus {
   bool running = false;
   Numeric numeric = Numeric::kFixed;
+  Drivetrain drivetrain = Drivetrain::kTorque;
   std::uint32_t period_us = 0;
   std::uint64_t cycles = 0;
   std::uint64_t overruns = 0;           // ticks that ended after their deadline
@@ -121,26 +167,27 @@ struct LoopStatus {
   bool deadline_fault = false;
   std::uint64_t deadline_fault_cycle = 0;
   std::uint32_t daemon_fault_bits = 0;   // DaemonFault bits of the last tick
-  std::uint32_t limiter_fault_bits = 0;  // law::SafetyFault bits of the last tick
+  std::uint32_t limiter_fault_bits = 0;  // law::SafetyFault (CVT: cvt::CvtLimiterFault) bits
   bool conditioning_enabled = false;
   std::uint32_t conditioning_fault_bits = 0;  // law::FaultCode bits of the last tick
   // Occurrences per law::FaultCode since start (indexed by code; survive reset_fault).
   std::array<std::uint16_t, law::kFaultCount> conditioning_fault_counts{};
   bool limiter_latched = false;
-  std::uint8_t limiter_state = 0;  // law::LimiterState
+  std::uint8_t limiter_state = 0;  // law::LimiterState (CVT: 1 safe mode, 0 not)
   std::uint8_t assist_level = 0;
-  double motor_torque_nm = 0.0;         // last torque written to the backend
+  double motor_torque_nm = 0.0;         // last torque written to the backend (CVT: MG2)
   std::uint64_t telemetry_dropped = 0;  // records the ring had no room for
   std::uint64_t fault_resets = 0;
   LatencyHistogram::Summary wake_latency{};
   std::vector<std::string> warnings;  // real-time set-up refused (SCHED_FIFO, mlockall)
+  CvtLoopStatus cvt{};
 };
 
 class ControlLoop {
  public:
   // The fallback (default: noassist) is created by the caller at start-up so that switching
   // to it on a strategy fault needs nothing from the heap. Both strategies must be of
-  // config.numeric. The backend outlives the loop.
+  // config.numeric and of the backend's drivetrain. The backend outlives the loop.
   ControlLoop(LoopConfig config, Backend& backend, std::unique_ptr<Strategy> initial,
               std::unique_ptr<Strategy> fallback);
   ~ControlLoop();  // stops the loop
@@ -156,7 +203,7 @@ class ControlLoop {
 
   // Hands a new strategy to the loop; it takes it at its next cycle boundary. Returns the
   // strategy back (non-null) when the mailbox still holds an earlier one, or when its numeric
-  // is not the loop's.
+  // or its drivetrain is not the loop's.
   std::unique_ptr<Strategy> offer(std::unique_ptr<Strategy> strategy);
   [[nodiscard]] bool swap_pending() const noexcept;
   // Takes back a strategy the loop has not taken yet (nullptr when it already has).
@@ -183,6 +230,7 @@ class ControlLoop {
   }
   [[nodiscard]] bool running() const noexcept { return running_.load(std::memory_order_acquire); }
   [[nodiscard]] const LoopConfig& config() const noexcept { return config_; }
+  [[nodiscard]] Drivetrain drivetrain() const noexcept { return drivetrain_; }
   // The ring the telemetry hub drains (one consumer).
   [[nodiscard]] SpscRing<TelemetryRecord>& telemetry() noexcept { return telemetry_; }
 
@@ -202,6 +250,18 @@ class ControlLoop {
     bool strategy_fault = false;
   };
 
+  // The CVT stages of one tick.
+  struct CvtOut {
+    cvt::Command requested{};
+    cvt::Command written{};
+    cvt::Estimate estimate{};  // as the strategy saw it (fixed: converted back to SI)
+    std::uint32_t limiter_faults = 0;
+    double freewheel_mg1_rad_s = 0.0;
+    bool safe_mode = false;
+    bool latched = false;
+    bool strategy_fault = false;
+  };
+
   void run() noexcept;
   void setup_realtime_thread();
   void tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept;
@@ -216,9 +276,19 @@ class ControlLoop {
   ChainOut run_fixed(const law::AssistInput<fixed::Numerics>& in, bool step_strategy,
                      const fixed::Numerics::Ratio* scale) noexcept;
   [[nodiscard]] StrategyStatus reset_with_seed(Strategy& strategy, double command_nm) noexcept;
+  void tick_cvt(std::int64_t latency_ns, std::int64_t wake_ns) noexcept;
+  CvtOut run_cvt_float(const CvtFrame& frame, std::uint8_t level, bool step_strategy,
+                       bool force_safe) noexcept;
+  CvtOut run_cvt_fixed(const CvtFrame& frame, std::uint8_t level, bool step_strategy,
+                       bool force_safe) noexcept;
+  // Writes MG2 0 with the MG1 target held (the deadline fault's and stop's immediate command;
+  // the following ticks' safe mode ramps MG1).
+  void write_cvt_hold() noexcept;
 
   LoopConfig config_;
   Backend& backend_;
+  Drivetrain drivetrain_;
+  cvt::DrivetrainParams cvt_params_;
   std::unique_ptr<Strategy> fallback_;
   flt::SafetyLimiter float_limiter_;
   fixed::SafetyLimiter fixed_limiter_;
@@ -226,6 +296,12 @@ class ControlLoop {
   fixed::ConditioningStage fixed_conditioning_;
   std::int64_t period_ns_;
   double dt_s_;
+  // CVT stages (constructed on every loop; stepped only on the CVT drivetrain).
+  cvt::Ekf float_ekf_;
+  fixed::cvt::Ekf fixed_ekf_;
+  cvt::CvtLimiter float_cvt_limiter_;
+  fixed::cvt::CvtLimiter fixed_cvt_limiter_;
+  fixed::cvt::Duration dt_fixed_;
   std::vector<std::string> warnings_;
 
   // Loop-thread state (only the loop touches these while it runs).
@@ -241,6 +317,13 @@ class ControlLoop {
   std::uint64_t reset_seen_ = 0;
   std::uint32_t last_conditioning_bits_ = 0;  // the counters below were read for this word
   std::array<std::uint16_t, law::kFaultCount> conditioning_counts_now_{};
+  // CVT loop-thread state: the last estimates, seeds (last input + the command that reached
+  // the motors) and the last command written.
+  cvt::Estimate est_float_{};
+  fixed::cvt::Estimate est_fixed_{};
+  pluginhost::CvtSeedFloat cvt_seed_float_{};
+  pluginhost::CvtSeedFixed cvt_seed_fixed_{};
+  cvt::Command cvt_written_{};
 
   // Mailboxes (lock-free single slots).
   std::atomic<Strategy*> pending_{nullptr};
@@ -279,6 +362,21 @@ class ControlLoop {
   std::atomic<std::uint8_t> limiter_state_{0};
   std::atomic<double> motor_torque_nm_{0.0};
   std::atomic<std::uint64_t> fault_resets_{0};
+  // CVT published state (CvtLoopStatus).
+  std::atomic<std::uint8_t> est_mode_{0};
+  std::atomic<bool> est_valid_{false};
+  std::atomic<std::uint32_t> est_faults_{0};
+  std::atomic<std::uint32_t> est_latched_{0};
+  std::atomic<double> est_torque_nm_{0.0};
+  std::atomic<double> est_crank_rad_s_{0.0};
+  std::atomic<double> est_bike_mps_{0.0};
+  std::atomic<double> est_gradient_rad_{0.0};
+  std::atomic<double> est_mg1_rad_s_{0.0};
+  std::atomic<double> mg1_target_rad_s_{0.0};
+  std::atomic<double> mg1_requested_rad_s_{0.0};
+  std::atomic<double> mg2_requested_nm_{0.0};
+  std::atomic<bool> cvt_safe_mode_{false};
+  std::atomic<double> freewheel_mg1_rad_s_{0.0};
   LatencyHistogram latency_{};
 
   std::thread thread_;

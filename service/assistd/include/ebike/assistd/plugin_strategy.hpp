@@ -26,15 +26,23 @@ class PluginStrategy final : public Strategy {
                             law::AssistCommand<fixed::Numerics>& out) noexcept override;
   StrategyStatus reset_float(const law::AssistSeed<flt::Numerics>& seed) noexcept override;
   StrategyStatus reset_fixed(const law::AssistSeed<fixed::Numerics>& seed) noexcept override;
+  StrategyStatus step_cvt_float(const pluginhost::CvtInputFloat& in,
+                                cvt::Command& out) noexcept override;
+  StrategyStatus step_cvt_fixed(const pluginhost::CvtInputFixed& in,
+                                fixed::cvt::Command& out) noexcept override;
+  StrategyStatus reset_cvt_float(const pluginhost::CvtSeedFloat& seed) noexcept override;
+  StrategyStatus reset_cvt_fixed(const pluginhost::CvtSeedFixed& seed) noexcept override;
 
   [[nodiscard]] std::string_view name() const noexcept override { return name_; }
   [[nodiscard]] Numeric numeric() const noexcept override { return numeric_; }
+  [[nodiscard]] Drivetrain drivetrain() const noexcept override { return drivetrain_; }
   [[nodiscard]] const ParamValues& params() const noexcept override { return params_; }
 
  private:
   std::unique_ptr<pluginhost::StrategyInstance> instance_;
   std::string name_;
   Numeric numeric_;
+  Drivetrain drivetrain_;
   ParamValues params_;
 };
 

@@ -5,6 +5,11 @@
 //
 // Conventions
 // - Units and signs as ebike::law (SI in float; Q formats of ebike::fixed::Numerics in fixed).
+// - Drivetrain: a strategy drives either the hub-motor torque drivetrain (step_float/fixed:
+//   AssistInput in, motor torque out) or the power-split CVT of seed 002 (step_cvt_*: the
+//   estimator's Estimate in, MG1 target speed + MG2 target torque out; signs and formats as
+//   ebike/cvt/signals.hpp and ebike/fixed/cvt/signals.hpp). The loop calls only the entry
+//   points of its drivetrain; the others default to kFault with a zero command.
 // - Control thread: step_*() and reset_*() only; they never allocate, lock, do I/O or throw.
 //   A plugin's non-zero return or exception is StrategyStatus::kFault with a zero command.
 // - Management thread: construction, destruction, name(), params(). name() and params() are
@@ -19,9 +24,11 @@
 #include <utility>
 #include <vector>
 
+#include "ebike/assistd/drivetrain.hpp"
 #include "ebike/fixed/numerics.hpp"
 #include "ebike/float/numerics.hpp"
 #include "ebike/law/interface.hpp"
+#include "ebike/pluginhost/cvt_io.hpp"
 
 namespace ebike::assistd {
 
@@ -32,6 +39,7 @@ enum class Numeric : std::uint8_t { kFloat = 0, kFixed = 1 };
 [[nodiscard]] std::optional<Numeric> parse_numeric(std::string_view text) noexcept;
 
 enum class StrategyStatus : std::uint8_t { kOk = 0, kFault = 1 };
+
 
 // One parameter value of an instance, for status (name with its unit, value in SI).
 using ParamValues = std::vector<std::pair<std::string, double>>;
@@ -50,10 +58,28 @@ class Strategy {
                                     law::AssistCommand<fixed::Numerics>& out) noexcept = 0;
   virtual StrategyStatus reset_float(const law::AssistSeed<flt::Numerics>& seed) noexcept = 0;
   virtual StrategyStatus reset_fixed(const law::AssistSeed<fixed::Numerics>& seed) noexcept = 0;
+  // CVT drivetrain (drivetrain() == kCvt). Defaults: kFault with a zero command.
+  virtual StrategyStatus step_cvt_float(const pluginhost::CvtInputFloat& /*in*/,
+                                        cvt::Command& out) noexcept {
+    out = cvt::Command{};
+    return StrategyStatus::kFault;
+  }
+  virtual StrategyStatus step_cvt_fixed(const pluginhost::CvtInputFixed& /*in*/,
+                                        fixed::cvt::Command& out) noexcept {
+    out = fixed::cvt::Command{};
+    return StrategyStatus::kFault;
+  }
+  virtual StrategyStatus reset_cvt_float(const pluginhost::CvtSeedFloat& /*seed*/) noexcept {
+    return StrategyStatus::kFault;
+  }
+  virtual StrategyStatus reset_cvt_fixed(const pluginhost::CvtSeedFixed& /*seed*/) noexcept {
+    return StrategyStatus::kFault;
+  }
 
   // Management thread.
   [[nodiscard]] virtual std::string_view name() const noexcept = 0;
   [[nodiscard]] virtual Numeric numeric() const noexcept = 0;
+  [[nodiscard]] virtual Drivetrain drivetrain() const noexcept { return Drivetrain::kTorque; }
   [[nodiscard]] virtual const ParamValues& params() const noexcept = 0;
 };
 

@@ -6,6 +6,13 @@
 //   record is dropped and the dropped counter incremented.
 // - fault_bits: the limiter's law::SafetyFault bits (bits 0..9 conditions, 16..24 faults) or'ed
 //   with the daemon's own DaemonFault bits (bits 26..31, below), so one word tells the story.
+// - CVT drivetrain (a cvt backend): the torque-named fields carry the CVT's nearest meaning —
+//   pedal_torque_nm the estimated rider torque, cadence_rad_s the estimated crank speed,
+//   wheel_speed_mps the estimated bike speed, strategy_torque_nm / motor_torque_nm the MG2
+//   torque requested / commanded, limiter_state the CVT limiter's safe mode (1) or not (0),
+//   fault_bits the daemon bits only — and the cvt_* / est_* fields below are filled (all zero
+//   on the torque drivetrain). Estimator mode as ebike::cvt::EstimatorMode, estimator faults as
+//   ebike::cvt::ekf_fault, CVT limiter bits as ebike::cvt::CvtLimiterFault.
 // - Consumer: one management thread (the telemetry hub), which fans records out to socket
 //   subscribers and the CSV log.
 // - Capacity is a power of two fixed at construction (the buffer is allocated then, never on
@@ -41,6 +48,19 @@ struct TelemetryRecord {
   // Occurrences of each law::FaultCode since the daemon started (FaultBook::count, saturating
   // at 65535; indexed by code; all zero with conditioning off).
   std::array<std::uint16_t, kConditioningFaultCount> conditioning_fault_counts{};
+  // CVT drivetrain (zero on the torque drivetrain).
+  double cvt_mg1_speed_target_rad_s = 0.0;     // MG1 target that reached the motors
+  double cvt_mg1_speed_requested_rad_s = 0.0;  // what the strategy asked for
+  double cvt_mg2_torque_nm = 0.0;              // MG2 target that reached the motors
+  double cvt_mg2_torque_requested_nm = 0.0;    // what the strategy asked for
+  double est_cyclist_torque_nm = 0.0;          // estimated instantaneous rider torque
+  double est_bike_speed_mps = 0.0;
+  double est_gradient_rad = 0.0;  // equivalent gradient, positive uphill
+  std::uint32_t est_fault_bits = 0;
+  std::uint32_t cvt_limiter_faults = 0;
+  std::uint8_t est_mode = 0;  // 0 standstill, 1 constant torque, 2 sine
+  bool est_valid = false;
+  bool cvt = false;  // this record is of a CVT loop
 };
 
 // The daemon's fault and condition bits, in the top bits of TelemetryRecord::fault_bits (the

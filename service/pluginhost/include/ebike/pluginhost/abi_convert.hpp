@@ -8,6 +8,11 @@
 // - Fixed: the raw Q words, unchanged (Q::raw() / Q::from_raw(); from_raw saturates the one
 //   value outside ±(2^31−1), INT32_MIN, to −(2^31−1) as every Q operation does).
 // - Flags: any non-zero byte is true; true is written as 1.
+// - CVT drivetrain (ABI 1.1, ebike/pluginhost/cvt_io.hpp): the same rules. The float crank
+//   angle (unwrapped in cvt::Estimate) is wrapped into [0, 2π); the fixed one is already a
+//   binary angle (one turn) and its raw word is the bam32. The estimator mode is copied as its
+//   byte (an unknown value stays unknown: the law treats anything but kStandstill alike, in
+//   both numerics).
 #pragma once
 
 #include <cmath>
@@ -17,6 +22,7 @@
 #include "ebike/float/numerics.hpp"
 #include "ebike/law/interface.hpp"
 #include "ebike/plugin/abi.h"
+#include "ebike/pluginhost/cvt_io.hpp"
 
 namespace ebike::pluginhost::abi {
 
@@ -31,7 +37,10 @@ inline double wrap_turn_rad(double angle_rad) noexcept {
   constexpr double kTwoPi = 6.283185307179586476925;
   if (angle_rad >= 0.0 && angle_rad < kTwoPi) return angle_rad;
   if (!std::isfinite(angle_rad)) return angle_rad;  // the law sanitises non-finite inputs
-  const double wrapped = angle_rad - kTwoPi * std::floor(angle_rad / kTwoPi);
+  // fmod is exact (no rounding, whatever the magnitude: 1e300 rad too) and lies in
+  // (-2π, 2π); only the shift of a negative remainder rounds, at most up to 2π itself.
+  const double r = std::fmod(angle_rad, kTwoPi);
+  const double wrapped = r < 0.0 ? r + kTwoPi : r;
   return wrapped >= kTwoPi ? 0.0 : wrapped;
 }
 
@@ -128,6 +137,124 @@ inline ebike_seed_q to_c(const FixedSeed& s) noexcept {
 }
 inline FixedSeed from_c(const ebike_seed_q& s) noexcept {
   return FixedSeed{from_c(s.last_command), from_c(s.last_input)};
+}
+
+// --- CVT drivetrain (ABI 1.1), float ---
+inline ebike_cvt_input_f64 to_c(const CvtInputFloat& in) noexcept {
+  const cvt::Estimate& e = in.estimate;
+  ebike_cvt_input_f64 o{};
+  o.cyclist_torque_nm = e.cyclist_torque_nm;
+  o.cyclist_offset_nm = e.cyclist_offset_nm;
+  o.cyclist_max_nm = e.cyclist_max_nm;
+  o.cyclist_phase_rad = e.cyclist_phase_rad;
+  o.crank_angle_rad = wrap_turn_rad(e.crank_angle_rad);
+  o.crank_speed_rad_s = e.crank_speed_rad_s;
+  o.wheel_speed_rad_s = e.wheel_speed_rad_s;
+  o.bike_speed_mps = e.bike_speed_mps;
+  o.mg1_speed_rad_s = e.mg1_speed_rad_s;
+  o.gradient_rad = e.gradient_rad;
+  o.dt_s = in.dt_s;
+  o.estimator_fault_bits = e.fault_bits;
+  o.estimator_mode = static_cast<std::uint8_t>(e.mode);
+  o.estimate_valid = flag(e.valid);
+  o.assist_level = in.assist_level;
+  o.brake = flag(in.brake);
+  return o;
+}
+
+inline CvtInputFloat from_c(const ebike_cvt_input_f64& in) noexcept {
+  CvtInputFloat o{};
+  cvt::Estimate& e = o.estimate;
+  e.cyclist_torque_nm = in.cyclist_torque_nm;
+  e.cyclist_offset_nm = in.cyclist_offset_nm;
+  e.cyclist_max_nm = in.cyclist_max_nm;
+  e.cyclist_phase_rad = in.cyclist_phase_rad;
+  e.crank_angle_rad = in.crank_angle_rad;
+  e.crank_speed_rad_s = in.crank_speed_rad_s;
+  e.wheel_speed_rad_s = in.wheel_speed_rad_s;
+  e.bike_speed_mps = in.bike_speed_mps;
+  e.mg1_speed_rad_s = in.mg1_speed_rad_s;
+  e.gradient_rad = in.gradient_rad;
+  e.mode = static_cast<cvt::EstimatorMode>(in.estimator_mode);
+  e.valid = in.estimate_valid != 0;
+  e.fault_bits = in.estimator_fault_bits;
+  o.dt_s = in.dt_s;
+  o.assist_level = in.assist_level;
+  o.brake = in.brake != 0;
+  return o;
+}
+
+inline ebike_cvt_output_f64 to_c(const cvt::Command& c) noexcept {
+  return ebike_cvt_output_f64{c.mg1_speed_target_rad_s, c.mg2_torque_target_nm};
+}
+inline cvt::Command from_c(const ebike_cvt_output_f64& c) noexcept {
+  return cvt::Command{c.mg1_speed_target_rad_s, c.mg2_torque_target_nm};
+}
+inline ebike_cvt_seed_f64 to_c(const CvtSeedFloat& s) noexcept {
+  return ebike_cvt_seed_f64{to_c(s.last_command), to_c(s.last_input)};
+}
+inline CvtSeedFloat from_c(const ebike_cvt_seed_f64& s) noexcept {
+  return CvtSeedFloat{from_c(s.last_command), from_c(s.last_input)};
+}
+
+// --- CVT drivetrain (ABI 1.1), fixed ---
+inline ebike_cvt_input_q to_c(const CvtInputFixed& in) noexcept {
+  const fixed::cvt::Estimate& e = in.estimate;
+  ebike_cvt_input_q o{};
+  o.cyclist_torque_nm_q8_23 = e.cyclist_torque_nm.raw();
+  o.cyclist_offset_nm_q8_23 = e.cyclist_offset_nm.raw();
+  o.cyclist_max_nm_q8_23 = e.cyclist_max_nm.raw();
+  o.cyclist_phase_rad_q3_28 = e.cyclist_phase_rad.raw();
+  o.crank_angle_bam32 = e.crank_angle.raw();
+  o.crank_speed_rad_s_q8_23 = e.crank_speed_rad_s.raw();
+  o.wheel_speed_rad_s_q8_23 = e.wheel_speed_rad_s.raw();
+  o.bike_speed_mps_q8_23 = e.bike_speed_mps.raw();
+  o.mg1_speed_rad_s_q12_19 = e.mg1_speed_rad_s.raw();
+  o.gradient_rad_q2_29 = e.gradient_rad.raw();
+  o.dt_s_q0_31 = in.dt_s.raw();
+  o.estimator_fault_bits = e.fault_bits;
+  o.estimator_mode = static_cast<std::uint8_t>(e.mode);
+  o.estimate_valid = flag(e.valid);
+  o.assist_level = in.assist_level;
+  o.brake = flag(in.brake);
+  return o;
+}
+
+inline CvtInputFixed from_c(const ebike_cvt_input_q& in) noexcept {
+  namespace fc = fixed::cvt;
+  CvtInputFixed o{};
+  fc::Estimate& e = o.estimate;
+  e.cyclist_torque_nm = fc::Torque::from_raw(in.cyclist_torque_nm_q8_23);
+  e.cyclist_offset_nm = fc::Torque::from_raw(in.cyclist_offset_nm_q8_23);
+  e.cyclist_max_nm = fc::Torque::from_raw(in.cyclist_max_nm_q8_23);
+  e.cyclist_phase_rad = fc::Phase::from_raw(in.cyclist_phase_rad_q3_28);
+  e.crank_angle = fixed::BinaryAngle::from_raw(in.crank_angle_bam32);
+  e.crank_speed_rad_s = fc::ShaftSpeed::from_raw(in.crank_speed_rad_s_q8_23);
+  e.wheel_speed_rad_s = fc::ShaftSpeed::from_raw(in.wheel_speed_rad_s_q8_23);
+  e.bike_speed_mps = fc::BikeSpeed::from_raw(in.bike_speed_mps_q8_23);
+  e.mg1_speed_rad_s = fc::MotorSpeed::from_raw(in.mg1_speed_rad_s_q12_19);
+  e.gradient_rad = fc::Gradient::from_raw(in.gradient_rad_q2_29);
+  e.mode = static_cast<fc::EstimatorMode>(in.estimator_mode);
+  e.valid = in.estimate_valid != 0;
+  e.fault_bits = in.estimator_fault_bits;
+  o.dt_s = fc::Duration::from_raw(in.dt_s_q0_31);
+  o.assist_level = in.assist_level;
+  o.brake = in.brake != 0;
+  return o;
+}
+
+inline ebike_cvt_output_q to_c(const fixed::cvt::Command& c) noexcept {
+  return ebike_cvt_output_q{c.mg1_speed_target_rad_s.raw(), c.mg2_torque_target_nm.raw()};
+}
+inline fixed::cvt::Command from_c(const ebike_cvt_output_q& c) noexcept {
+  return fixed::cvt::Command{fixed::cvt::MotorSpeed::from_raw(c.mg1_speed_target_rad_s_q12_19),
+                             fixed::cvt::Torque::from_raw(c.mg2_torque_target_nm_q8_23)};
+}
+inline ebike_cvt_seed_q to_c(const CvtSeedFixed& s) noexcept {
+  return ebike_cvt_seed_q{to_c(s.last_command), to_c(s.last_input)};
+}
+inline CvtSeedFixed from_c(const ebike_cvt_seed_q& s) noexcept {
+  return CvtSeedFixed{from_c(s.last_command), from_c(s.last_input)};
 }
 
 }  // namespace ebike::pluginhost::abi

@@ -28,6 +28,7 @@
 #include "ebike/float/numerics.hpp"
 #include "ebike/law/interface.hpp"
 #include "ebike/plugin/abi.h"
+#include "ebike/pluginhost/cvt_io.hpp"
 
 namespace ebike::pluginhost {
 
@@ -52,6 +53,7 @@ struct PluginInfo {
   std::uint16_t abi_minor = 0;
   bool provides_float = false;
   bool provides_fixed = false;
+  Drivetrain drivetrain = Drivetrain::kTorque;  // ABI 1.1; every 1.0 plugin is kTorque
   std::vector<ParamInfo> params;
 };
 
@@ -71,6 +73,12 @@ class StrategyInstance {
                   law::AssistCommand<fixed::Numerics>& out) noexcept;
   StepStatus reset(const law::AssistSeed<flt::Numerics>& seed) noexcept;
   StepStatus reset(const law::AssistSeed<fixed::Numerics>& seed) noexcept;
+  // CVT drivetrain (info().drivetrain == kCvt; on a torque plugin these return kFault with a
+  // zero command). Same fault rules as above.
+  StepStatus step_cvt(const CvtInputFloat& in, cvt::Command& out) noexcept;
+  StepStatus step_cvt(const CvtInputFixed& in, fixed::cvt::Command& out) noexcept;
+  StepStatus reset_cvt(const CvtSeedFloat& seed) noexcept;
+  StepStatus reset_cvt(const CvtSeedFixed& seed) noexcept;
 
   [[nodiscard]] const PluginInfo& info() const noexcept;
   [[nodiscard]] Numeric numeric() const noexcept { return numeric_; }
@@ -80,6 +88,7 @@ class StrategyInstance {
   friend class PluginHost;
   StrategyInstance(std::shared_ptr<const PluginLibrary> library, Numeric numeric, void* handle,
                    std::vector<double> params) noexcept;
+  [[nodiscard]] bool is_torque() const noexcept;
   std::shared_ptr<const PluginLibrary> library_;
   Numeric numeric_;
   void* handle_;
