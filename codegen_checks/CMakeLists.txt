@@ -47,7 +47,8 @@ endforeach()
 
 # --- The daemon's tick: its call graph, with the cores it calls ----------------------------------
 # ControlLoop::tick and every function it reaches directly (control_loop.cpp + the limiter and
-# conditioning sources of both cores, recompiled at -O2 with -fcallgraph-info; the laws are
+# conditioning sources of both cores, and for the CVT drivetrain the estimator and the CVT
+# limiter, recompiled at -O2 with -fcallgraph-info; the laws are
 # reached only through the strategy plugin's virtual calls): no heap reachable, static frames,
 # no recursion, every project function it calls compiled in (--must-define); the deepest chain
 # (a lower bound: the plugin and the backend are virtual calls) within the "host-tick" budget.
@@ -57,7 +58,7 @@ if(TARGET ebike_assistd_core)
     --open --must-define "^_ZN5ebike" --forbid ${heap_re} --budget-of host-tick ${budgets}
     --entry "ebike::assistd::ControlLoop::tick\\("
     -- "/service/assistd/src/control_loop\\.cpp$"
-       "/core_(float|fixed)/src/(safety_limiter|conditioning_[a-z_]+|numerics)\\.cpp$")
+       "/core_(float|fixed)/src/(safety_limiter|conditioning_[a-z_]+|numerics|cvt_limiter|cvt_ekf)\\.cpp$")
   set_tests_properties(codegen.assistd_tick_callgraph PROPERTIES TIMEOUT 600)
 endif()
 # Companion: a step that allocates is rejected even in --open mode.

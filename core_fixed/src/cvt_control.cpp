@@ -103,7 +103,8 @@ Command CadenceController::step(const Estimate& e) noexcept {
   } else {
     peak_current_ = max(peak_current_, envelope);
   }
-  stop_filtered_ += mul<Torque>(p_.stop_alpha, min(envelope, p_.torque_threshold_nm) - stop_filtered_);
+  stop_filtered_ +=
+      mul<Torque>(p_.stop_alpha, min(envelope, p_.torque_threshold_nm) - stop_filtered_);
   if (stop_filtered_ <= p_.stop_torque_nm) {
     peak_current_ = envelope;
     peak_previous_ = envelope;

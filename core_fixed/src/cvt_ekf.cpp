@@ -1,5 +1,5 @@
 // Fixed-point twin of the 10-state EKF (ebike/fixed/cvt/ekf.hpp); mirrors core_float/src/
-// cvt_ekf.cpp step by step (explicit Euler). Scalings and derivations: docs/cvt-estimator.md.
+// cvt_ekf.cpp step by step. Scalings, product bounds and derivations: docs/cvt-estimator.md.
 #include "ebike/fixed/cvt/ekf.hpp"
 
 #include <bit>
@@ -93,7 +93,7 @@ namespace {
 #if defined(__SIZEOF_POINTER__) && __SIZEOF_POINTER__ == 8
 #define EBIKE_EKF_INLINE [[gnu::always_inline]] inline
 #else
-#define EBIKE_EKF_INLINE [[gnu::noinline]]
+#define EBIKE_EKF_INLINE [[gnu::noinline, gnu::noclone]]
 #endif
 EBIKE_EKF_INLINE Wide mul_shift_inline(Wide a, Wide b, int shift) noexcept {
   // Pinned rows and columns of P and the sparse F make zero operands common.
@@ -155,7 +155,7 @@ EBIKE_EKF_INLINE Wide mul_shift_inline(Wide a, Wide b, int shift) noexcept {
 
 }  // namespace
 
-EBIKE_EKF_INLINE Wide mul(Wide a, Wide b) noexcept { return mul_shift_inline(a, b, kStateFrac); }
+[[gnu::noinline]] Wide mul(Wide a, Wide b) noexcept { return mul_shift_inline(a, b, kStateFrac); }
 
 namespace {
 
@@ -188,8 +188,9 @@ EBIKE_EKF_INLINE Wide mul_u32(Wide a, std::uint32_t m, int shift) noexcept {
   const Wide lim = kMax >> k;
   if (hi > lim) return kMax;
   if (hi < -lim) return -kMax;
-  const Wide frac = shift == 0 ? static_cast<Wide>(l32)
-                               : static_cast<Wide>((l32 + (std::uint64_t{1} << (shift - 1))) >> shift);
+  const Wide frac = shift == 0
+                        ? static_cast<Wide>(l32)
+                        : static_cast<Wide>((l32 + (std::uint64_t{1} << (shift - 1))) >> shift);
   return add(hi * (Wide{1} << k), frac);
 }
 
@@ -209,14 +210,21 @@ EBIKE_EKF_INLINE Wide mul_s32(Wide a, std::int32_t m, int shift) noexcept {
   const Wide lim = kMax >> k;
   if (hi > lim) return kMax;
   if (hi < -lim) return -kMax;
-  const Wide frac = shift == 0 ? static_cast<Wide>(l32)
-                               : static_cast<Wide>((l32 + (std::uint64_t{1} << (shift - 1))) >> shift);
+  const Wide frac = shift == 0
+                        ? static_cast<Wide>(l32)
+                        : static_cast<Wide>((l32 + (std::uint64_t{1} << (shift - 1))) >> shift);
   return add(hi * (Wide{1} << k), frac);
+}
+
+// mul_s32 as a call, for the rare paths (code size on the 64-bit targets, where mul_s32 is
+// inlined).
+[[gnu::noinline]] Wide mul_s32_call(Wide a, std::int32_t m, int shift) noexcept {
+  return mul_s32(a, m, shift);
 }
 
 // mul_u32 for any shift (a state increment's shift depends on the data): outside [0, 64] the
 // exact 128-bit path.
-EBIKE_EKF_INLINE Wide mul_u32_any(Wide a, std::uint32_t m, int shift) noexcept {
+[[gnu::noinline]] Wide mul_u32_any(Wide a, std::uint32_t m, int shift) noexcept {
   if (shift >= 0 && shift <= 64) return mul_u32(a, m, shift);
   return mul_shift_inline(a, static_cast<Wide>(m), shift);
 }
@@ -225,10 +233,9 @@ EBIKE_EKF_INLINE Wide mul_u32_any(Wide a, std::uint32_t m, int shift) noexcept {
 Wide negate_if(Wide a, Wide mask) noexcept { return (a ^ mask) - mask; }
 
 ebike::fixed::detail::U128 mag128(Wide a, Wide b) noexcept {
-  return ebike::fixed::detail::mul_wide(a < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(a)
-                                              : static_cast<std::uint64_t>(a),
-                                        b < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(b)
-                                              : static_cast<std::uint64_t>(b));
+  return ebike::fixed::detail::mul_wide(
+      a < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(a) : static_cast<std::uint64_t>(a),
+      b < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(b) : static_cast<std::uint64_t>(b));
 }
 
 // round(p / 2^r) for a 128-bit p, 1 <= r; the callers keep the result below 2^33.
@@ -255,7 +262,8 @@ struct Mant {
   std::uint32_t mag;
   int shift;
 };
-Mant normalise(ebike::fixed::detail::U128 p, int base, int bits) noexcept {
+[[gnu::noinline, gnu::noclone]] Mant normalise(ebike::fixed::detail::U128 p, int base,
+                                               int bits) noexcept {
   const int b = p.hi != 0 ? 128 - std::countl_zero(p.hi) : 64 - std::countl_zero(p.lo);
   int drop = b > bits ? b - bits : 0;
   int shift = base - drop;
@@ -271,6 +279,18 @@ Mant normalise(ebike::fixed::detail::U128 p, int base, int bits) noexcept {
     if (--shift < 0) return {static_cast<std::uint32_t>(sat), 0};
   }
   return {static_cast<std::uint32_t>(m), shift};
+}
+
+// An entry of F~ - I: x 2^-32 c 2^-frac (x in Q31.32, c an exact multiplier: A h, beta W, ...)
+// scaled by 2^(c_i - c_k), as a signed 31-bit mantissa (relative error <= 2^-31).
+[[gnu::noinline, gnu::noclone]] detail::FEntry f_entry(std::size_t i, std::size_t k, Wide x, Wide c,
+                                                       int frac) noexcept {
+  detail::FEntry e{};
+  const Mant m = normalise(mag128(x, c), 32 + frac - (kCovScale[i] - kCovScale[k]), 31);
+  e.m = x < 0 ? -static_cast<std::int32_t>(m.mag) : static_cast<std::int32_t>(m.mag);
+  e.shift = m.shift;
+  e.col = static_cast<std::uint32_t>(k);
+  return e;
 }
 
 }  // namespace
@@ -320,7 +340,8 @@ Ekf::Ekf(const EkfConstants& constants) noexcept : k_(constants) {
       const Wide c = coef[y][e];
       const Mant m = normalise({0, static_cast<std::uint64_t>(abs_w(c))},
                                kStateFrac - (kChannelScale[y] - kCovScale[col[y][e]]), 32);
-      hm_[y][e] = detail::HEntry{m.mag, c < 0 ? -1 : 0, m.shift, static_cast<std::uint32_t>(col[y][e])};
+      hm_[y][e] =
+          detail::HEntry{m.mag, c < 0 ? -1 : 0, m.shift, static_cast<std::uint32_t>(col[y][e])};
     }
 }
 
@@ -339,6 +360,7 @@ void Ekf::reset() noexcept {
   half_turn_travel_ = 0;
   half_turn_mean_nm_ = 0;
   below_exit_time_s_ = 0;
+  rebases_ = 0;
   initialised_ = false;
   mode_ = EstimatorMode::kStandstill;
 }
@@ -364,7 +386,7 @@ void Ekf::pin(std::size_t i, Wide value) noexcept {
   }
 }
 
-void Ekf::set_mode(EstimatorMode mode) noexcept {
+[[gnu::cold]] void Ekf::set_mode(EstimatorMode mode) noexcept {
   const auto release = [this](std::size_t i) {
     if (pinned_[i]) {
       pinned_[i] = false;
@@ -395,7 +417,8 @@ void Ekf::set_mode(EstimatorMode mode) noexcept {
 
 // T_off' = T_cyc(x), P' = J P J^T with row 4 of J = g (float twin). In the scaled domain
 // row~_j = sum_k g_k 2^(c_4 - c_k) P~_kj and P~'_44 = sum_k g_k 2^(c_4 - c_k) row~_k.
-void Ekf::fold_sine_into_offset() noexcept {
+// Mode switches, the first sample and re-basing are rare: [[gnu::cold]] (optimised for size).
+[[gnu::cold]] void Ekf::fold_sine_into_offset() noexcept {
   const BinaryAngle a = detail::rad_to_angle(crank_angle());
   const BinaryAngle c = a + a + detail::rad_to_angle(x_[kCycPhase]);
   const Wide sin_c = q32(sin(c)), cos_c = q32(cos(c));
@@ -406,7 +429,7 @@ void Ekf::fold_sine_into_offset() noexcept {
   g[kThetaCarrier] = mul(dt_dcrank, k_.gc);
   g[kCycOffset] = kOne;
   g[kCycMax] = (sin_c + kOne) / 2;
-  g[kCycPhase] = mul_shift_inline(x_[kCycMax], cos_c, kStateFrac + 1);
+  g[kCycPhase] = detail::mul_shift(x_[kCycMax], cos_c, kStateFrac + 1);
   x_[kCycOffset] = cyclist_torque();
   const int c4 = kCovScale[kCycOffset];
   EkfVector& row = kg_;
@@ -414,11 +437,11 @@ void Ekf::fold_sine_into_offset() noexcept {
   for (std::size_t j = 0; j < kEkfStates; ++j)
     for (std::size_t k = 0; k < kEkfStates; ++k)
       if (g[k] != 0)
-        row[j] = add(row[j], mul_shift_inline(g[k], p_[k][j], kStateFrac - (c4 - kCovScale[k])));
+        row[j] = add(row[j], detail::mul_shift(g[k], p_[k][j], kStateFrac - (c4 - kCovScale[k])));
   Wide diag = 0;
   for (std::size_t k = 0; k < kEkfStates; ++k)
     if (g[k] != 0)
-      diag = add(diag, mul_shift_inline(g[k], row[k], kStateFrac - (c4 - kCovScale[k])));
+      diag = add(diag, detail::mul_shift(g[k], row[k], kStateFrac - (c4 - kCovScale[k])));
   for (std::size_t j = 0; j < kEkfStates; ++j) {
     p_[kCycOffset][j] = row[j];
     p_[j][kCycOffset] = row[j];
@@ -465,7 +488,8 @@ void Ekf::update_modes(Wide h) noexcept {
   }
 }
 
-void Ekf::initialise(Wide crank_rad, Wide mg1_rad, const Measurement& m, bool mg2_ok) noexcept {
+[[gnu::cold]] void Ekf::initialise(Wide crank_rad, Wide mg1_rad, const Measurement& m,
+                                   bool mg2_ok) noexcept {
   x_ = EkfVector{};
   x_[kThetaSun] = mul(mg1_rad, k_.k_ms);
   x_[kThetaCarrier] =
@@ -493,37 +517,128 @@ void Ekf::initialise(Wide crank_rad, Wide mg1_rad, const Measurement& m, bool mg
 // stack budget).
 [[gnu::noinline]] void Ekf::build_transition(Wide h, Wide dload_dw, Wide dload_da) noexcept {
   const EkfVector& dtcyc = z_;
-  // One entry F~_ik - delta_ik = (hA)_ik 2^(c_i - c_k) from A_ik in Q31.32: the exact product
-  // A h (Q31.32 x Q31.32 = 2^-64) normalised to a signed 31-bit mantissa.
-  const auto entry = [h](std::size_t i, std::size_t k, Wide a_ik) {
-    detail::FEntry e{};
-    const Mant m = normalise(mag128(a_ik, h), 64 - (kCovScale[i] - kCovScale[k]), 31);
-    e.m = a_ik < 0 ? -static_cast<std::int32_t>(m.mag) : static_cast<std::int32_t>(m.mag);
-    e.shift = m.shift;
-    e.col = static_cast<std::uint32_t>(k);
-    return e;
-  };
-  fe_[0][0] = entry(0, kOmegaSun, kOne);
-  fe_[1][0] = entry(1, kOmegaCarrier, kOne);
-  fn_[0] = 1;
-  fn_[1] = 1;
-  for (std::size_t r = 2; r < 4; ++r) {
-    const Wide ar = r == 2 ? k_.a_sun_tcyc : k_.a_carrier_tcyc;
-    const Wide i_rc = r == 2 ? k_.i12 : k_.i22;  // M^-1[r][carrier]
-    std::uint32_t n = 0;
+  // Rows 2, 3 of A in Q31.32 (t_ is scratch until propagate_covariance()).
+  EkfVector& a2 = t_[0];
+  EkfVector& a3 = t_[1];
+  for (std::size_t r = 0; r < 2; ++r) {
+    EkfVector& a = r == 0 ? a2 : a3;
+    const Wide ar = r == 0 ? k_.a_sun_tcyc : k_.a_carrier_tcyc;
+    const Wide i_rc = r == 0 ? k_.i12 : k_.i22;  // M^-1[r][carrier]
     for (std::size_t j = 0; j < kEkfStates; ++j) {
-      if (pinned_[j] || j == kOmegaSun) continue;  // zero P rows, or a zero column of A
       Wide a_rj = dtcyc[j] != 0 ? mul(ar, dtcyc[j]) : 0;
-      if (j == kTorqueMg1) a_rj = r == 2 ? k_.a_sun_mg1 : k_.a_carrier_mg1;
+      if (j == kTorqueMg1) a_rj = r == 0 ? k_.a_sun_mg1 : k_.a_carrier_mg1;
       if (j == kTorqueMg2) a_rj = i_rc;
       if (j == kOmegaCarrier) a_rj = -mul(i_rc, dload_dw);
       if (j == kGradient) a_rj = -mul(i_rc, dload_da);
-      if (a_rj == 0) continue;
-      fe_[r][n++] = entry(r, j, a_rj);
+      a[j] = a_rj;  // A[:, w_sun] = 0: nothing in the model depends on w_sun
     }
-    fn_[r] = n;
   }
+  if (k_.scheme == Discretisation::kExplicitEuler) {
+    // F - I = hA: each entry (hA)_ik 2^(c_i - c_k) from the exact product A_ik h (Q31.32 x
+    // Q31.32 = 2^-64), normalised to a signed 31-bit mantissa.
+    fe_[0][0] = f_entry(0, kOmegaSun, kOne, h, kStateFrac);
+    fe_[1][0] = f_entry(1, kOmegaCarrier, kOne, h, kStateFrac);
+    fn_[0] = 1;
+    fn_[1] = 1;
+    for (std::size_t r = 2; r < 4; ++r) {
+      std::uint32_t n = 0;
+      for (std::size_t j = 0; j < kEkfStates; ++j) {
+        const Wide a_rj = (r == 2 ? a2 : a3)[j];
+        if (pinned_[j] || a_rj == 0) continue;  // zero P rows, or a zero entry of A
+        fe_[r][n++] = f_entry(r, j, a_rj, h, kStateFrac);
+      }
+      fn_[r] = n;
+    }
+    // x+ = x + h f(x).
+    for (std::size_t i = 0; i < 4; ++i) x_[i] = add(x_[i], mul(h, fx_[i]));
+  }
+  // The implicit schemes continue in implicit_transition(), a sibling frame (predict()).
+}
 
+// Implicit Euler (sec. 3.2.4, beta = h) and Tustin (sec. 3.2.5, beta = h / 2) on the block form
+// (float inverse_i_minus): Am = [[0, I], [P, R]] with P = A[2:4, 0:2], R = A[2:4, 2:4],
+// N = (I - beta Am)^-1 = [[I + beta^2 W P, beta W], [beta W P, W]], W = (I - M)^-1,
+// M = beta R + beta^2 P. Phi = N (implicit Euler) or 2N - I (Tustin), Psi = h N[:, 2:4] S with
+// S = A[2:4, 4:10], Gamma = h N. N - I is formed without the cancellation of 1 - 1: W - I = W M,
+// and 1 / det = 1 + (1 - det) / det. All in Q31.32 (2^-33 per operation, as the first version's
+// F); each entry of Phi - I and Psi then becomes a 31-bit mantissa.
+[[gnu::cold]] [[gnu::noinline]] void Ekf::implicit_transition(Wide h) noexcept {
+  const EkfVector& a2 = t_[0];
+  const EkfVector& a3 = t_[1];
+  const bool tustin = k_.scheme == Discretisation::kTustin;
+  // beta v, one product at a time: beta^2 in Q31.32 would keep 12 bits (1e-6 = 4295 LSB), and
+  // h / 2 would truncate an odd h; (h v) / 2 is rounded instead (half up, no overflow).
+  const auto bm = [h, tustin](Wide v) {
+    const Wide p = mul(h, v);
+    return tustin ? (p >> 1) + (p & 1) : p;
+  };
+  const Wide m00 = bm(bm(a2[0])), m01 = add(bm(a2[3]), bm(bm(a2[1])));
+  const Wide m10 = bm(bm(a3[0])), m11 = add(bm(a3[3]), bm(bm(a3[1])));
+  // det = (1 - m00)(1 - m11) - m01 m10 = 1 - g, g = m00 + m11 - m00 m11 + m01 m10.
+  const Wide g = sub(add(m00, m11), sub(mul(m00, m11), mul(m01, m10)));
+  const Wide det = sub(kOne, g);
+  const Wide inv_det = add(kOne, g >= 0 ? div_q(g, det, kStateFrac) : -div_q(-g, det, kStateFrac));
+  std::array<std::array<Wide, 2>, 2>& w = w_;  // W (member scratch: the M0+ stack budget)
+  w[0][0] = mul(inv_det, sub(kOne, m11));
+  w[0][1] = mul(inv_det, m01);
+  w[1][0] = mul(inv_det, m10);
+  w[1][1] = mul(inv_det, sub(kOne, m00));
+  // N - I (4 x 4), with W P and W M kept for the covariance entries.
+  std::array<std::array<Wide, 4>, 4>& n = n_;
+  std::array<std::array<Wide, 2>, 2>& wp = wp_;
+  std::array<std::array<Wide, 2>, 2>& wm = wm_;
+  for (std::size_t r = 0; r < 2; ++r)
+    for (std::size_t c = 0; c < 2; ++c) {
+      wp[r][c] = add(mul(w[r][0], a2[c]), mul(w[r][1], a3[c]));
+      wm[r][c] = add(mul(w[r][0], c == 0 ? m00 : m01), mul(w[r][1], c == 0 ? m10 : m11));
+      n[r][c] = bm(bm(wp[r][c]));  // beta^2 W P
+      n[r][2 + c] = bm(w[r][c]);   // beta W
+      n[2 + r][c] = bm(wp[r][c]);  // beta W P
+      n[2 + r][2 + c] = wm[r][c];  // W - I = W M
+    }
+  // x+ = x + h N f = x + h f + h (N - I) f.
+  std::array<Wide, 4>& dx = dx_;
+  for (std::size_t i = 0; i < 4; ++i) {
+    Wide acc = fx_[i];
+    for (std::size_t k = 0; k < 4; ++k) acc = add(acc, mul(n[i][k], fx_[k]));
+    dx[i] = mul(h, acc);
+  }
+  // The covariance entries of Phi - I and Psi, each from one exact product of a Q31.32 factor
+  // (W P, W, W M, W S: all of order one or their natural size) with the exact beta =
+  // h 2^-bf, beta^2 = h^2 2^-2bf (h < 2^28 raw for dt <= 0.05 s, so h^2 fits 64 bits) or h,
+  // then a 31-bit mantissa: relative 2^-31 as for explicit Euler, where forming beta^2 W P in
+  // Q31.32 first would leave 1e-6 relative on its 1e-4 entries (the phase drifted to 1.03x its
+  // tolerance over the hour that way). Tustin's Phi - I = 2 (N - I): one fraction bit less.
+  const auto h_mag = static_cast<Wide>(h);  // step() keeps h in (0, dt_max]
+  const Wide h2 = h_mag * h_mag;
+  const int bf = tustin ? 33 : 32;
+  const int tw = tustin ? 1 : 0;
+  for (std::size_t i = 0; i < 4; ++i) {
+    const std::size_t r = i & 1U;  // the row of W
+    const bool top = i < 2;
+    std::uint32_t cnt = 0;
+    for (std::size_t k = 0; k < kEkfStates; ++k) {
+      if (pinned_[k]) continue;
+      Wide x = 0, c = 1;
+      int frac = 0;
+      if (k < 2) {  // beta^2 W P (top), beta W P (bottom)
+        x = wp[r][k];
+        c = top ? h2 : h_mag;
+        frac = (top ? 2 * bf : bf) - tw;
+      } else if (k < 4) {  // beta W (top), W M (bottom)
+        x = top ? w[r][k - 2] : wm[r][k - 2];
+        c = top ? h_mag : 1;
+        frac = (top ? bf : 0) - tw;
+      } else {  // Psi = h [beta W; W] S
+        x = add(mul(w[r][0], a2[k]), mul(w[r][1], a3[k]));
+        c = top ? h2 : h_mag;
+        frac = top ? 32 + bf : 32;
+      }
+      if (x != 0) fe_[i][cnt++] = f_entry(i, k, x, c, frac);
+    }
+    fn_[i] = cnt;
+  }
+  for (std::size_t i = 0; i < 4; ++i) x_[i] = add(x_[i], dx[i]);
 }
 
 // Explicit Euler (sec. 3.2.3): F = I + hA, x+ = x + h f(x), P+ = F P F^T + Q h, on the block form
@@ -533,14 +648,15 @@ void Ekf::initialise(Wide crank_rad, Wide mg1_rad, const Measurement& m, bool mg
 // the identity part is added exactly and each entry of hA~ is a 31-bit mantissa (mul_s32).
 void Ekf::predict(Wide h) noexcept {
   // Three frames side by side, not nested: the M0+ stack budget.
-  model_step(h);
+  model_step();
   build_transition(h, dload_dw_, dload_da_);
+  if (k_.scheme != Discretisation::kExplicitEuler) implicit_transition(h);
   propagate_covariance(h);
 }
 
-// The model (float ekf_model, drivetrain.hpp): f, dT_cyc/dx (into z_), the load slopes, and
-// the state step x+ = x + h f(x).
-[[gnu::noinline]] void Ekf::model_step(Wide h) noexcept {
+// The model (float ekf_model, drivetrain.hpp): f (into fx_), dT_cyc/dx (into z_) and the load
+// slopes; the state step is taken with the transition (build_transition()).
+[[gnu::noinline]] void Ekf::model_step() noexcept {
   const BinaryAngle ca = detail::rad_to_angle(crank_angle());
   const BinaryAngle c = ca + ca + detail::rad_to_angle(x_[kCycPhase]);
   const Wide sin_c = q32(sin(c)), cos_c = q32(cos(c));
@@ -575,18 +691,11 @@ void Ekf::predict(Wide h) noexcept {
   dtcyc[kThetaCarrier] = mul(dt_dcrank, k_.gc);
   dtcyc[kCycOffset] = kOne;
   dtcyc[kCycMax] = shape;
-  dtcyc[kCycPhase] = mul_shift_inline(x_[kCycMax], cos_c, kStateFrac + 1);
+  dtcyc[kCycPhase] = detail::mul_shift(x_[kCycMax], cos_c, kStateFrac + 1);
   dload_dw_ = dload_dw;
   dload_da_ = dload_da;
 
-  // x+ = x + h f(x), all increments from the old state.
-  const Wide d0 = mul(h, x_[kOmegaSun]), d1 = mul(h, x_[kOmegaCarrier]);
-  const Wide d2 = mul(h, f2), d3 = mul(h, f3);
-  x_[kThetaSun] = add(x_[kThetaSun], d0);
-  x_[kThetaCarrier] = add(x_[kThetaCarrier], d1);
-  x_[kOmegaSun] = add(x_[kOmegaSun], d2);
-  x_[kOmegaCarrier] = add(x_[kOmegaCarrier], d3);
-
+  fx_ = {x_[kOmegaSun], x_[kOmegaCarrier], f2, f3};  // f(x) on the mechanical states
 }
 
 // P~+ = F~ P~ F~^T + Q h with the hA~ rows of predict() (its own frame: the M0+ stack budget).
@@ -655,8 +764,9 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
     u[i] = acc;
   }
   Wide s = unit ? u[hr[0].col]
-                : mul_u32(negate_if(u[hr[0].col], hr[0].neg_mask), hr[0].mag, hr[0].shift);
-  if (nh > 1) s = add(s, mul_u32(negate_if(u[hr[1].col], hr[1].neg_mask), hr[1].mag, hr[1].shift));
+                : mul_u32_any(negate_if(u[hr[0].col], hr[0].neg_mask), hr[0].mag, hr[0].shift);
+  if (nh > 1)
+    s = add(s, mul_u32_any(negate_if(u[hr[1].col], hr[1].neg_mask), hr[1].mag, hr[1].shift));
   s = add(s, add(k_.measurement_variance[channel], extra_variance));
   if (s <= 0) {
     faults |= ekf_fault::kNonFiniteMeasurement;
@@ -667,13 +777,13 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
   // ~2^-62, plus the roundings: |R - 2^125 / S| / R < 2^-60).
   const int n = std::countl_zero(static_cast<std::uint64_t>(s)) - 1;
   const std::uint64_t big_s = static_cast<std::uint64_t>(s) << n;
-  const std::uint64_t s_hi = (big_s + (std::uint64_t{1} << 30)) >> 31;  // [2^31, 2^32]
+  const std::uint64_t s_hi = (big_s + (std::uint64_t{1} << 30)) >> 31;    // [2^31, 2^32]
   const std::uint64_t r0 = ((std::uint64_t{1} << 63) + s_hi / 2) / s_hi;  // [2^31, 2^32]
   const ebike::fixed::detail::U128 sr = ebike::fixed::detail::mul_wide(big_s, r0);
   const auto t62 = static_cast<Wide>((sr.hi << 32) | (sr.lo >> 32));  // S r0 2^-32 ~ 2^62
-  const Wide e62 = (Wide{1} << 62) - t62;                               // e 2^62, |e| < 2^-29
-  const std::uint64_t big_r = (r0 << 31) + static_cast<std::uint64_t>(
-                                               mul_shift_inline(static_cast<Wide>(r0), e62, 31));
+  const Wide e62 = (Wide{1} << 62) - t62;                             // e 2^62, |e| < 2^-29
+  const std::uint64_t big_r =
+      (r0 << 31) + static_cast<std::uint64_t>(detail::mul_shift(static_cast<Wide>(r0), e62, 31));
   // w = nu / s~ = nu R 2^(n - 125): a 32-bit mantissa and its sign.
   const Wide nu_sign = innovation < 0 ? -1 : 0;
   const Mant w = normalise(ebike::fixed::detail::mul_wide(
@@ -786,14 +896,40 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
     const Wide zj = z[j];
     for (std::size_t ii = 0; ii <= jj; ++ii) {
       const std::size_t i = live_[ii];
-      const Wide d = add(mul_s32(u[i], kj, sh), mul_s32(zj, kq[i], sh));
+      const Wide d = add(mul_s32_call(u[i], kj, sh), mul_s32_call(zj, kq[i], sh));
       p_[i][j] = sub(p_[i][j], d);
       p_[j][i] = p_[i][j];
     }
   }
 }
 
+// Angle re-basing (float Ekf::rebase_angles for the derivation): n_m whole MG1 turns and n_k
+// whole crank turns out of theta_sun and theta_carrier, d_sun = 2 pi K_ms n_m and d_carrier =
+// (2 pi K_rc n_k + rho d_sun) / (1 + rho), with the per-turn constants in Q7.56 so that each
+// d is rounded once (<= 1 LSB for any n); the unwrapped sensor counts move by exactly n 2^32.
+[[gnu::cold]] [[gnu::noinline]] void Ekf::rebase_angles() noexcept {
+  if (abs_w(x_[kThetaSun]) <= k_.rebase_above_rad &&
+      abs_w(x_[kThetaCarrier]) <= k_.rebase_above_rad)
+    return;
+  const auto turns = [](Wide rad) {  // trunc(rad / 2 pi)
+    const Wide counts = detail::mul_shift(rad, kInvTwoPiQ63, 63);
+    return counts < 0 ? -((-counts) >> 32) : counts >> 32;
+  };
+  const Wide n_m = turns(mul(x_[kThetaSun], k_.inv_kms));
+  const Wide n_k = turns(crank_angle());
+  constexpr int kToQ32 = kTurnFrac - kStateFrac;
+  const Wide d_sun = detail::mul_shift(n_m, k_.sun_per_mg1_turn, kToQ32);
+  const Wide d_carrier = add(detail::mul_shift(n_k, k_.carrier_per_crank_turn, kToQ32),
+                             detail::mul_shift(n_m, k_.carrier_per_mg1_turn, kToQ32));
+  x_[kThetaSun] = sub(x_[kThetaSun], d_sun);
+  x_[kThetaCarrier] = sub(x_[kThetaCarrier], d_carrier);
+  mg1_counts_ = sub(mg1_counts_, n_m * (Wide{1} << 32));
+  crank_counts_ = sub(crank_counts_, n_k * (Wide{1} << 32));
+  ++rebases_;
+}
+
 void Ekf::condition(std::uint32_t& faults) noexcept {
+  rebase_angles();  // before the bounds, so that the angles never reach theirs
   const Wide phase = detail::wrap_pi(x_[kCycPhase]);
   if (phase != x_[kCycPhase]) torque_cached_ = false;
   x_[kCycPhase] = phase;
@@ -816,8 +952,8 @@ void Ekf::condition(std::uint32_t& faults) noexcept {
       const auto ratio = static_cast<std::uint64_t>(div_q(k_.variance_max[i], v, 62));
       const auto c = static_cast<Wide>(ebike::fixed::detail::isqrt(ratio).root);
       for (std::size_t j = 0; j < kEkfStates; ++j) {
-        p_[i][j] = mul_shift_inline(p_[i][j], c, 31);
-        p_[j][i] = mul_shift_inline(p_[j][i], c, 31);
+        p_[i][j] = detail::mul_shift(p_[i][j], c, 31);
+        p_[j][i] = detail::mul_shift(p_[j][i], c, 31);
       }
       p_[i][i] = k_.variance_max[i];
       faults |= ekf_fault::kVarianceClamped;
@@ -877,14 +1013,14 @@ Estimate Ekf::make_estimate(std::uint32_t faults) const noexcept {
   const Wide low = clamp_abs(sub(kOne, mul(abs_w(mg1_w), k_.inv_low_speed)), kOne);
   const Wide low2 = low > 0 ? mul(low, low) : 0;
   if (mg1_speed_ok) {
-    update(2, sub(Wide{m.mg1_speed_rad_s.raw()} << 13, mul(x_[kOmegaSun], k_.inv_kms)), 1,
-                  faults, mul(low2, k_.low_speed_speed_variance));
+    update(2, sub(Wide{m.mg1_speed_rad_s.raw()} << 13, mul(x_[kOmegaSun], k_.inv_kms)), 1, faults,
+           mul(low2, k_.low_speed_speed_variance));
   } else {
     faults |= ekf_fault::kNonFiniteMeasurement;
   }
   if (mg1_torque_ok) {
     update(3, sub(Wide{m.mg1_torque_nm.raw()} << 9, x_[kTorqueMg1]), 1, faults,
-                  mul(low2, k_.low_speed_torque_variance));
+           mul(low2, k_.low_speed_torque_variance));
   } else {
     faults |= ekf_fault::kNonFiniteMeasurement;
   }

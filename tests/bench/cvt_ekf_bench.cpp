@@ -173,15 +173,23 @@ void run_dense(benchmark::State& state, Discretisation scheme) {
   }
 }
 
-// The fixed twin (explicit Euler only) on the same ring, converted once before timing.
-void BM_EkfFixed_ExplicitEuler(benchmark::State& state) {
+// The fixed twin on the same ring, converted once before timing (explicit Euler, implicit
+// Euler, Tustin; it runs ZOH as Tustin, so there is no fixed ZOH entry).
+const std::vector<ebike::fixed::host::FixedEkfInput>& fixed_ring() {
   static const std::vector<ebike::fixed::host::FixedEkfInput> in = [] {
     std::vector<ebike::fixed::host::FixedEkfInput> v;
     v.reserve(kRing);
     for (const Measurement& m : ring()) v.push_back(ebike::fixed::host::to_fixed_ekf_input(m));
     return v;
   }();
-  ebike::fixed::cvt::Ekf ekf(ebike::fixed::host::to_fixed(EkfConfig{}));
+  return in;
+}
+
+void run_fixed(benchmark::State& state, Discretisation scheme) {
+  const auto& in = fixed_ring();
+  EkfConfig cfg;
+  cfg.scheme = scheme;
+  ebike::fixed::cvt::Ekf ekf(ebike::fixed::host::to_fixed(cfg));
   std::size_t i = 0;
   for (auto _ : state) {
     const ebike::fixed::cvt::Estimate e = ekf.step(in[i].m, in[i].invalid);
@@ -189,6 +197,14 @@ void BM_EkfFixed_ExplicitEuler(benchmark::State& state) {
     i = (i + 1) % kRing;
   }
 }
+
+void BM_EkfFixed_ExplicitEuler(benchmark::State& s) {
+  run_fixed(s, Discretisation::kExplicitEuler);
+}
+void BM_EkfFixed_ImplicitEuler(benchmark::State& s) {
+  run_fixed(s, Discretisation::kImplicitEuler);
+}
+void BM_EkfFixed_Tustin(benchmark::State& s) { run_fixed(s, Discretisation::kTustin); }
 
 void BM_EkfFloat_Zoh(benchmark::State& s) { run_structured(s, Discretisation::kZoh); }
 void BM_EkfFloat_ExplicitEuler(benchmark::State& s) {
@@ -216,5 +232,7 @@ BENCHMARK(BM_EkfDense_ExplicitEuler);
 BENCHMARK(BM_EkfDense_ImplicitEuler);
 BENCHMARK(BM_EkfDense_Tustin);
 BENCHMARK(BM_EkfFixed_ExplicitEuler);
+BENCHMARK(BM_EkfFixed_ImplicitEuler);
+BENCHMARK(BM_EkfFixed_Tustin);
 
 }  // namespace

@@ -306,10 +306,11 @@ TEST_P(CvtClosedLoopTest, ForcedSafeModeStopsCrankBikeRollsOn) {
     if (safe_at == 2.0) {
       EXPECT_LE(std::fabs(v0 - v1), 1.5 * coast_loss + 0.01);
     }
-    std::printf("safe mode at %.1f s (%s): crank < 5 rpm for good after %.0f ms; v %.3f -> %.3f "
-                "m/s in 1 s (road load alone -%.3f)\n",
-                safe_at, safe_at == 2.0 ? "rider stops" : "rider pushing", 1e3 * stop_s, v0, v1,
-                coast_loss);
+    std::printf(
+        "safe mode at %.1f s (%s): crank < 5 rpm for good after %.0f ms; v %.3f -> %.3f "
+        "m/s in 1 s (road load alone -%.3f)\n",
+        safe_at, safe_at == 2.0 ? "rider stops" : "rider pushing", 1e3 * stop_s, v0, v1,
+        coast_loss);
   }
 }
 
@@ -521,7 +522,8 @@ TEST_P(CvtClosedLoopEkfTest, StopPedallingWilbertsRiderFreewheels) {
   const EkfRide r = ride_with_ekf(s, GetParam(), p);
   expect_bounded(r.ride, p);
   const std::size_t stop = tick_at(5.0);
-  const auto turn = static_cast<std::size_t>(2.0 * 3.14159265358979323846 / p.omega_opt_rad_s / 1e-3);
+  const auto turn =
+      static_cast<std::size_t>(2.0 * 3.14159265358979323846 / p.omega_opt_rad_s / 1e-3);
   double lo = 1e9;
   double hi = -1e9;
   for (std::size_t i = stop - turn; i < stop; ++i) {

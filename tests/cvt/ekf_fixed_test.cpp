@@ -162,10 +162,12 @@ struct PresetResult {
   std::size_t which = 0;
   int mode_mismatch = 0;
 };
-PresetResult run_preset(const Scenario& sc, double start_s, bool follow_speed) {
+PresetResult run_preset(const Scenario& sc, double start_s, bool follow_speed,
+                        Discretisation scheme = Discretisation::kExplicitEuler) {
   Simulator sim(sc);
   EkfConfig cfg;
   cfg.drivetrain = sc.drivetrain;
+  cfg.scheme = scheme;
   Twin twin(cfg);
   twin.step(sim.initial_measurement());
   const DrivetrainParams& p = sc.drivetrain;
@@ -303,6 +305,183 @@ TEST_F(EkfFixedTest, StaysBoundedOnHostileInputs) {
     }
   }
   EXPECT_TRUE(ekf.initialised());
+}
+
+// The implicit schemes in fixed point (sec. 3.2.4, 3.2.5) change only F and Gamma; the
+// arithmetic error sources of the tolerance are the same (a)-(d), except that Phi - I and Psi
+// are formed in Q31.32 (2^-33 per operation, the precision of the first version's F, for which
+// these tolerances held) before their 31-bit mantissas. So the same kTolerance applies.
+constexpr std::array<Discretisation, 2> kImplicitSchemes{Discretisation::kImplicitEuler,
+                                                         Discretisation::kTustin};
+
+// GIVEN implicit Euler and Tustin selected in the config (one interface: the host converter carries the scheme) WHEN each runs beside the float filter with the same scheme on the steady ride (8 s) and on the simulator's climb and start THEN every fixed state stays within its tolerance, the modes agree, and P~ is exactly symmetric every step and positive definite every 100 steps
+TEST_F(EkfFixedTest, ImplicitSchemesMatchFloatOnTheSuite) {
+  for (const Discretisation scheme : kImplicitSchemes) {
+    Ride ride(p_, 5.0, 3);
+    ride.rider.offset_nm = 30.0;
+    ride.rider.max_nm = 60.0;
+    ride.hold_speed_mps = 5.0;
+    EkfConfig cfg = cfg_;
+    cfg.scheme = scheme;
+    Twin twin(cfg);
+    double worst = 0.0;
+    std::size_t which = 0;
+    int mode_mismatch = 0;
+    for (int i = 0; i < 8000; ++i) {
+      twin.step(ride.step(1e-3));
+      std::size_t w = 0;
+      const double r = twin.worst_ratio(w);
+      if (r > worst) {
+        worst = r;
+        which = w;
+      }
+      if (static_cast<int>(twin.ex.mode) != static_cast<int>(twin.ef.mode)) ++mode_mismatch;
+      const auto& pt = twin.fix.scaled_covariance();
+      for (std::size_t a = 0; a < 10; ++a)
+        for (std::size_t b = 0; b < 10; ++b) ASSERT_EQ(pt[a][b], pt[b][a]);
+      if (i % 100 == 0) {
+        std::array<bool, 10> keep{};
+        const EkfMatrix p = fh::covariance_to_double(twin.fix);
+        for (std::size_t a = 0; a < 10; ++a) keep[a] = p[a][a] > 0.0;
+        ASSERT_TRUE(positive_definite(p, keep)) << "step " << i;
+      }
+    }
+    const PresetResult climb = run_preset(scenarios::uphill_constant(), 5.0, false, scheme);
+    const PresetResult start = run_preset(scenarios::start_from_standstill(), 0.0, true, scheme);
+    std::printf(
+        "scheme %d: steady ratio %.3g (state %zu), climb %.3g (state %zu, torque rms %.3f), "
+        "start %.3g (state %zu); mode mismatches %d %d %d\n",
+        static_cast<int>(scheme), worst, which, climb.worst, climb.which, climb.rms, start.worst,
+        start.which, mode_mismatch, climb.mode_mismatch, start.mode_mismatch);
+    EXPECT_LE(worst, 1.0);
+    EXPECT_LE(climb.worst, 1.0);
+    EXPECT_LE(start.worst, 1.0);
+    EXPECT_EQ(mode_mismatch + climb.mode_mismatch + start.mode_mismatch, 0);
+    EXPECT_LT(climb.rms, 3.0);
+  }
+}
+
+// GIVEN implicit Euler and Tustin WHEN each runs the long ride of NoErrorGrowthOverALongRide (30 s in ctest; EBIKE_EKF_RIDE_S=3600 for the hour) beside the float filter THEN the state difference stays within tolerance in the last tenth as in the second, and the fixed torque error against the truth does not grow
+TEST_F(EkfFixedTest, ImplicitSchemesShowNoErrorGrowthOverALongRide) {
+  double duration_s = 30.0;
+  if (const char* env = std::getenv("EBIKE_EKF_RIDE_S")) duration_s = std::atof(env);
+  const int steps = static_cast<int>(duration_s * 1000.0);
+  for (const Discretisation scheme : kImplicitSchemes) {
+    Ride ride(p_, 5.0, 12);
+    EkfConfig cfg = cfg_;
+    cfg.scheme = scheme;
+    Twin twin(cfg);
+    double sq_early = 0.0, sq_late = 0.0, ratio_early = 0.0, ratio_late = 0.0;
+    int n_early = 0, n_late = 0, mode_mismatch = 0;
+    std::size_t which_early = 0, which_late = 0;
+    for (int i = 0; i < steps; ++i) {
+      const double t = i * 1e-3;
+      ride.rider.offset_nm = 20.0 + 10.0 * std::sin(0.31 * t);
+      ride.rider.max_nm = 50.0 + 20.0 * std::sin(0.23 * t);
+      ride.gradient_rad = 0.03 * std::sin(0.105 * t);
+      ride.hold_speed_mps = 5.5 + 1.5 * std::sin(0.05 * t);
+      twin.step(ride.step(1e-3));
+      if (static_cast<int>(twin.ex.mode) != static_cast<int>(twin.ef.mode)) ++mode_mismatch;
+      const double err = twin.ex.cyclist_torque_nm.to_double() - ride.rider_torque();
+      std::size_t w = 0;
+      const double ratio = i >= 3000 ? twin.worst_ratio(w) : 0.0;
+      if (i >= steps / 10 && i < steps / 5) {
+        sq_early += err * err;
+        ++n_early;
+        if (ratio > ratio_early) which_early = w;
+        ratio_early = std::fmax(ratio_early, ratio);
+      }
+      if (i >= steps - steps / 10) {
+        sq_late += err * err;
+        ++n_late;
+        if (ratio > ratio_late) which_late = w;
+        ratio_late = std::fmax(ratio_late, ratio);
+      }
+    }
+    const double early = std::sqrt(sq_early / n_early), late = std::sqrt(sq_late / n_late);
+    std::printf(
+        "scheme %d long ride %.0f s: torque rms early %.3f late %.3f N m; worst ratio early %.3g "
+        "(state %zu) late %.3g (state %zu); mode mismatches %d\n",
+        static_cast<int>(scheme), duration_s, early, late, ratio_early, which_early, ratio_late,
+        which_late, mode_mismatch);
+    EXPECT_LT(late, 1.5 * early);
+    EXPECT_LE(ratio_early, 1.0);
+    EXPECT_LE(ratio_late, 1.0);
+    EXPECT_EQ(mode_mismatch, 0);
+  }
+}
+
+// GIVEN the MG2-absent variant (mg2_fitted = false: T_MG2 pinned to 0 with a zero covariance row, channel 4 never used) on a steady ride WHEN both filters run 6 s THEN every fixed state is within its tolerance of the float one, the modes agree, and the fixed T_MG2 and its scaled covariance row are exactly zero on every step
+TEST_F(EkfFixedTest, MatchesFloatWithoutMg2) {
+  DrivetrainParams p = p_;
+  p.mg2_fitted = false;
+  Ride ride(p, 5.0, 24);
+  ride.hold_speed_mps = 5.0;
+  ride.rider = {30.0, 60.0, -0.5};
+  EkfConfig cfg = cfg_;
+  cfg.drivetrain = p;
+  Twin twin(cfg);
+  double worst = 0.0;
+  std::size_t which = 0;
+  int mode_mismatch = 0;
+  for (int i = 0; i < 6000; ++i) {
+    twin.step(ride.step(1e-3));
+    ASSERT_EQ(twin.fix.state()[kTorqueMg2], 0) << i;
+    for (std::size_t j = 0; j < 10; ++j) {
+      ASSERT_EQ(twin.fix.scaled_covariance()[kTorqueMg2][j], 0) << i;
+      ASSERT_EQ(twin.fix.scaled_covariance()[j][kTorqueMg2], 0) << i;
+    }
+    std::size_t w = 0;
+    const double r = twin.worst_ratio(w);
+    if (r > worst) {
+      worst = r;
+      which = w;
+    }
+    if (static_cast<int>(twin.ex.mode) != static_cast<int>(twin.ef.mode)) ++mode_mismatch;
+  }
+  std::printf("without MG2: worst ratio %.3g (state %zu), mode mismatches %d\n", worst, which,
+              mode_mismatch);
+  EXPECT_LE(worst, 1.0);
+  EXPECT_EQ(mode_mismatch, 0);
+}
+
+// GIVEN both filters re-basing their angles above 40 rad (every ~0.8 s) on a steady ride WHEN they run 6 s on the same stream THEN every non-angle state stays within its tolerance, the wrapped MG1 and crank angles within the angle tolerance carried through 1 / K_ms and |gs| + |gc| < 4.2 (wrapped: a threshold crossed one tick apart in the two filters re-bases them a tick apart, which changes no wrapped angle), the modes agree, neither is ever clamped, they re-base equally often, and the fixed angles stay within the threshold plus one step
+TEST_F(EkfFixedTest, RebasesItsAnglesLikeTheFloatFilter) {
+  Ride ride(p_, 5.0, 23);
+  ride.hold_speed_mps = 5.0;
+  ride.rider = {30.0, 60.0, -0.5};
+  EkfConfig cfg = cfg_;
+  cfg.rebase_above_rad = 40.0;
+  Twin twin(cfg);
+  double worst = 0.0;
+  int mode_mismatch = 0;
+  for (int i = 0; i < 6000; ++i) {
+    twin.step(ride.step(1e-3));
+    ASSERT_EQ(twin.ex.fault_bits & fc::ekf_fault::kStateClamped, 0U) << i;
+    ASSERT_EQ(twin.ef.fault_bits & ekf_fault::kStateClamped, 0U) << i;
+    if (static_cast<int>(twin.ex.mode) != static_cast<int>(twin.ef.mode)) ++mode_mismatch;
+    const EkfVector xf = twin.flt.state(), xx = fh::state_to_double(twin.fix);
+    ASSERT_LE(std::fabs(xx[kThetaSun]), 41.0) << i;
+    ASSERT_LE(std::fabs(xx[kThetaCarrier]), 41.0) << i;
+    for (std::size_t s = 2; s < 10; ++s) {
+      double d = std::fabs(xx[s] - xf[s]);
+      if (s == kCycPhase) d = std::fabs(std::remainder(d, kTwoPi));
+      worst = std::fmax(worst, d / kTolerance[s]);
+    }
+    const double mg1 = std::remainder((xx[kThetaSun] - xf[kThetaSun]) / p_.k_mg1_sun, kTwoPi);
+    worst = std::fmax(worst, std::fabs(mg1) / (kTolerance[kThetaSun] / p_.k_mg1_sun));
+    const double crank =
+        std::remainder(ekf_crank_angle_rad(p_, xx) - ekf_crank_angle_rad(p_, xf), kTwoPi);
+    worst = std::fmax(worst, std::fabs(crank) / (4.2 * kTolerance[kThetaCarrier]));
+  }
+  std::printf("re-basing: fixed %u, float %u re-bases; worst ratio %.3g, mode mismatches %d\n",
+              twin.fix.rebase_count(), twin.flt.rebase_count(), worst, mode_mismatch);
+  EXPECT_GE(twin.fix.rebase_count(), 6U);  // 47.6 rad/s of sun travel, one re-base per 38 rad
+  EXPECT_LE(std::abs(static_cast<int>(twin.fix.rebase_count()) -
+                     static_cast<int>(twin.flt.rebase_count())),
+            1);
+  EXPECT_LE(worst, 1.0);
+  EXPECT_EQ(mode_mismatch, 0);
 }
 
 // GIVEN a long ride with a varying rider and rolling hills (30 s in ctest; EBIKE_EKF_RIDE_S=3600 for the hour, as the float test) WHEN both filters run THEN the fixed state stays within tolerance of the float one in the last tenth as in the second (no error growth) and the fixed torque error against the truth does not grow

@@ -209,6 +209,115 @@ TEST_F(EkfTest, EstimatesSteadyRiderTorque) {
   EXPECT_LT(crank_worst, 0.063);
 }
 
+// Wrapped difference of two angles, in [-pi, pi].
+double wrapped_diff(double a, double b) { return std::remainder(a - b, kTwoPi); }
+
+// GIVEN two filters on the same steady ride, one re-basing its angles above 40 rad (every few tenths of a second) and one with the default 2^16 rad (never, in 6 s) WHEN both run THEN on every step the wrapped crank angle, the wrapped MG1 angle theta_sun / K_ms and the rider model's phase 2 theta_crank + phi agree, every other state and P agree, no state is clamped, and the re-based angles stay within the threshold plus one step
+TEST_F(EkfTest, RebasingKeepsEveryWrappedOutput) {
+  Ride ride(p_, 5.0, 21);
+  ride.hold_speed_mps = 5.0;
+  ride.rider = {30.0, 60.0, -0.5};
+  EkfConfig rebasing;
+  rebasing.rebase_above_rad = 40.0;
+  Ekf a(rebasing), b;
+  // The filters differ only by rounding: b keeps angles up to ~1000 rad (ulp 1.1e-13 rad) where a
+  // keeps < 41 rad, and that rounding enters every step's innovations. The filter forgets an
+  // error within its slowest time constant (~2 s = 2000 steps), so the angles may drift apart by
+  // up to 2000 x 1.1e-13 = 2.3e-10 rad, x 4.2 (|gs| + |gc|) on the crank angle: 1e-9 rad. The
+  // slow states see an angle error through dT_cyc/dtheta <= T_max (|gs| + |gc|) = 250 N m/rad:
+  // 2.5e-8 relative to 1 + |x|; P the same through the Jacobian. 1e-7 for states and P.
+  constexpr double kTol = 1e-9;
+  constexpr double kTolState = 1e-7;
+  double worst_angle = 0.0, worst_state = 0.0;
+  for (int i = 0; i < 6000; ++i) {
+    const Measurement m = ride.step(1e-3);
+    const Estimate ea = a.step(m), eb = b.step(m);
+    ASSERT_EQ(ea.fault_bits & ekf_fault::kStateClamped, 0U) << i;
+    ASSERT_EQ(ea.fault_bits, eb.fault_bits) << i;
+    ASSERT_EQ(ea.valid, eb.valid) << i;
+    const EkfVector& xa = a.state();
+    const EkfVector& xb = b.state();
+    const double crank_a = ekf_crank_angle_rad(p_, xa), crank_b = ekf_crank_angle_rad(p_, xb);
+    worst_angle =
+        std::fmax(worst_angle, std::fabs(wrapped_diff(ea.crank_angle_rad, eb.crank_angle_rad)));
+    worst_angle = std::fmax(worst_angle, std::fabs(wrapped_diff(xa[kThetaSun] / p_.k_mg1_sun,
+                                                                xb[kThetaSun] / p_.k_mg1_sun)));
+    worst_angle = std::fmax(worst_angle, std::fabs(wrapped_diff(2.0 * crank_a + xa[kCycPhase],
+                                                                2.0 * crank_b + xb[kCycPhase])));
+    for (std::size_t s = 2; s < kEkfStates; ++s)
+      worst_state = std::fmax(worst_state, std::fabs(xa[s] - xb[s]) / (1.0 + std::fabs(xb[s])));
+    for (std::size_t r = 0; r < kEkfStates; ++r)
+      for (std::size_t c = 0; c < kEkfStates; ++c)
+        worst_state =
+            std::fmax(worst_state, std::fabs(a.covariance()[r][c] - b.covariance()[r][c]) /
+                                       (1e-6 + std::fabs(b.covariance()[r][c])));
+    // After a step the angles are at most the threshold plus one tick's travel (< 1 rad).
+    ASSERT_LE(std::fabs(xa[kThetaSun]), 41.0) << i;
+    ASSERT_LE(std::fabs(xa[kThetaCarrier]), 41.0) << i;
+    EXPECT_NEAR(ea.cyclist_torque_nm, eb.cyclist_torque_nm, kTolState * 100.0) << i;
+  }
+  std::printf(
+      "re-basing: %u re-bases, worst wrapped angle difference %.3g rad, worst state/P %.3g\n",
+      a.rebase_count(), worst_angle, worst_state);
+  // The sun turns at ((1 + rho) w_c - K_rc w_crank) / rho = 47.6 rad/s at 5 m/s and 70 rpm, and
+  // a re-base leaves it within one MG1 turn (2 pi K_ms = 1.7 rad): one per 38 rad, >= 6 in 6 s.
+  EXPECT_GE(a.rebase_count(), 6U);
+  EXPECT_EQ(b.rebase_count(), 0U);
+  EXPECT_LT(worst_angle, kTol);
+  EXPECT_LT(worst_state, kTolState);
+}
+
+// GIVEN a converged filter whose angles are moved by whole MG1 and crank turns to just below the 1e9 rad state limit (38 days at 300 rad/s), beside the same filter at its own angles WHEN both step on the same measurements THEN the far one re-bases on its first step, is never clamped, and its wrapped outputs and other states equal the near one's (within the rounding of a 1e9 rad double, ulp 1.2e-7 rad)
+TEST_F(EkfTest, RebasingKeepsTheAnglesOffTheirLimit) {
+  Ride ride(p_, 5.0, 22);
+  ride.hold_speed_mps = 5.0;
+  ride.rider = {30.0, 60.0, -0.5};
+  Ekf near;
+  for (int i = 0; i < 3000; ++i) near.step(ride.step(1e-3));
+  Ekf far = near;
+  EkfVector x = near.state();
+  const double n_m = 5.8e8, n_k = 3.7e8;  // whole MG1 and crank turns
+  const double d_sun = kTwoPi * n_m * p_.k_mg1_sun;
+  x[kThetaSun] += d_sun;
+  x[kThetaCarrier] += (kTwoPi * n_k * p_.k_ring_crank + p_.rho * d_sun) / (1.0 + p_.rho);
+  ASSERT_GT(x[kThetaSun], 0.9e9);
+  ASSERT_GT(x[kThetaCarrier], 0.9e9);
+  ASSERT_LT(std::fmax(x[kThetaSun], x[kThetaCarrier]), 0.999e9);
+  far.set_state(x, near.covariance(), near.mode());
+  near.set_state(near.state(), near.covariance(), near.mode());
+  // Rounding at 1e9 rad: the shift and the re-base are exact to ulp(1e9) = 1.2e-7 rad per angle
+  // (|gs| + |gc| < 4.2 of it on the crank angle: 5e-7), and the far filter's first crank
+  // prediction h(x) ~ 2.5e9 rad carries ulp 4.8e-7 into its first innovation: ~1e-6 rad on the
+  // crank and MG1 angles on the re-basing step itself, 4e-6 rad (and 4e-6 x 100 N m on the
+  // torque). That one-off innovation error then moves the speeds through the gains and is
+  // integrated into the weakly observed angles until the filter forgets it (seconds); the
+  // claim afterwards is only that nothing visible changes: 1 % of the crank sensor's step.
+  constexpr double kTol = 4e-6;
+  constexpr double kTolAfter = 0.01 * kTwoPi / 100.0;
+  double worst = 0.0, first = 0.0;
+  for (int i = 0; i < 500; ++i) {
+    const Measurement m = ride.step(1e-3);
+    const Estimate ef = far.step(m), en = near.step(m);
+    ASSERT_EQ(ef.fault_bits & ekf_fault::kStateClamped, 0U) << i;
+    ASSERT_EQ(ef.valid, en.valid) << i;
+    const double d1 = std::fabs(wrapped_diff(ef.crank_angle_rad, en.crank_angle_rad));
+    const double d2 = std::fabs(wrapped_diff(far.state()[kThetaSun] / p_.k_mg1_sun,
+                                             near.state()[kThetaSun] / p_.k_mg1_sun));
+    const double d3 = std::fabs(ef.cyclist_torque_nm - en.cyclist_torque_nm) / 100.0;
+    if (i == 0) first = std::fmax(d1, std::fmax(d2, d3));
+    worst = std::fmax(worst, std::fmax(d1, std::fmax(d2, d3)));
+    ASSERT_LT(std::fabs(far.state()[kThetaSun]), 1e3) << i;
+  }
+  std::printf(
+      "re-basing near the limit: %u re-bases, difference %.3g on the re-basing step, "
+      "worst %.3g over 0.5 s\n",
+      far.rebase_count(), first, worst);
+  EXPECT_EQ(far.rebase_count(), 1U);
+  EXPECT_TRUE(far.step(ride.step(1e-3)).valid);
+  EXPECT_LT(first, kTol);
+  EXPECT_LT(worst, kTolAfter);
+}
+
 // GIVEN a rider at 60 N m mean who stops pedalling (torque to zero in 10 ms) at speed WHEN the filter runs THEN the estimate falls below 10 N m within 150 ms and the mode leaves sine (sec. 5.3)
 TEST_F(EkfTest, FollowsTheRiderStopping) {
   Ride ride(p_, 6.0, 2);

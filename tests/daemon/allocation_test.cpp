@@ -149,8 +149,7 @@ TEST_P(CvtLoopAllocationTest, CvtTickNeverAllocatesThroughSwapsFaultsOverrunsAnd
     Daemon daemon(config);
     ASSERT_EQ(daemon.start(), "");
     ASSERT_EQ(g_loop_allocations.load(), 0u);
-    for (int i = 0; i < 10; ++i)
-      ASSERT_TRUE(daemon.set_param("mg2_max_torque_nm", 20.0 + i).ok);
+    for (int i = 0; i < 10; ++i) ASSERT_TRUE(daemon.set_param("mg2_max_torque_nm", 20.0 + i).ok);
     auto bad = std::make_unique<test::ScriptedCvtStrategy>("nan", 0.0, 5.0, GetParam());
     bad->misbehaviour = test::CvtMisbehaviour::kNaN;
     bad->after_steps = 50;

@@ -276,14 +276,13 @@ scheme = "tustin"
 }
 
 TEST_F(ConfigTest, CvtErrorsNameTheKeyPositionAndWhy) {
-  // GIVEN an unknown scenario, a mistyped mg2_fitted, an unknown key, an unknown scheme, and a fixed loop with the Tustin scheme WHEN parsed or validated THEN each error names its key (with file:line:column where parsed) and the reason
+  // GIVEN an unknown scenario, a mistyped mg2_fitted, an unknown key, an unknown scheme, and a fixed loop with the ZOH scheme WHEN parsed or validated THEN each error names its key (with file:line:column where parsed) and the reason
   const ConfigError scenario =
       error_of("[backend]\nkind = \"cvt_sim\"\n[backend.cvt_sim]\nscenario = \"everest\"\n");
   EXPECT_EQ(scenario.key, "backend.cvt_sim.scenario");
   EXPECT_EQ(scenario.line, 4u);
   EXPECT_EQ(scenario.column, 12u);
-  EXPECT_NE(scenario.message.find("start_from_standstill"), std::string::npos)
-      << scenario.message;
+  EXPECT_NE(scenario.message.find("start_from_standstill"), std::string::npos) << scenario.message;
   const ConfigError type = error_of("[backend.cvt_sim]\nmg2_fitted = 1\n");
   EXPECT_EQ(type.key, "backend.cvt_sim.mg2_fitted");
   EXPECT_NE(type.message.find("boolean"), std::string::npos);
@@ -293,9 +292,15 @@ TEST_F(ConfigTest, CvtErrorsNameTheKeyPositionAndWhy) {
   EXPECT_EQ(scheme.key, "cvt.estimator.scheme");
   EXPECT_NE(scheme.to_string().find("test.toml:2:10"), std::string::npos) << scheme.to_string();
   EXPECT_EQ(error_of("[cvt]\nlimiter = 1\n").key, "cvt.limiter");
-  const DaemonConfig fixed_tustin =
-      parsed("[strategy]\nnumeric = \"fixed\"\n[cvt.estimator]\nscheme = \"tustin\"\n");
-  EXPECT_NE(validate(fixed_tustin).find("cvt.estimator.scheme"), std::string::npos);
+  const DaemonConfig fixed_zoh =
+      parsed("[strategy]\nnumeric = \"fixed\"\n[cvt.estimator]\nscheme = \"zoh\"\n");
+  EXPECT_NE(validate(fixed_zoh).find("cvt.estimator.scheme"), std::string::npos);
+  // The fixed filter has the other three schemes.
+  for (const char* ok : {"explicit_euler", "implicit_euler", "tustin"}) {
+    const DaemonConfig fixed_ok = parsed(
+        std::string("[strategy]\nnumeric = \"fixed\"\n[cvt.estimator]\nscheme = \"") + ok + "\"\n");
+    EXPECT_EQ(validate(fixed_ok), "") << ok;
+  }
 }
 
 }  // namespace

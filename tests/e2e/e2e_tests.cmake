@@ -27,6 +27,11 @@ foreach(dependency ebike_builtin_plugins
     add_dependencies(ebike_e2e_tests ${dependency})
   endif()
 endforeach()
+# The CVT test drives the daemon with the real assistctl program.
+if(TARGET assistctl)
+  target_compile_definitions(ebike_e2e_tests PRIVATE EBIKE_ASSISTCTL_PATH="$<TARGET_FILE:assistctl>")
+  add_dependencies(ebike_e2e_tests assistctl)
+endif()
 if(TARGET ebike-link-peer)
   target_compile_definitions(ebike_e2e_tests PRIVATE EBIKE_LINK_PEER_PATH="$<TARGET_FILE:ebike-link-peer>")
   add_dependencies(ebike_e2e_tests ebike-link-peer)

@@ -93,7 +93,9 @@ CvtTolerance cvt_tolerance(std::size_t ticks) noexcept {
 
   // MG1, the terms of docs/cvt-control.md "Equivalence tolerance" at their largest.
   const double d_cv = h1 + v_max * h5;
-  const double d_ct = h1 + (torque_max + threshold_max) * h5 + h8 / span_min;
+  // The envelope sum offset + max is cast to Q9_22 (the held envelopes within 2^-22,
+  // docs/cvt-control.md): that error crosses C_T's slope 1 / span too.
+  const double d_ct = h1 + (torque_max + threshold_max) * h5 + (h8 + 0x1p-22) / span_min;
   const double e_req = omega_opt_max * (d_cv + d_ct + h1) + 2.0 * h8;
   const double c_normal = (wheel_max + crank_max) * h5 + 2.0 * h12;
   const double e_normal = willis_crank * e_req + c_normal;

@@ -79,7 +79,9 @@ int main(int argc, char** argv) {
       "Checks a strategy plugin: loads it with the daemon's checks, prints its descriptor, and "
       "compares its float and fixed implementations sample by sample over the scenario suite "
       "(float instance + float limiter ride closed-loop; the recorded inputs are replayed into "
-      "the fixed instance + fixed limiter). Exit code 0 = PASS, 1 = FAIL.",
+      "the fixed instance + fixed limiter). A CVT-drivetrain plugin rides the CVT presets with "
+      "the float EKF in the loop and its MG1 / MG2 targets are compared. Exit code 0 = PASS, "
+      "1 = FAIL.",
       "ebike-plugin-check"};
   fs::path plugin;
   fs::path plugin_dir;
@@ -92,7 +94,9 @@ int main(int argc, char** argv) {
       ->required();
   app.add_option("--plugin-dir", plugin_dir,
                  "directory the plugin must resolve inside (default: the plugin file's directory)");
-  app.add_option("--scenarios", scenario_dir, "directory of *.toml scenario files")
+  app.add_option("--scenarios", scenario_dir,
+                 "directory of *.toml scenario files (torque plugins; a CVT plugin rides the "
+                 "ebike::cvt::scenarios presets)")
       ->capture_default_str();
   app.add_option("--tolerance-nm", tolerance_nm, "largest |float - fixed| accepted per sample, N·m")
       ->capture_default_str()

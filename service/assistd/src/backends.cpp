@@ -155,9 +155,9 @@ BackendMade make_backend(const BackendConfig& config) {
 }
 
 const std::vector<std::string>& cvt_scenario_names() {
-  static const std::vector<std::string> names = {
-      "start_from_standstill", "stop_pedalling_at_speed", "standstill_foot_on_pedal",
-      "backpedal_at_speed", "uphill_constant"};
+  static const std::vector<std::string> names = {"start_from_standstill", "stop_pedalling_at_speed",
+                                                 "standstill_foot_on_pedal", "backpedal_at_speed",
+                                                 "uphill_constant"};
   return names;
 }
 
@@ -190,8 +190,8 @@ void CvtSimBackend::publish_truth() noexcept {
 
 void CvtSimBackend::read_cvt(CvtFrame& frame) noexcept {
   const std::uint64_t steps = steps_.load(std::memory_order_relaxed);
-  frame.time_us = static_cast<std::uint64_t>(static_cast<double>(steps) * sim_.scenario().dt_s *
-                                             1e6);
+  frame.time_us =
+      static_cast<std::uint64_t>(static_cast<double>(steps) * sim_.scenario().dt_s * 1e6);
   frame.measurement = next_;
   frame.brake = sim_.truth().brake_force_n > 0.0;
   frame.valid = !finished_.load(std::memory_order_relaxed);

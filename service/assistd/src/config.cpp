@@ -544,10 +544,11 @@ std::string validate(const DaemonConfig& c) {
   }
   if (c.backend.kind == "cvt_sim" && !cvt_scenario_by_name(c.backend.cvt_sim.scenario))
     return "backend.cvt_sim.scenario: unknown scenario \"" + c.backend.cvt_sim.scenario + "\"";
-  // The fixed-point EKF implements explicit Euler only (ebike/fixed/cvt/ekf.hpp).
-  if (c.loop.numeric == Numeric::kFixed && c.loop.cvt_scheme != cvt::Discretisation::kExplicitEuler)
-    return "cvt.estimator.scheme: the fixed-point estimator has explicit_euler only (found " +
-           std::string(to_string(c.loop.cvt_scheme)) + ")";
+  // The fixed-point EKF has no matrix exponential (ebike/fixed/cvt/ekf.hpp): asking it for ZOH
+  // is an error rather than a silent substitution.
+  if (c.loop.numeric == Numeric::kFixed && c.loop.cvt_scheme == cvt::Discretisation::kZoh)
+    return "cvt.estimator.scheme: the fixed-point estimator has no matrix exponential (zoh); use "
+           "tustin, its (1,1) Pade approximant, or explicit_euler / implicit_euler";
   if (c.backend.kind == "replay" && c.backend.replay.file.empty())
     return "backend.replay.file: required for the replay backend";
   // The conditioning parameters as the stage will see them (the backend's own sensor is only

@@ -213,18 +213,17 @@ ControlLoop::ControlLoop(LoopConfig config, Backend& backend, std::unique_ptr<St
   if (initial && initial->numeric() != config_.numeric)
     throw std::invalid_argument("initial strategy numeric differs from the loop's");
   if (fallback_->drivetrain() != drivetrain_)
-    throw std::invalid_argument("fallback strategy drives the " +
-                                std::string(to_string(fallback_->drivetrain())) +
-                                " drivetrain, the backend the " +
-                                std::string(to_string(drivetrain_)));
+    throw std::invalid_argument(
+        "fallback strategy drives the " + std::string(to_string(fallback_->drivetrain())) +
+        " drivetrain, the backend the " + std::string(to_string(drivetrain_)));
   if (initial && initial->drivetrain() != drivetrain_)
-    throw std::invalid_argument("initial strategy drives the " +
-                                std::string(to_string(initial->drivetrain())) +
-                                " drivetrain, the backend the " +
-                                std::string(to_string(drivetrain_)));
+    throw std::invalid_argument(
+        "initial strategy drives the " + std::string(to_string(initial->drivetrain())) +
+        " drivetrain, the backend the " + std::string(to_string(drivetrain_)));
   if (drivetrain_ == Drivetrain::kCvt && config_.numeric == Numeric::kFixed &&
-      config_.cvt_scheme != cvt::Discretisation::kExplicitEuler)
-    throw std::invalid_argument("cvt.estimator.scheme: the fixed estimator has explicit_euler only");
+      config_.cvt_scheme == cvt::Discretisation::kZoh)
+    throw std::invalid_argument(
+        "cvt.estimator.scheme: the fixed estimator has no matrix exponential (zoh)");
   // Start on the fallback when no strategy is given: the rider gets no assist, never garbage.
   active_ = initial ? initial.release() : fallback_.get();
   active_published_.store(active_, std::memory_order_release);
@@ -286,8 +285,7 @@ void ControlLoop::stop() {
 }
 
 std::unique_ptr<Strategy> ControlLoop::offer(std::unique_ptr<Strategy> strategy) {
-  if (!strategy || strategy->numeric() != config_.numeric ||
-      strategy->drivetrain() != drivetrain_)
+  if (!strategy || strategy->numeric() != config_.numeric || strategy->drivetrain() != drivetrain_)
     return strategy;
   Strategy* expected = nullptr;
   if (!pending_.compare_exchange_strong(expected, strategy.get(), std::memory_order_acq_rel))
@@ -604,7 +602,8 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
 
   BackendFrame frame;
   backend_.read(frame);
-  // (estimator, issue 5: fills in.estimate_valid / est_* here)
+  // No estimator on the torque drivetrain: the sensors are the law's input (the CVT tick,
+  // tick_cvt, runs the EKF).
 
   const std::uint8_t level = assist_level_.load(std::memory_order_relaxed);
   law::AssistInput<flt::Numerics> in{};
@@ -797,7 +796,8 @@ ControlLoop::CvtOut ControlLoop::run_cvt_fixed(const CvtFrame& frame, std::uint8
     cmd = fixed::cvt::Command{};
   }
   out.requested = fixed::host::to_double(cmd);
-  const std::uint32_t bad_mask = fixed::cvt::kCvtLimBadMg1Command | fixed::cvt::kCvtLimBadMg2Command;
+  const std::uint32_t bad_mask =
+      fixed::cvt::kCvtLimBadMg1Command | fixed::cvt::kCvtLimBadMg2Command;
   const bool bad_before = (fixed_cvt_limiter_.status().fault_bits & bad_mask) != 0u;
   fixed::cvt::CvtLimiterInput li;
   li.command = cmd;

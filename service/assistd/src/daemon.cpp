@@ -193,7 +193,8 @@ std::string Daemon::start() {
   if (auto* error = std::get_if<std::string>(&made))
     return "strategy.name: " + config_.strategy + ": " + *error;
   if (const Drivetrain d = std::get<0>(made)->drivetrain(); d != drivetrain)
-    return "strategy.name: " + drivetrain_mismatch(config_.strategy, d, backend_->name(), drivetrain);
+    return "strategy.name: " +
+           drivetrain_mismatch(config_.strategy, d, backend_->name(), drivetrain);
   // The fallback exists from the start so that switching to it needs nothing from the heap.
   // CVT: the built-in safe strategy (cvt_safe_strategy.hpp); strategy.fallback names the
   // torque drivetrain's.
@@ -432,14 +433,15 @@ ControlReply Daemon::list_plugins() {
     Json numerics = Json::array();
     if (p.provides_float) numerics.push_back("float");
     if (p.provides_fixed) numerics.push_back("fixed");
-    list.push_back(Json{{"name", p.name},
-                        {"version", p.version},
-                        {"description", p.description},
-                        {"path", p.path.string()},
-                        {"abi", std::to_string(p.abi_major) + "." + std::to_string(p.abi_minor)},
-                        {"numerics", numerics},
-                        {"drivetrain", p.drivetrain == pluginhost::Drivetrain::kCvt ? "cvt" : "torque"},
-                        {"params", params}});
+    list.push_back(
+        Json{{"name", p.name},
+             {"version", p.version},
+             {"description", p.description},
+             {"path", p.path.string()},
+             {"abi", std::to_string(p.abi_major) + "." + std::to_string(p.abi_minor)},
+             {"numerics", numerics},
+             {"drivetrain", p.drivetrain == pluginhost::Drivetrain::kCvt ? "cvt" : "torque"},
+             {"params", params}});
   }
   return ControlReply::success(std::move(list));
 }

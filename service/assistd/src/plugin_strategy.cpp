@@ -16,8 +16,9 @@ PluginStrategy::PluginStrategy(std::unique_ptr<pluginhost::StrategyInstance> ins
       name_(instance_->info().name),
       numeric_(instance_->numeric() == pluginhost::Numeric::kFixed ? Numeric::kFixed
                                                                    : Numeric::kFloat),
-      drivetrain_(instance_->info().drivetrain == pluginhost::Drivetrain::kCvt ? Drivetrain::kCvt
-                                                                              : Drivetrain::kTorque) {
+      drivetrain_(instance_->info().drivetrain == pluginhost::Drivetrain::kCvt
+                      ? Drivetrain::kCvt
+                      : Drivetrain::kTorque) {
   const auto& infos = instance_->info().params;
   const auto& values = instance_->param_values();
   for (std::size_t i = 0; i < infos.size() && i < values.size(); ++i)

@@ -52,7 +52,7 @@ struct CadenceControlParams {
   // weakest dip of a rider who holds C_T = 1 (Wilberts: 26 % of the mean, 0.9 N·m) and above
   // the EKF's noise on a coasting rider once filtered.
   double stop_torque_nm = 0.5;
-  double stop_filter_tau_s = 0.01;
+  double stop_filter_tau_s = 0.02;
 
   // --- Rate limiter (seed 002 sec. 3.3.3) ---
   double build_up_time_s = 2.0;  // (dw/dt)max = omega_opt * C_v(v_fix) / 2 s
@@ -109,7 +109,7 @@ struct ControlStatus {
   double crank_target_rad_s = 0.0;   // after the rate limiter (and the MG1 back-calculation)
   double c_v = 0.0;
   double c_t = 0.0;
-  double envelope_nm = 0.0;  // the held stroke envelope C_T used
+  double envelope_nm = 0.0;       // the held stroke envelope C_T used
   double support_factor = 0.0;    // f_s(v) used this tick
   double torque_rate_nm_s = 0.0;  // dT/dt estimate
   bool standstill = false;

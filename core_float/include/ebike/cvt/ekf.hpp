@@ -6,7 +6,9 @@
 //
 // Conventions
 // - State x (index order, SI units):
-//     0 theta_sun [rad], 1 theta_carrier [rad] (unwrapped), 2 w_sun [rad/s], 3 w_carrier [rad/s],
+//     0 theta_sun [rad], 1 theta_carrier [rad] (unwrapped; re-based by whole MG1 and crank turns
+//     above EkfConfig::rebase_above_rad, which changes no wrapped output), 2 w_sun [rad/s],
+//     3 w_carrier [rad/s],
 //     4 T_cyc,offset [N m], 5 T_cyc,max [N m], 6 phi [rad] (kept in [-pi, pi]), 7 T_MG1 [N m],
 //     8 T_MG2 [N m], 9 alpha_eq [rad] (equivalent gradient, positive uphill).
 // - Process model: the lead's ebike/cvt/drivetrain.hpp (mass matrix, generalised forces,

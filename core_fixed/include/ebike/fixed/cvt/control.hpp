@@ -15,6 +15,8 @@
 //   - MG2 torque is formed in Q12_19 (the rider's torque at the wheel reaches 3.3 x 250 N·m
 //     before the clamp) and clamped to mg2_max before it is cast to Q8_23;
 //   - f_s(v) table and f_s^d Q5_26;
+//   - stroke-envelope hold: the two half-turn maxima and the stop filter Q8_23 (torques), the
+//     filter gain dt / tau Q1_30; the half-turn is the crank angle's top bit;
 //   - the crank speed back-calculated from the MG1 target is formed in Q10_21 (its two terms
 //     reach 3.3 x 100 and 0.23 x 1000 rad/s before they cancel).
 // - Rate: one step per control tick (the per-tick steps are precomputed for the nominal dt).
@@ -128,9 +130,9 @@ class CadenceController {
   CrankState crank_target_{};
   MotorSpeed mg1_target_{};
   Torque torque_filtered_{};
-  Torque peak_current_{};   // envelope maximum in the current crank half-turn
-  Torque peak_previous_{};  // ... in the previous one
-  Torque stop_filtered_{};  // envelope clipped at T_threshold, low-passed
+  Torque peak_current_{};    // envelope maximum in the current crank half-turn
+  Torque peak_previous_{};   // ... in the previous one
+  Torque stop_filtered_{};   // envelope clipped at T_threshold, low-passed
   bool upper_half_ = false;  // crank angle in [pi, 2 pi): the binary angle's top bit
   bool guard_active_ = false;
   ControlStatus status_{};

@@ -1,6 +1,7 @@
 // Fixed-point twin of the 10-state CVT EKF (ebike/cvt/ekf.hpp, seed 002 sec. 2.4.2, 3.1, 3.2,
-// 5): the same algorithm step by step, in integers only. Explicit Euler discretisation only
-// (the float default, sec. 3.2.3); docs/cvt-estimator.md "Fixed point" has the derivations.
+// 5): the same algorithm step by step, in integers only. Explicit Euler, implicit Euler and
+// Tustin (sec. 3.2.3-3.2.5; ZOH runs as Tustin), and whole-turn angle re-basing;
+// docs/cvt-estimator.md "Fixed point" and "Angle re-basing" have the derivations.
 //
 // Conventions
 // - State x in the float filter's order and SI units (cvt::EkfState), each stored as a signed
@@ -9,8 +10,10 @@
 //   the state limits keep every other state far inside the range.
 // - Covariance: per-state power-of-two scaling, P~_ij = P_ij 2^(c_i + c_j) stored in int64
 //   (kCovScale below), c_i chosen so that variance_max_i 2^(2 c_i) <= 2^60: by Cauchy-Schwarz
-//   every entry of a clamped P fits with 8x headroom. Products use exact 64 x 64 -> 128-bit
-//   intermediates (ebike/fixed/wide.hpp, no __int128), rounded to nearest, saturated.
+//   every entry of a clamped P fits with 8x headroom. Covariance products take a 32-bit
+//   mantissa for the derived factor (hA, h, gains) and are exact 64 x 32-bit products; the
+//   model's are exact 64 x 64 -> 128-bit (ebike/fixed/wide.hpp, no __int128). All rounded to
+//   nearest and saturated.
 // - Measurement channel y has its own scale c_y (kChannelScale): s~ = s 2^(2 c_y).
 // - Signs and frames as ebike/cvt/drivetrain.hpp; sample rate one step per control tick
 //   (dt from the Measurement, 1 kHz nominal).
@@ -30,6 +33,7 @@ inline constexpr std::size_t kEkfStates = 10;
 inline constexpr std::size_t kEkfMeasurements = 5;
 inline constexpr int kStateFrac = 32;  // Q31.32 states and model intermediates
 inline constexpr int kGainFrac = 40;   // scaled Kalman gains k~ (Q23.40)
+inline constexpr int kTurnFrac = 56;   // the re-basing constants per turn (Q7.56)
 
 using Wide = std::int64_t;  // a Q31.32 value unless a comment says otherwise
 using EkfVector = std::array<Wide, kEkfStates>;
@@ -43,6 +47,11 @@ inline constexpr std::array<int, kEkfStates> kCovScale{23, 23, 20, 23, 20, 20, 2
 // c_y per channel (crank, MG1 angle, MG1 speed, MG1 torque, MG2 torque): the largest s = h^T P h
 // + r on a clamped P is 1.7e5, 1.4e5, 1.4e7, 1e6, 1e6; c_y keeps s 2^(2 c_y) below 2^60.
 inline constexpr std::array<int, kEkfMeasurements> kChannelScale{21, 21, 18, 20, 20};
+
+// Discretisation of the Jacobian (seed 002 sec. 3.2), the same enumerators and values as
+// ebike::cvt::Discretisation. The fixed filter has no matrix exponential: kZoh is run as Tustin
+// (the (1,1) Pade approximant of e^{Ah}: the same to O(h^3) per step; docs/cvt-estimator.md).
+enum class Discretisation : std::uint8_t { kZoh, kExplicitEuler, kImplicitEuler, kTustin };
 
 // Fault bits: the same values as ebike::cvt::ekf_fault.
 namespace ekf_fault {
@@ -75,6 +84,10 @@ struct EkfConstants {
   // i12 gs + i22 gc, and on T_MG1, i11 / K_ms and i12 / K_ms.
   Wide a_sun_tcyc = 0, a_carrier_tcyc = 0, a_sun_mg1 = 0, a_carrier_mg1 = 0;
   Wide inv_static_band = 0;  // 1 / static_band_mps
+  // Angle re-basing (float EkfConfig::rebase_above_rad): the threshold, and the sun / carrier
+  // travel of one MG1 turn and the carrier travel of one crank turn, Q7.56 (kTurnFrac).
+  Wide rebase_above_rad = 0, sun_per_mg1_turn = 0, carrier_per_mg1_turn = 0,
+       carrier_per_crank_turn = 0;
   // Initialisation: theta_carrier = a theta_crank + b theta_sun; T_off = t T_mg1.
   Wide carrier_from_crank = 0, carrier_from_sun = 0, offset_from_mg1 = 0;
   // Filter tuning, scaled: q~_i = q_i 2^(2 c_i) (per second), r~_y = r_y 2^(2 c_y),
@@ -93,6 +106,7 @@ struct EkfConstants {
   Wide sine_enter_nm = 0, sine_exit_nm = 0, sine_exit_max_s = 0, v_min_mps = 0;
   Wide phase_default_rad = 0, dt_nominal_s = 0, dt_max_s = 0;
   bool mg2_fitted = true;
+  Discretisation scheme = Discretisation::kExplicitEuler;  // kZoh runs as kTustin
 };
 
 namespace detail {
@@ -144,13 +158,16 @@ class Ekf {
   [[nodiscard]] std::uint32_t latched_faults() const noexcept { return latched_; }
   // Normalised innovation squared per channel, Q31.32 (0 when not used this step).
   [[nodiscard]] const std::array<Wide, kEkfMeasurements>& last_nis() const noexcept { return nis_; }
+  // How often the angles were re-based since construction or the last reset().
+  [[nodiscard]] std::uint32_t rebase_count() const noexcept { return rebases_; }
 
  private:
   void build_rows() noexcept;
   void initialise(Wide crank_rad, Wide mg1_rad, const Measurement& m, bool mg2_ok) noexcept;
   void predict(Wide h) noexcept;
   void propagate_covariance(Wide h) noexcept;
-  void model_step(Wide h) noexcept;
+  void model_step() noexcept;
+  void implicit_transition(Wide h) noexcept;
   void build_transition(Wide h, Wide dload_dw, Wide dload_da) noexcept;
   void joseph(int sh) noexcept;
   // Gain and state step of one channel; returns the covariance gain's shift for joseph(), or
@@ -164,6 +181,7 @@ class Ekf {
   void fold_sine_into_offset() noexcept;
   void pin(std::size_t i, Wide value) noexcept;
   void condition(std::uint32_t& faults) noexcept;
+  void rebase_angles() noexcept;
   [[nodiscard]] Wide crank_angle() const noexcept;
   [[nodiscard]] Wide cyclist_torque() const noexcept;
   [[nodiscard]] Estimate make_estimate(std::uint32_t faults) const noexcept;
@@ -176,7 +194,7 @@ class Ekf {
   std::array<std::array<detail::FEntry, kEkfStates>, 4> fe_{};
   std::array<std::uint32_t, 4> fn_{};
   std::array<EkfVector, 4> t_{};
-  EkfVector u_{}, kg_{}, z_{};  // update_scalar()'s P h and z; fold's g and g^T P
+  EkfVector u_{}, kg_{}, z_{};                 // update_scalar()'s P h and z; fold's g and g^T P
   std::array<std::int32_t, kEkfStates> kq_{};  // update_scalar()'s block gain mantissas
   std::array<detail::Term, kEkfStates> um_{}, zm_{};  // and u~, z~ as mantissas
   std::array<std::array<detail::HEntry, 2>, kEkfMeasurements> hm_{};
@@ -194,8 +212,14 @@ class Ekf {
   std::uint32_t steps_since_init_ = 0;
   Wide half_turn_sum_ = 0, half_turn_travel_ = 0, half_turn_mean_nm_ = 0, below_exit_time_s_ = 0;
   Wide dload_dw_ = 0, dload_da_ = 0;  // model_step()'s load slopes for build_transition()
+  std::array<Wide, 4> fx_{};          // and f(x) on the mechanical states
+  // implicit_transition()'s N - I, W and state step (members: the M0+ stack budget).
+  std::array<std::array<Wide, 4>, 4> n_{};
+  std::array<std::array<Wide, 2>, 2> w_{}, wp_{}, wm_{};
+  std::array<Wide, 4> dx_{};
   Wide torque_cache_ = 0;  // T_cyc of the current state, when torque_cached_
   bool torque_cached_ = false;
+  std::uint32_t rebases_ = 0;
   bool initialised_ = false;
 };
 

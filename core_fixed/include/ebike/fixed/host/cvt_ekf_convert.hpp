@@ -67,6 +67,13 @@ inline fixed::cvt::EkfConstants to_fixed(const ebike::cvt::EkfConfig& c) noexcep
   k.a_sun_mg1 = q32_from_double(m.m22 / det / p.k_mg1_sun);
   k.a_carrier_mg1 = q32_from_double(-m.m12 / det / p.k_mg1_sun);
   k.inv_static_band = q32_from_double(1.0 / c.static_band_mps);
+  constexpr double kTwoPi = 6.283185307179586476925;
+  k.rebase_above_rad = q32_from_double(c.rebase_above_rad);
+  k.sun_per_mg1_turn = wide_from_double(kTwoPi * p.k_mg1_sun, fc::kTurnFrac);
+  k.carrier_per_mg1_turn =
+      wide_from_double(kTwoPi * p.rho * p.k_mg1_sun / (1.0 + p.rho), fc::kTurnFrac);
+  k.carrier_per_crank_turn =
+      wide_from_double(kTwoPi * p.k_ring_crank / (1.0 + p.rho), fc::kTurnFrac);
   k.carrier_from_crank = q32_from_double(p.k_ring_crank / (1.0 + p.rho));
   k.carrier_from_sun = q32_from_double(p.rho / (1.0 + p.rho));
   k.offset_from_mg1 = q32_from_double(p.k_ring_crank / (p.k_mg1_sun * p.rho));
@@ -99,6 +106,10 @@ inline fixed::cvt::EkfConstants to_fixed(const ebike::cvt::EkfConfig& c) noexcep
   k.dt_nominal_s = q32_from_double(c.dt_nominal_s);
   k.dt_max_s = q32_from_double(c.dt_max_s);
   k.mg2_fitted = p.mg2_fitted;
+  // The fixed filter has no matrix exponential: ZOH runs as Tustin (fixed/cvt/ekf.hpp).
+  k.scheme = c.scheme == ebike::cvt::Discretisation::kZoh
+                 ? fc::Discretisation::kTustin
+                 : static_cast<fc::Discretisation>(static_cast<std::uint8_t>(c.scheme));
   return k;
 }
 

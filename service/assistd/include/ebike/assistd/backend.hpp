@@ -48,7 +48,8 @@ struct CvtFrame {
   cvt::Measurement measurement{};
   bool brake = false;
   bool valid = true;  // false: no fresh data this tick (the loop forces the limiter's safe mode)
-  bool restarted = false;  // the backend's state jumped (a new simulator lap): restart the estimator
+  // The backend's state jumped (a new simulator lap): the loop restarts the estimator.
+  bool restarted = false;
 };
 
 struct BackendStatus {

@@ -1,6 +1,6 @@
 // The control loop: the thin, platform-specific adapter that runs the cores at a fixed rate.
 //
-// One tick: backend.read → input conditioning → (estimator: issue 5) → active strategy →
+// One tick (torque drivetrain): backend.read → input conditioning → active strategy →
 // safety limiter → backend.write → deadline monitor → one TelemetryRecord into the ring.
 //
 // Conventions
@@ -53,9 +53,9 @@
 #include "ebike/assistd/telemetry.hpp"
 #include "ebike/cvt/ekf.hpp"
 #include "ebike/cvt/limiter.hpp"
+#include "ebike/fixed/conditioning/stage.hpp"
 #include "ebike/fixed/cvt/ekf.hpp"
 #include "ebike/fixed/cvt/limiter.hpp"
-#include "ebike/fixed/conditioning/stage.hpp"
 #include "ebike/fixed/safety_limiter.hpp"
 #include "ebike/float/conditioning/stage.hpp"
 #include "ebike/float/safety_limiter.hpp"
@@ -136,13 +136,13 @@ struct CvtLoopStatus {
   double crank_speed_rad_s = 0.0;
   double bike_speed_mps = 0.0;
   double gradient_rad = 0.0;
-  double mg1_speed_rad_s = 0.0;             // estimated
-  double mg1_speed_target_rad_s = 0.0;      // reached the motors
-  double mg1_speed_requested_rad_s = 0.0;   // the strategy's
-  double mg2_torque_nm = 0.0;               // reached the motors
-  double mg2_torque_requested_nm = 0.0;     // the strategy's
-  bool safe_mode = false;                   // the limiter's safe mode (forced or latched)
-  double freewheel_mg1_rad_s = 0.0;         // the safe-mode MG1 target
+  double mg1_speed_rad_s = 0.0;            // estimated
+  double mg1_speed_target_rad_s = 0.0;     // reached the motors
+  double mg1_speed_requested_rad_s = 0.0;  // the strategy's
+  double mg2_torque_nm = 0.0;              // reached the motors
+  double mg2_torque_requested_nm = 0.0;    // the strategy's
+  bool safe_mode = false;                  // the limiter's safe mode (forced or latched)
+  double freewheel_mg1_rad_s = 0.0;        // the safe-mode MG1 target
 };
 
 // Everything status needs, read from the loop's atomics (management thread).

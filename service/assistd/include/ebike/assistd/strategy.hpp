@@ -40,7 +40,6 @@ enum class Numeric : std::uint8_t { kFloat = 0, kFixed = 1 };
 
 enum class StrategyStatus : std::uint8_t { kOk = 0, kFault = 1 };
 
-
 // One parameter value of an instance, for status (name with its unit, value in SI).
 using ParamValues = std::vector<std::pair<std::string, double>>;
 

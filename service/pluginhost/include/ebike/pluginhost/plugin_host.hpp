@@ -11,8 +11,10 @@
 // - Loading is refused, with a message naming expected vs actual, for: a file outside the
 //   configured plugin directory, a file or directory writable by group/other users (or not
 //   owned by root or the daemon's user), a missing entry symbol, an ABI major other than ours,
-//   a struct_size that is too small or larger than EBIKE_PLUGIN_MAX_DESCRIPTOR_SIZE, missing
-//   callbacks for a declared numeric, bad names, bad parameter ranges, a duplicate name.
+//   a struct_size that is too small, larger than EBIKE_PLUGIN_MAX_DESCRIPTOR_SIZE or between the
+//   1.0 and 1.1 sizes, an unknown drivetrain, missing callbacks for a declared numeric of the
+//   declared drivetrain, callbacks of the other drivetrain, bad names, bad parameter ranges, a
+//   duplicate name. A 1.0-sized descriptor is a torque plugin.
 #pragma once
 
 #include <cstdint>

@@ -1,0 +1,108 @@
+// Fixed-point twin of the CVT safety limiter (ebike/cvt/limiter.hpp): the same rules in the
+// same order, in Q formats. Parameters arrive precomputed (host side,
+// ebike/fixed/host/cvt_limiter_convert.hpp), so step() multiplies, adds, compares and, only
+// while the power bound is active, divides once (P / |w_wheel|); no floating point (cross-built
+// with -mgeneral-regs-only), no heap, no exceptions, no I/O.
+//
+// Conventions
+// - Signs and units as in ebike/cvt/limiter.hpp; signals in the formats of
+//   ebike/fixed/cvt/signals.hpp: MG1 target MotorSpeed = Q12_19, MG2 torque Q8_23, speeds Q8_23.
+// - Internal formats: fade factor Fraction = Q1_30; 1 / fade band Q5_26 (per m/s); power Q16_15;
+//   the freewheel factor (1 + rho) / (rho K_ms) = 14.6 Q5_26; wheel radius Q0_31.
+// - Plausibility: fixed values cannot be NaN. The host converts a NaN / inf command to a
+//   saturated word (from_measurement), and the fault ranges (fault_range_factor x bound) sit
+//   well inside the Q ranges, so a saturated command latches the same fault as a NaN does in
+//   the float core. The same holds for the Estimate's plausibility bounds.
+// - Rate: one step per control tick (per-tick steps precomputed for the nominal dt).
+#pragma once
+
+#include <cstdint>
+
+#include "ebike/fixed/cvt/signals.hpp"
+#include "ebike/fixed/q.hpp"
+
+namespace ebike::fixed::cvt {
+
+// Same bit values as ebike::cvt::CvtLimiterFault (core_fixed cannot include the float core).
+enum CvtLimiterFault : std::uint32_t {
+  kCvtLimNone = 0,
+  kCvtLimEstimateInvalid = 1u << 0,
+  kCvtLimAssistOff = 1u << 1,
+  kCvtLimBrake = 1u << 2,
+  kCvtLimSpeedFade = 1u << 3,
+  kCvtLimOverSpeed = 1u << 4,
+  kCvtLimPowerLimited = 1u << 5,
+  kCvtLimMg2Slew = 1u << 6,
+  kCvtLimMg1Clamped = 1u << 7,
+  kCvtLimMg1Slew = 1u << 8,
+  kCvtLimForcedSafe = 1u << 9,
+  kCvtLimBadMg1Command = 1u << 16,
+  kCvtLimBadMg2Command = 1u << 17,
+  kCvtLimBadConfig = 1u << 24,
+};
+inline constexpr std::uint32_t kCvtLimLatchedMask = 0xFFFF0000u;
+
+using Q5_26 = Q<5, 26>;
+using Fraction = Q1_30;
+
+// Every constant the step needs, in its Q format (host::to_fixed builds it from the float
+// ebike::cvt::CvtLimiterParams; names follow the float fields and derived members).
+struct CvtLimiterParams {
+  BikeSpeed assist_cutoff_speed_mps{};
+  Q5_26 inv_fade{};  // 1 / cutoff_fade_mps, per m/s
+  Torque mg2_max_torque_nm{};
+  Q16_15 mg2_max_power_w{};
+  Torque mg2_step_nm{};  // per tick
+  MotorSpeed mg1_max_speed_rad_s{};
+  MotorSpeed mg1_step_rad_s{};   // per tick
+  MotorSpeed safe_step_rad_s{};  // per tick, safe mode
+  Q5_26 willis_wheel{};          // (1 + rho) / (rho K_ms)
+  Q0_31 wheel_radius_m{};
+  MotorSpeed mg1_fault_rad_s{};  // fault_range_factor x mg1_max_speed_rad_s
+  Torque mg2_fault_nm{};         // fault_range_factor x mg2_max_torque_nm
+  BikeSpeed max_bike_speed_mps{};
+  ShaftSpeed max_wheel_speed_rad_s{};
+  bool config_ok = true;  // the host converter's verdict on the float parameters
+};
+
+// Mirror of ebike::cvt::CvtLimiterStatus.
+struct CvtLimiterStatus {
+  std::uint32_t fault_bits = 0;
+  bool safe_mode = false;
+  bool speed_cut = false;
+  bool power_limited = false;
+  bool rate_limited = false;
+  bool estimate_ok = false;
+  MotorSpeed freewheel_mg1_rad_s{};
+  Torque mg2_bound_nm{};
+};
+
+struct CvtLimiterInput {
+  Command command{};
+  Estimate estimate{};
+  std::uint8_t assist_level = 0;
+  bool brake = false;
+  bool force_safe = false;
+};
+
+class CvtLimiter {
+ public:
+  explicit CvtLimiter(const CvtLimiterParams& params) noexcept;
+
+  Command step(const CvtLimiterInput& in) noexcept;
+  void reset() noexcept;
+  void reset(const Command& last) noexcept;
+
+  [[nodiscard]] const CvtLimiterStatus& status() const noexcept { return status_; }
+  [[nodiscard]] const CvtLimiterParams& params() const noexcept { return p_; }
+  [[nodiscard]] bool latched() const noexcept { return (latched_bits_ & kCvtLimLatchedMask) != 0; }
+  [[nodiscard]] const Command& output() const noexcept { return out_; }
+
+ private:
+  CvtLimiterParams p_;
+  std::uint32_t latched_bits_ = 0;
+  Command out_{};
+  CvtLimiterStatus status_{};
+};
+
+}  // namespace ebike::fixed::cvt

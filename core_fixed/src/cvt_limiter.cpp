@@ -1,0 +1,159 @@
+// Fixed-point twin of core_float/src/cvt_limiter.cpp: the same rules, numbered the same.
+// No floating point here (cross-built with -mgeneral-regs-only).
+#include "ebike/fixed/cvt/limiter.hpp"
+
+#include <cstdint>
+
+#include "ebike/fixed/divide.hpp"
+
+namespace ebike::fixed::cvt {
+
+namespace {
+
+template <int I, int F>
+bool within(Q<I, F> x, Q<I, F> bound) noexcept {
+  return abs(x) <= bound;
+}
+
+template <int I, int F>
+Q<I, F> slew(Q<I, F> state, Q<I, F> target, Q<I, F> step) noexcept {
+  return state + clamp(target - state, -step, step);
+}
+
+bool config_ok(const CvtLimiterParams& p) noexcept {
+  // The host converter checks the float values; here only what a hand-built struct could break
+  // (non-positive bounds and steps, saturated plausibility limits).
+  return p.config_ok && p.assist_cutoff_speed_mps > BikeSpeed{} && p.inv_fade > Q5_26{} &&
+         p.mg2_max_torque_nm > Torque{} && p.mg2_max_power_w > Q16_15{} &&
+         p.mg2_step_nm > Torque{} && p.mg1_max_speed_rad_s > MotorSpeed{} &&
+         p.mg1_step_rad_s > MotorSpeed{} && p.safe_step_rad_s > MotorSpeed{} &&
+         p.wheel_radius_m > Q0_31{} && p.mg1_fault_rad_s >= p.mg1_max_speed_rad_s &&
+         p.mg1_fault_rad_s < MotorSpeed::max() && p.mg2_fault_nm >= p.mg2_max_torque_nm &&
+         p.mg2_fault_nm < Torque::max() && p.max_bike_speed_mps > BikeSpeed{} &&
+         p.max_bike_speed_mps < BikeSpeed::max() && p.max_wheel_speed_rad_s > ShaftSpeed{} &&
+         p.max_wheel_speed_rad_s < ShaftSpeed::max();
+}
+
+}  // namespace
+
+CvtLimiter::CvtLimiter(const CvtLimiterParams& params) noexcept : p_(params) {
+  if (!config_ok(p_)) {
+    latched_bits_ = kCvtLimBadConfig;
+    status_.fault_bits = latched_bits_;
+    status_.safe_mode = true;
+  }
+}
+
+void CvtLimiter::reset() noexcept {
+  latched_bits_ &= kCvtLimBadConfig;
+  out_.mg2_torque_target_nm = Torque{};
+  status_ = CvtLimiterStatus{};
+  status_.fault_bits = latched_bits_;
+  status_.safe_mode = latched_bits_ != 0;
+}
+
+void CvtLimiter::reset(const Command& last) noexcept {
+  if (latched_bits_ & kCvtLimBadConfig) return;
+  out_.mg1_speed_target_rad_s =
+      clamp(last.mg1_speed_target_rad_s, -p_.mg1_max_speed_rad_s, p_.mg1_max_speed_rad_s);
+  out_.mg2_torque_target_nm =
+      clamp(last.mg2_torque_target_nm, -p_.mg2_max_torque_nm, p_.mg2_max_torque_nm);
+}
+
+Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
+  if (latched_bits_ & kCvtLimBadConfig) {
+    out_ = Command{};
+    status_ = CvtLimiterStatus{};
+    status_.fault_bits = latched_bits_;
+    status_.safe_mode = true;
+    return out_;
+  }
+  std::uint32_t bits = 0;
+  CvtLimiterStatus st{};
+  const Command& c = in.command;
+  const Estimate& e = in.estimate;
+
+  // 1. Command plausibility (a NaN arrives as a saturated word, beyond the fault range).
+  if (!within(c.mg1_speed_target_rad_s, p_.mg1_fault_rad_s)) latched_bits_ |= kCvtLimBadMg1Command;
+  if (!within(c.mg2_torque_target_nm, p_.mg2_fault_nm)) latched_bits_ |= kCvtLimBadMg2Command;
+
+  // 2. Estimate plausibility.
+  st.estimate_ok = e.valid && within(e.bike_speed_mps, p_.max_bike_speed_mps) &&
+                   within(e.wheel_speed_rad_s, p_.max_wheel_speed_rad_s);
+  if (!st.estimate_ok) bits |= kCvtLimEstimateInvalid;
+  if (st.estimate_ok) {
+    // |w| <= 100 rad/s times 14.6 = 1460 rad/s: inside Q12_19 before the clamp.
+    st.freewheel_mg1_rad_s = clamp(mul<MotorSpeed>(p_.willis_wheel, e.wheel_speed_rad_s),
+                                   -p_.mg1_max_speed_rad_s, p_.mg1_max_speed_rad_s);
+  }
+
+  // 3. Safe mode.
+  if (in.force_safe) bits |= kCvtLimForcedSafe;
+  st.safe_mode = in.force_safe || latched();
+  if (st.safe_mode) {
+    const MotorSpeed target = st.estimate_ok ? st.freewheel_mg1_rad_s : out_.mg1_speed_target_rad_s;
+    const MotorSpeed mg1 = slew(out_.mg1_speed_target_rad_s, target, p_.safe_step_rad_s);
+    if (mg1 != target) bits |= kCvtLimMg1Slew;
+    out_ = Command{mg1, Torque{}};
+    st.rate_limited = (bits & kCvtLimMg1Slew) != 0;
+    st.fault_bits = bits | latched_bits_;
+    status_ = st;
+    return out_;
+  }
+
+  // 4. MG2 gate.
+  Torque mg2{};
+  if (in.assist_level == 0) bits |= kCvtLimAssistOff;
+  if (in.brake) bits |= kCvtLimBrake;
+  const bool gated = in.assist_level == 0 || in.brake || !st.estimate_ok;
+  if (!gated) {
+    // 5. Slew toward the clamped request.
+    const Torque request =
+        clamp(c.mg2_torque_target_nm, -p_.mg2_max_torque_nm, p_.mg2_max_torque_nm);
+    mg2 = slew(out_.mg2_torque_target_nm, request, p_.mg2_step_nm);
+    if (mg2 != request) bits |= kCvtLimMg2Slew;
+
+    // 6. Envelope: speed fade, then drive power.
+    const BikeSpeed v_wheel = mul<BikeSpeed>(abs(e.wheel_speed_rad_s), p_.wheel_radius_m);
+    const BikeSpeed v = max(abs(e.bike_speed_mps), v_wheel);
+    // (cut-off - v) / fade reaches 12.5 at standstill: Q1_30 saturates at 2, then the clamp.
+    const Fraction fade = clamp(mul<Fraction>(p_.assist_cutoff_speed_mps - v, p_.inv_fade),
+                                Fraction{}, Fraction::one());
+    Torque bound = mul<Torque>(p_.mg2_max_torque_nm, fade);
+    if (fade < Fraction::one()) {
+      bits |= fade > Fraction{} ? kCvtLimSpeedFade : kCvtLimOverSpeed;
+      st.speed_cut = true;
+    }
+    const ShaftSpeed w = e.wheel_speed_rad_s;
+    const bool driving =
+        (mg2 > Torque{} && w > ShaftSpeed{}) || (mg2 < Torque{} && w < ShaftSpeed{});
+    // |T w| <= 40 x 100 = 4000 W: inside Q16_15.
+    if (driving && mul<Q16_15>(abs(mg2), abs(w)) > p_.mg2_max_power_w) {
+      const Torque power_bound = div<Torque>(p_.mg2_max_power_w, abs(w));
+      if (power_bound < bound) {
+        bound = power_bound;
+        bits |= kCvtLimPowerLimited;
+        st.power_limited = true;
+      }
+    }
+    mg2 = clamp(mg2, -bound, bound);
+    st.mg2_bound_nm = bound;
+  }
+
+  // 7. MG1: clamp, then slew.
+  MotorSpeed mg1_req = c.mg1_speed_target_rad_s;
+  if (abs(mg1_req) > p_.mg1_max_speed_rad_s) {
+    mg1_req = clamp(mg1_req, -p_.mg1_max_speed_rad_s, p_.mg1_max_speed_rad_s);
+    bits |= kCvtLimMg1Clamped;
+  }
+  const MotorSpeed mg1 = slew(out_.mg1_speed_target_rad_s, mg1_req, p_.mg1_step_rad_s);
+  if (mg1 != mg1_req) bits |= kCvtLimMg1Slew;
+
+  out_ = Command{mg1, mg2};
+  st.rate_limited = (bits & (kCvtLimMg1Slew | kCvtLimMg2Slew)) != 0;
+  st.fault_bits = bits | latched_bits_;
+  status_ = st;
+  return out_;
+}
+
+}  // namespace ebike::fixed::cvt

@@ -1,0 +1,131 @@
+// The safety limiter of the power-split CVT e-bike (seed 002): every CVT control law's Command
+// passes it before the two motors. It enforces the EN 15194 rules on MG2 (the support motor in
+// the front hub) whatever the law asks, bounds and slews the MG1 speed target, and owns the
+// safe mode: MG2 off and MG1 driven to the "electronic freewheel" speed at which the crank
+// stands still while the bike rolls on. Rules, defaults and their derivation: docs/cvt-control.md
+// ("CVT safety limiter"); the hub-drive limiter it mirrors: docs/safety.md.
+//
+// Conventions
+// - Signs as in ebike/cvt/drivetrain.hpp: positive speeds and torques drive the bike forward;
+//   negative MG2 torque regenerates.
+// - SI units, doubles. MG1 is speed-controlled (target in rad/s at the MG1 shaft), MG2
+//   torque-controlled (N·m at the front wheel).
+// - Rate: one step per control tick of params.dt_s (1 kHz); rates are per second and turned
+//   into per-tick steps in the constructor.
+// - Order of the rules in step() (the same in the fixed twin, ebike/fixed/cvt/limiter.hpp):
+//   1 validate the command (non-finite or beyond fault_range_factor x its bound: latch);
+//   2 validate the Estimate (invalid, non-finite or implausible: MG2 0, not latched);
+//   3 safe mode (force_safe or latched): MG2 0, MG1 ramps to the freewheel speed;
+//   4 MG2 gate: level 0, brake -> 0 at once;
+//   5 MG2 slew toward the request clamped to +-mg2_max_torque_nm;
+//   6 MG2 envelope (clips at once, after the slew so it is never exceeded): speed fade to 0 at
+//     the cut-off, drive power |T w_wheel| <= P;
+//   7 MG1: clamp to +-mg1_max_speed_rad_s, slew at mg1_max_accel_rad_s2.
+// - Output always finite and bounded: |MG1| <= mg1_max_speed_rad_s, |MG2| <= mg2_max_torque_nm.
+// - No heap, no exceptions, no I/O; step() is O(1).
+#pragma once
+
+#include <cstdint>
+
+#include "ebike/cvt/drivetrain.hpp"
+#include "ebike/cvt/signals.hpp"
+
+namespace ebike::cvt {
+
+// Fault and condition bits of CvtLimiterStatus::fault_bits. Bits 16 and up latch until
+// reset(); the low half describes this tick only.
+enum CvtLimiterFault : std::uint32_t {
+  kCvtLimNone = 0,
+  kCvtLimEstimateInvalid = 1u << 0,  // estimate invalid / implausible: MG2 0 this tick
+  kCvtLimAssistOff = 1u << 1,        // level 0: MG2 0
+  kCvtLimBrake = 1u << 2,            // brake: MG2 0
+  kCvtLimSpeedFade = 1u << 3,        // MG2 bound reduced by the speed fade
+  kCvtLimOverSpeed = 1u << 4,        // at or above the cut-off: MG2 0
+  kCvtLimPowerLimited = 1u << 5,     // MG2 clipped to the power bound
+  kCvtLimMg2Slew = 1u << 6,          // MG2 lags the request (slew)
+  kCvtLimMg1Clamped = 1u << 7,       // MG1 target clamped to +-max
+  kCvtLimMg1Slew = 1u << 8,          // MG1 target lags the request (slew)
+  kCvtLimForcedSafe = 1u << 9,       // safe mode requested by the caller
+  kCvtLimBadMg1Command = 1u << 16,   // non-finite or out-of-range MG1 target (latched)
+  kCvtLimBadMg2Command = 1u << 17,   // non-finite or out-of-range MG2 torque (latched)
+  kCvtLimBadConfig = 1u << 24,       // invalid parameters: permanent safe mode
+};
+inline constexpr std::uint32_t kCvtLimLatchedMask = 0xFFFF0000u;
+
+struct CvtLimiterParams {
+  DrivetrainParams drivetrain{};
+  double dt_s = 1.0e-3;
+  // MG2 support ends at 25 km/h (EN 15194 4.2.6.2).
+  double assist_cutoff_speed_mps = 25.0 / 3.6;
+  // Linear fade over the last 2 km/h below the cut-off, as the hub limiter's fade band
+  // (docs/safety.md): continuous in v, so no hunting at the limit.
+  double cutoff_fade_mps = 2.0 / 3.6;
+  double mg2_max_torque_nm = 40.0;  // as the law's mg2_max_torque_nm (seed 002 sec. 3.3.4)
+  double mg2_max_power_w = 250.0;   // continuous rated power of the support (EN 15194)
+  // Slew of the MG2 command: 40 N·m in 20 ms. The law's support follows the rider's stroke twice
+  // a crank turn (seed 002 sec. 2.1.3): at 70 rpm and f_s = 4 an 8 N·m Wilberts rider swings MG2
+  // by +-42 N·m at 2.33 Hz, <= 615 N·m/s, which passes 3x; faster steps are spread over 20 ms.
+  double mg2_max_rate_nm_s = 2000.0;
+  // As the control law's saturation: mg1_speed_saturation x no-load speed = 0.95 x 4000 rpm.
+  double mg1_max_speed_rad_s = 0.95 * 418.87902047863906;
+  // Slew of the MG1 target: from -max to +max in safe_stop_time_s, so the slew never delays the
+  // safe stop nor the law's own ramps (its steepest, the step-through fallback, is 419 rad/s^2).
+  double mg1_max_accel_rad_s2 = 2.0 * 0.95 * 418.87902047863906 / 0.2;
+  double safe_stop_time_s = 0.2;  // safe mode: the crank stops within this
+  // Command plausibility: beyond this multiple of its bound a command is a corrupted word, not
+  // a law asking slightly too much (that is clamped): fault, latched.
+  double fault_range_factor = 2.0;
+  // Estimate plausibility (as the law's, ebike/cvt/control.hpp): beyond, MG2 0 this tick.
+  double max_bike_speed_mps = 30.0;
+  double max_wheel_speed_rad_s = 100.0;
+};
+
+struct CvtLimiterInput {
+  Command command{};
+  Estimate estimate{};
+  std::uint8_t assist_level = 0;
+  bool brake = false;
+  bool force_safe = false;
+};
+
+struct CvtLimiterStatus {
+  std::uint32_t fault_bits = 0;  // CvtLimiterFault bits: this tick's plus the latched ones
+  bool safe_mode = false;
+  bool speed_cut = false;            // the speed fade reduced the MG2 bound (or cut it to 0)
+  bool power_limited = false;        // MG2 clipped to P / |w_wheel|
+  bool rate_limited = false;         // MG1 or MG2 slewed this tick
+  bool estimate_ok = false;          // the Estimate passed the plausibility checks
+  double freewheel_mg1_rad_s = 0.0;  // MG1 speed holding the crank still (safe-mode target)
+  double mg2_bound_nm = 0.0;         // |MG2| allowed this tick after fade and power
+};
+
+class CvtLimiter {
+ public:
+  explicit CvtLimiter(const CvtLimiterParams& params = {}) noexcept;
+
+  Command step(const CvtLimiterInput& in) noexcept;
+  // Rider reset: clears latched faults (not kCvtLimBadConfig); MG2 restarts from 0, the MG1
+  // target continues from where it is (MG1 is spinning: no jump).
+  void reset() noexcept;
+  // Bumpless start from what the motors got: the slews continue from `last` (clamped to the
+  // bounds; a non-finite field seeds 0). Does not clear latched faults.
+  void reset(const Command& last) noexcept;
+
+  [[nodiscard]] const CvtLimiterStatus& status() const noexcept { return status_; }
+  [[nodiscard]] const CvtLimiterParams& params() const noexcept { return p_; }
+  [[nodiscard]] bool latched() const noexcept { return (latched_bits_ & kCvtLimLatchedMask) != 0; }
+  [[nodiscard]] const Command& output() const noexcept { return out_; }
+
+ private:
+  CvtLimiterParams p_;
+  double willis_wheel_ = 0.0;  // freewheel MG1 speed per rad/s of wheel: (1 + rho) / (rho K_ms)
+  double mg2_step_nm_ = 0.0;   // per tick
+  double mg1_step_rad_s_ = 0.0;
+  double safe_step_rad_s_ = 0.0;
+  double inv_fade_ = 0.0;
+  std::uint32_t latched_bits_ = 0;
+  Command out_{};
+  CvtLimiterStatus status_{};
+};
+
+}  // namespace ebike::cvt

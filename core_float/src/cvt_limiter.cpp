@@ -1,0 +1,177 @@
+#include "ebike/cvt/limiter.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace ebike::cvt {
+
+namespace {
+
+double clampd(double x, double lo, double hi) noexcept { return std::min(std::max(x, lo), hi); }
+
+// False for NaN and inf as well as for |x| > bound (written to fail closed).
+bool within(double x, double bound) noexcept { return std::fabs(x) <= bound; }
+
+bool positive_finite(double x) noexcept { return std::isfinite(x) && x > 0.0; }
+
+bool config_ok(const CvtLimiterParams& p) noexcept {
+  const DrivetrainParams& d = p.drivetrain;
+  return positive_finite(p.dt_s) && p.dt_s <= 0.05 && positive_finite(p.assist_cutoff_speed_mps) &&
+         positive_finite(p.cutoff_fade_mps) && p.cutoff_fade_mps < p.assist_cutoff_speed_mps &&
+         positive_finite(p.mg2_max_torque_nm) && positive_finite(p.mg2_max_power_w) &&
+         positive_finite(p.mg2_max_rate_nm_s) && positive_finite(p.mg1_max_speed_rad_s) &&
+         positive_finite(p.mg1_max_accel_rad_s2) && positive_finite(p.safe_stop_time_s) &&
+         std::isfinite(p.fault_range_factor) && p.fault_range_factor >= 1.0 &&
+         positive_finite(p.max_bike_speed_mps) && positive_finite(p.max_wheel_speed_rad_s) &&
+         positive_finite(d.rho) && positive_finite(d.k_mg1_sun) &&
+         positive_finite(d.wheel_radius_m);
+}
+
+// Moves `state` toward `target` by at most `step`.
+double slew(double state, double target, double step) noexcept {
+  return state + clampd(target - state, -step, step);
+}
+
+}  // namespace
+
+CvtLimiter::CvtLimiter(const CvtLimiterParams& params) noexcept : p_(params) {
+  if (!config_ok(p_)) {
+    // Permanent: outputs stay exactly zero (every bound below is 0).
+    latched_bits_ = kCvtLimBadConfig;
+    status_.fault_bits = latched_bits_;
+    status_.safe_mode = true;
+    return;
+  }
+  const DrivetrainParams& d = p_.drivetrain;
+  // Willis (seed 002 sec. 2.1.2) with w_crank = 0: w_ring = 0, so rho w_sun = (1 + rho) w_carrier
+  // and w_mg1 = w_sun / K_ms = (1 + rho) / (rho K_ms) w_wheel.
+  willis_wheel_ = (1.0 + d.rho) / (d.rho * d.k_mg1_sun);
+  mg2_step_nm_ = p_.mg2_max_rate_nm_s * p_.dt_s;
+  mg1_step_rad_s_ = p_.mg1_max_accel_rad_s2 * p_.dt_s;
+  // Safe ramp: the largest gap is 2 x max (from one bound to the other); covering it in
+  // safe_stop_time_s needs 2 max / T. The target itself moves with the wheel: braking at 1 g is
+  // 9.81 / r_w = 28 rad/s^2 at the wheel, 410 rad/s^2 at MG1 (10 % of 2 max / T for the
+  // defaults), so the ramp gets 25 % on top. Never slower than the normal slew.
+  safe_step_rad_s_ =
+      std::max(1.25 * 2.0 * p_.mg1_max_speed_rad_s / p_.safe_stop_time_s, p_.mg1_max_accel_rad_s2) *
+      p_.dt_s;
+  inv_fade_ = 1.0 / p_.cutoff_fade_mps;
+}
+
+void CvtLimiter::reset() noexcept {
+  latched_bits_ &= kCvtLimBadConfig;
+  out_.mg2_torque_target_nm = 0.0;
+  status_ = CvtLimiterStatus{};
+  status_.fault_bits = latched_bits_;
+  status_.safe_mode = latched_bits_ != 0;
+}
+
+void CvtLimiter::reset(const Command& last) noexcept {
+  if (latched_bits_ & kCvtLimBadConfig) return;
+  const double mg1 = std::isfinite(last.mg1_speed_target_rad_s) ? last.mg1_speed_target_rad_s : 0.0;
+  const double mg2 = std::isfinite(last.mg2_torque_target_nm) ? last.mg2_torque_target_nm : 0.0;
+  out_.mg1_speed_target_rad_s = clampd(mg1, -p_.mg1_max_speed_rad_s, p_.mg1_max_speed_rad_s);
+  out_.mg2_torque_target_nm = clampd(mg2, -p_.mg2_max_torque_nm, p_.mg2_max_torque_nm);
+}
+
+Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
+  if (latched_bits_ & kCvtLimBadConfig) {
+    out_ = Command{};
+    status_ = CvtLimiterStatus{};
+    status_.fault_bits = latched_bits_;
+    status_.safe_mode = true;
+    return out_;
+  }
+  std::uint32_t bits = 0;
+  CvtLimiterStatus st{};
+  const Command& c = in.command;
+  const Estimate& e = in.estimate;
+
+  // 1. Command plausibility: a NaN, inf or a word far beyond its bound latches.
+  if (!within(c.mg1_speed_target_rad_s, p_.fault_range_factor * p_.mg1_max_speed_rad_s))
+    latched_bits_ |= kCvtLimBadMg1Command;
+  if (!within(c.mg2_torque_target_nm, p_.fault_range_factor * p_.mg2_max_torque_nm))
+    latched_bits_ |= kCvtLimBadMg2Command;
+
+  // 2. Estimate plausibility. Without a trustworthy speed neither the cut-off nor the power
+  //    bound can be checked, so MG2 is off; not latched (the estimator is converging or has its
+  //    own fault handling).
+  st.estimate_ok = e.valid && within(e.bike_speed_mps, p_.max_bike_speed_mps) &&
+                   within(e.wheel_speed_rad_s, p_.max_wheel_speed_rad_s);
+  if (!st.estimate_ok) bits |= kCvtLimEstimateInvalid;
+  if (st.estimate_ok)
+    st.freewheel_mg1_rad_s = clampd(willis_wheel_ * e.wheel_speed_rad_s, -p_.mg1_max_speed_rad_s,
+                                    p_.mg1_max_speed_rad_s);
+
+  // 3. Safe mode: MG2 off at once; MG1 to the electronic freewheel (crank still, bike rolling),
+  //    or held where it is without an estimate of the wheel speed.
+  if (in.force_safe) bits |= kCvtLimForcedSafe;
+  st.safe_mode = in.force_safe || latched();
+  if (st.safe_mode) {
+    const double target = st.estimate_ok ? st.freewheel_mg1_rad_s : out_.mg1_speed_target_rad_s;
+    const double mg1 = slew(out_.mg1_speed_target_rad_s, target, safe_step_rad_s_);
+    if (mg1 != target) bits |= kCvtLimMg1Slew;
+    out_ = Command{mg1, 0.0};
+    st.rate_limited = (bits & kCvtLimMg1Slew) != 0;
+    st.fault_bits = bits | latched_bits_;
+    status_ = st;
+    return out_;
+  }
+
+  // 4. MG2 gate: level 0 and the brake cut at once (and the slew restarts from zero).
+  double mg2 = 0.0;
+  if (in.assist_level == 0) bits |= kCvtLimAssistOff;
+  if (in.brake) bits |= kCvtLimBrake;
+  const bool gated = in.assist_level == 0 || in.brake || !st.estimate_ok;
+  if (!gated) {
+    // 5. Slew toward the request within the torque bound (both signs: regeneration too).
+    const double request =
+        clampd(c.mg2_torque_target_nm, -p_.mg2_max_torque_nm, p_.mg2_max_torque_nm);
+    mg2 = slew(out_.mg2_torque_target_nm, request, mg2_step_nm_);
+    if (mg2 != request) bits |= kCvtLimMg2Slew;
+
+    // 6. Envelope. Speed: the larger of the estimator's bike speed and the wheel speed times
+    //    the radius (either alone may lag; the cut-off must not). Linear fade to 0 at the
+    //    cut-off, for both signs of torque (regeneration above 25 km/h is not the rider's
+    //    backward pedalling the law regenerates for, and the limiter cannot tell).
+    const double v = std::max(std::fabs(e.bike_speed_mps),
+                              std::fabs(e.wheel_speed_rad_s) * p_.drivetrain.wheel_radius_m);
+    const double fade = clampd((p_.assist_cutoff_speed_mps - v) * inv_fade_, 0.0, 1.0);
+    double bound = p_.mg2_max_torque_nm * fade;
+    if (fade < 1.0) {
+      bits |= fade > 0.0 ? kCvtLimSpeedFade : kCvtLimOverSpeed;
+      st.speed_cut = true;
+    }
+    // Drive power |T w| <= P when T drives the wheel the way it turns (T w > 0); a torque
+    // against the motion regenerates and is bounded by the torque limit alone.
+    const double w = e.wheel_speed_rad_s;
+    const bool driving = (mg2 > 0.0 && w > 0.0) || (mg2 < 0.0 && w < 0.0);
+    if (driving && std::fabs(mg2 * w) > p_.mg2_max_power_w) {
+      const double power_bound = p_.mg2_max_power_w / std::fabs(w);
+      if (power_bound < bound) {
+        bound = power_bound;
+        bits |= kCvtLimPowerLimited;
+        st.power_limited = true;
+      }
+    }
+    mg2 = clampd(mg2, -bound, bound);
+    st.mg2_bound_nm = bound;
+  }
+
+  // 7. MG1: clamp, then slew (bounds the speed controller's step even if the law jumps).
+  double mg1_req = c.mg1_speed_target_rad_s;
+  if (std::fabs(mg1_req) > p_.mg1_max_speed_rad_s) {
+    mg1_req = clampd(mg1_req, -p_.mg1_max_speed_rad_s, p_.mg1_max_speed_rad_s);
+    bits |= kCvtLimMg1Clamped;
+  }
+  const double mg1 = slew(out_.mg1_speed_target_rad_s, mg1_req, mg1_step_rad_s_);
+  if (mg1 != mg1_req) bits |= kCvtLimMg1Slew;
+
+  out_ = Command{mg1, mg2};
+  st.rate_limited = (bits & (kCvtLimMg1Slew | kCvtLimMg2Slew)) != 0;
+  st.fault_bits = bits | latched_bits_;
+  status_ = st;
+  return out_;
+}
+
+}  // namespace ebike::cvt

@@ -1,0 +1,51 @@
+// What a CVT-drivetrain strategy sees and returns on the host side (plugin ABI 1.1,
+// plugins/sdk/include/ebike/plugin/abi.h): the estimator's Estimate of the power-split CVT of
+// seed 002 plus the rider's controls in, the MG1 target speed and MG2 target torque out.
+//
+// Conventions
+// - Signs and units as ebike/cvt/signals.hpp (positive = forward; SI doubles in float).
+// - Fixed: the Q formats of ebike/fixed/cvt/signals.hpp (torques Q8_23, MG1 speed Q12_19, dt
+//   Q0_31, crank angle as a binary angle wrapped to one turn).
+// - Rate: one step per control tick (1 kHz).
+#pragma once
+
+#include <cstdint>
+
+#include "ebike/cvt/signals.hpp"
+#include "ebike/fixed/cvt/signals.hpp"
+#include "ebike/plugin/abi.h"
+
+namespace ebike::pluginhost {
+
+// Which drivetrain a plugin drives (abi.h EBIKE_DRIVETRAIN_*).
+enum class Drivetrain : std::uint32_t {
+  kTorque = EBIKE_DRIVETRAIN_TORQUE,
+  kCvt = EBIKE_DRIVETRAIN_CVT
+};
+
+struct CvtInputFloat {
+  cvt::Estimate estimate{};  // crank_angle_rad: wrapped to [0, 2π) before it reaches a plugin
+  double dt_s = 1.0e-3;
+  std::uint8_t assist_level = 0;
+  bool brake = false;
+};
+
+struct CvtInputFixed {
+  fixed::cvt::Estimate estimate{};
+  fixed::cvt::Duration dt_s = fixed::cvt::Duration::from_raw(2147484);  // 1 ms
+  std::uint8_t assist_level = 0;
+  bool brake = false;
+};
+
+// Bumpless hand-over: the command that last reached the motors and the last input.
+struct CvtSeedFloat {
+  cvt::Command last_command{};
+  CvtInputFloat last_input{};
+};
+
+struct CvtSeedFixed {
+  fixed::cvt::Command last_command{};
+  CvtInputFixed last_input{};
+};
+
+}  // namespace ebike::pluginhost
