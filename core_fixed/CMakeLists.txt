@@ -8,3 +8,7 @@ target_include_directories(ebike_core_fixed PUBLIC
 target_link_libraries(ebike_core_fixed PUBLIC ebike::law_interface)
 set_target_properties(ebike_core_fixed PROPERTIES LINKER_LANGUAGE CXX POSITION_INDEPENDENT_CODE ON)
 ebike_apply_warnings(ebike_core_fixed)
+# PUBLIC: the header's Ekf must see the same value in every translation unit that includes it.
+if(EBIKE_FIXED_CVT_ZOH)
+  target_compile_definitions(ebike_core_fixed PUBLIC EBIKE_FIXED_CVT_ZOH=1)
+endif()

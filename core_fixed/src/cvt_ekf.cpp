@@ -565,7 +565,7 @@ void Ekf::update_modes(Wide h) noexcept {
 [[gnu::cold]] [[gnu::noinline]] void Ekf::implicit_transition(Wide h) noexcept {
   const EkfVector& a2 = t_[0];
   const EkfVector& a3 = t_[1];
-  const bool tustin = k_.scheme == Discretisation::kTustin;
+  const bool tustin = k_.scheme != Discretisation::kImplicitEuler;  // kZoh without the ZOH build
   // beta v, one product at a time: beta^2 in Q31.32 would keep 12 bits (1e-6 = 4295 LSB), and
   // h / 2 would truncate an odd h; (h v) / 2 is rounded instead (half up, no overflow).
   const auto bm = [h, tustin](Wide v) {
@@ -641,6 +641,41 @@ void Ekf::update_modes(Wide h) noexcept {
   for (std::size_t i = 0; i < 4; ++i) x_[i] = add(x_[i], dx[i]);
 }
 
+// ---------------------------------------------------------------------------------------------
+// Exact ZOH (sec. 3.2.2) in Q15.48. Derivation and bounds: docs/cvt-estimator.md "The exact ZOH
+// in fixed point".
+
+// Phi = e^{A_m h}, Gamma_m = h G, Psi = Gamma_m B_m = h G[:, 2:4] A[2:4, 4:10] (B_m has zero
+// rows 0, 1), x+ = x + h G f. The covariance entries: Phi - I from its Q15.48 word alone, Psi
+// from y = G[:, 2:4] A[2:4, k] (Q15.48) times the exact h, each a 31-bit mantissa as for the
+// other schemes (after predict()'s zoh_exponential(), in a sibling frame: the M0+ stack
+// budget; [[gnu::cold]] as the implicit schemes). Built only with EBIKE_FIXED_CVT_ZOH
+// (ebike/fixed/cvt/ekf.hpp: the codegen size budgets).
+#if EBIKE_FIXED_CVT_ZOH
+[[gnu::cold]] [[gnu::noinline]] void Ekf::zoh_transition(Wide h) noexcept {
+  const EkfVector& a2 = t_[0];
+  const EkfVector& a3 = t_[1];
+  for (std::size_t i = 0; i < 4; ++i) {
+    Wide acc = 0;
+    for (std::size_t k = 0; k < 4; ++k)
+      acc = add(acc, detail::mul_shift(zg_[i][k], fx_[k], kZohFrac));
+    dx_[i] = mul(h, acc);
+    std::uint32_t cnt = 0;
+    for (std::size_t k = 0; k < kEkfStates; ++k) {
+      if (pinned_[k]) continue;
+      const bool phi = k < 4;
+      const Wide x = phi ? ze_[i][k]
+                         : add(detail::mul_shift(zg_[i][2], a2[k], kStateFrac),
+                               detail::mul_shift(zg_[i][3], a3[k], kStateFrac));
+      if (x != 0)
+        fe_[i][cnt++] = f_entry(i, k, x, phi ? 1 : h, phi ? kZohFrac - kStateFrac : kZohFrac);
+    }
+    fn_[i] = cnt;
+  }
+  for (std::size_t i = 0; i < 4; ++i) x_[i] = add(x_[i], dx_[i]);
+}
+#endif
+
 // Explicit Euler (sec. 3.2.3): F = I + hA, x+ = x + h f(x), P+ = F P F^T + Q h, on the block form
 // F = [[Phi, Psi], [0, I]] (docs/cvt-estimator.md): only rows 0..3 of F differ from I, rows 0
 // and 1 of hA hold one entry (h on the speed), rows 2 and 3 at most nine (A[:, w_sun] = 0:
@@ -650,7 +685,16 @@ void Ekf::predict(Wide h) noexcept {
   // Three frames side by side, not nested: the M0+ stack budget.
   model_step();
   build_transition(h, dload_dw_, dload_da_);
-  if (k_.scheme != Discretisation::kExplicitEuler) implicit_transition(h);
+#if EBIKE_FIXED_CVT_ZOH
+  if (k_.scheme == Discretisation::kZoh) {
+    detail::zoh_exponential(t_[0], t_[1], h, ze_, zg_, zx_, n_);  // rows 2, 3 of A (t_)
+    zoh_transition(h);
+  } else if (k_.scheme != Discretisation::kExplicitEuler) {
+    implicit_transition(h);
+  }
+#else
+  if (k_.scheme != Discretisation::kExplicitEuler) implicit_transition(h);  // kZoh: Tustin
+#endif
   propagate_covariance(h);
 }
 

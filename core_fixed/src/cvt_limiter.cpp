@@ -45,8 +45,8 @@ CvtLimiter::CvtLimiter(const CvtLimiterParams& params) noexcept : p_(params) {
 }
 
 void CvtLimiter::reset() noexcept {
+  // As the float twin: the outputs continue (MG2 is already 0 after a latch).
   latched_bits_ &= kCvtLimBadConfig;
-  out_.mg2_torque_target_nm = Torque{};
   status_ = CvtLimiterStatus{};
   status_.fault_bits = latched_bits_;
   status_.safe_mode = latched_bits_ != 0;
@@ -74,8 +74,11 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   const Estimate& e = in.estimate;
 
   // 1. Command plausibility (a NaN arrives as a saturated word, beyond the fault range).
-  if (!within(c.mg1_speed_target_rad_s, p_.mg1_fault_rad_s)) latched_bits_ |= kCvtLimBadMg1Command;
-  if (!within(c.mg2_torque_target_nm, p_.mg2_fault_nm)) latched_bits_ |= kCvtLimBadMg2Command;
+  const bool bad_mg1 = !within(c.mg1_speed_target_rad_s, p_.mg1_fault_rad_s);
+  const bool bad_mg2 = !within(c.mg2_torque_target_nm, p_.mg2_fault_nm);
+  if (bad_mg1) latched_bits_ |= kCvtLimBadMg1Command;
+  if (bad_mg2) latched_bits_ |= kCvtLimBadMg2Command;
+  st.bad_command = bad_mg1 || bad_mg2;
 
   // 2. Estimate plausibility.
   st.estimate_ok = e.valid && within(e.bike_speed_mps, p_.max_bike_speed_mps) &&

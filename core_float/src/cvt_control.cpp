@@ -84,6 +84,11 @@ std::array<double, kSupportNodes> support_table(const CadenceControlParams& p) n
   return t;
 }
 
+double stop_filter_alpha(const CadenceControlParams& p) noexcept {
+  const double alpha = p.dt_s / p.stop_filter_tau_s;
+  return std::isfinite(alpha) && alpha > 0.0 ? std::min(alpha, 1.0) : 1.0;
+}
+
 }  // namespace detail
 
 CadenceController::CadenceController(const CadenceControlParams& params) noexcept
@@ -113,7 +118,7 @@ CadenceController::CadenceController(const CadenceControlParams& params) noexcep
   inv_tau_ = 1.0 / p_.torque_rate_tau_s;
   inv_regen_fade_ = 1.0 / p_.regen_fade_speed_mps;
   inv_support_step_ = 1.0 / p_.support_step_mps;
-  stop_alpha_ = p_.dt_s / p_.stop_filter_tau_s;
+  stop_alpha_ = detail::stop_filter_alpha(p_);
 }
 
 void CadenceController::reset() noexcept {

@@ -59,8 +59,9 @@ CvtLimiter::CvtLimiter(const CvtLimiterParams& params) noexcept : p_(params) {
 }
 
 void CvtLimiter::reset() noexcept {
+  // The outputs continue: after a latch safe mode has already zeroed MG2; without one, a routine
+  // reset while riding must not cut the support in one tick.
   latched_bits_ &= kCvtLimBadConfig;
-  out_.mg2_torque_target_nm = 0.0;
   status_ = CvtLimiterStatus{};
   status_.fault_bits = latched_bits_;
   status_.safe_mode = latched_bits_ != 0;
@@ -87,11 +88,16 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   const Command& c = in.command;
   const Estimate& e = in.estimate;
 
-  // 1. Command plausibility: a NaN, inf or a word far beyond its bound latches.
-  if (!within(c.mg1_speed_target_rad_s, p_.fault_range_factor * p_.mg1_max_speed_rad_s))
-    latched_bits_ |= kCvtLimBadMg1Command;
-  if (!within(c.mg2_torque_target_nm, p_.fault_range_factor * p_.mg2_max_torque_nm))
-    latched_bits_ |= kCvtLimBadMg2Command;
+  // 1. Command plausibility: a NaN, inf or a word far beyond its bound latches. bad_command is
+  //    this tick's verdict apart from the latch: a caller that swapped in a new strategy while
+  //    latched still learns that the new one's command is bad.
+  const bool bad_mg1 =
+      !within(c.mg1_speed_target_rad_s, p_.fault_range_factor * p_.mg1_max_speed_rad_s);
+  const bool bad_mg2 =
+      !within(c.mg2_torque_target_nm, p_.fault_range_factor * p_.mg2_max_torque_nm);
+  if (bad_mg1) latched_bits_ |= kCvtLimBadMg1Command;
+  if (bad_mg2) latched_bits_ |= kCvtLimBadMg2Command;
+  st.bad_command = bad_mg1 || bad_mg2;
 
   // 2. Estimate plausibility. Without a trustworthy speed neither the cut-off nor the power
   //    bound can be checked, so MG2 is off; not latched (the estimator is converging or has its

@@ -173,8 +173,8 @@ void run_dense(benchmark::State& state, Discretisation scheme) {
   }
 }
 
-// The fixed twin on the same ring, converted once before timing (explicit Euler, implicit
-// Euler, Tustin; it runs ZOH as Tustin, so there is no fixed ZOH entry).
+// The fixed twin on the same ring, converted once before timing (every scheme; the fixed ZOH
+// entry measures whatever the fixed filter runs for kZoh: docs/cvt-estimator.md "Speed").
 const std::vector<ebike::fixed::host::FixedEkfInput>& fixed_ring() {
   static const std::vector<ebike::fixed::host::FixedEkfInput> in = [] {
     std::vector<ebike::fixed::host::FixedEkfInput> v;
@@ -205,6 +205,7 @@ void BM_EkfFixed_ImplicitEuler(benchmark::State& s) {
   run_fixed(s, Discretisation::kImplicitEuler);
 }
 void BM_EkfFixed_Tustin(benchmark::State& s) { run_fixed(s, Discretisation::kTustin); }
+void BM_EkfFixed_Zoh(benchmark::State& s) { run_fixed(s, Discretisation::kZoh); }
 
 void BM_EkfFloat_Zoh(benchmark::State& s) { run_structured(s, Discretisation::kZoh); }
 void BM_EkfFloat_ExplicitEuler(benchmark::State& s) {
@@ -234,5 +235,6 @@ BENCHMARK(BM_EkfDense_Tustin);
 BENCHMARK(BM_EkfFixed_ExplicitEuler);
 BENCHMARK(BM_EkfFixed_ImplicitEuler);
 BENCHMARK(BM_EkfFixed_Tustin);
+BENCHMARK(BM_EkfFixed_Zoh);
 
 }  // namespace

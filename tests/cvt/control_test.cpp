@@ -492,5 +492,17 @@ TEST_F(CadenceControllerTest, ResetFromEstimateIsBumpless) {
   EXPECT_EQ(c.step(at(0.0, 0.0)).mg1_speed_target_rad_s, 0.0);
 }
 
+TEST_F(CadenceControllerTest, StopFilterGainIsClampedToOne) {
+  // GIVEN stop-filter time constants above, at, below dt and degenerate ones WHEN the gain is derived THEN it is dt / tau above dt and exactly 1 otherwise (never > 1: the filter would overshoot or diverge)
+  CadenceControlParams q;
+  q.dt_s = 1.0e-3;
+  q.stop_filter_tau_s = 0.02;
+  EXPECT_DOUBLE_EQ(detail::stop_filter_alpha(q), 0.05);
+  for (const double tau : {1.0e-3, 2.5e-4, 0.0, -0.02, std::numeric_limits<double>::quiet_NaN()}) {
+    q.stop_filter_tau_s = tau;
+    EXPECT_EQ(detail::stop_filter_alpha(q), 1.0) << tau;
+  }
+}
+
 }  // namespace
 }  // namespace ebike::cvt

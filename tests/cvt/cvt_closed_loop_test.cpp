@@ -507,10 +507,11 @@ TEST_P(CvtClosedLoopEkfTest, BackpedalAtSpeedRegenerates) {
   report(s.name, r, 1.0, 2.0, 2.0, 3.0);
 }
 
-// GIVEN cruising at 20 km/h with the EKF (cold start at speed) and the 8 N·m Wilberts stroke rider
+// GIVEN starting at 20 km/h with the EKF (cold start at speed) and the 8 N·m Wilberts stroke rider
 // of the truth-fed test (4.3 N·m mean after the cadence feedback at 70 rpm, dipping to 1.1 N·m at
 // the dead centres; the EKF stays in constant-torque mode and reports the instantaneous torque)
-// WHEN the rider pedals 5 s (the cold start's spin-up and the 2 s build-up are over) and stops
+// WHEN the rider pedals 5 s (the cold start's spin-up and the 2 s build-up are over; the bike is
+// at about 31 km/h, above the MG2 cut-off, so the crank stop is MG1's alone) and stops
 // THEN the stroke envelope holds C_T = 1 through the dips, so the crank runs at omega_opt +- 15 %
 // over the last turn before the stop; the crank is at rest (< 5 rpm for good) within 500 ms of the
 // stop; and the bike loses only what the road load takes

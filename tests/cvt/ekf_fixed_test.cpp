@@ -310,13 +310,21 @@ TEST_F(EkfFixedTest, StaysBoundedOnHostileInputs) {
 // The implicit schemes in fixed point (sec. 3.2.4, 3.2.5) change only F and Gamma; the
 // arithmetic error sources of the tolerance are the same (a)-(d), except that Phi - I and Psi
 // are formed in Q31.32 (2^-33 per operation, the precision of the first version's F, for which
-// these tolerances held) before their 31-bit mantissas. So the same kTolerance applies.
-constexpr std::array<Discretisation, 2> kImplicitSchemes{Discretisation::kImplicitEuler,
-                                                         Discretisation::kTustin};
+// these tolerances held) before their 31-bit mantissas. So the same kTolerance applies. The
+// exact ZOH (sec. 3.2.2) forms Phi - I, Gamma / h and Psi / h in Q15.48 (absolute <= 2^(s-45)
+// e^||A_m h|| after s squarings, ZohMatchesTheFloatDiscretisation: < 1e-11 at 1 kHz), finer
+// than those Q31.32 words, and Gamma f then in Q31.32 as the other schemes: (a) still
+// dominates, and the same kTolerance applies to it too.
+// The fixed ZOH is in the filter only in the EBIKE_FIXED_CVT_ZOH build (ebike/fixed/cvt/ekf.hpp:
+// the codegen size budgets); by default kZoh runs Tustin (ZohRunsAsTustinByDefault).
+constexpr std::array<Discretisation, 3> kImplicitSchemes{
+    Discretisation::kImplicitEuler, Discretisation::kTustin, Discretisation::kZoh};
+constexpr std::size_t kSchemeCount = fc::kZohIsExact ? 3 : 2;
 
-// GIVEN implicit Euler and Tustin selected in the config (one interface: the host converter carries the scheme) WHEN each runs beside the float filter with the same scheme on the steady ride (8 s) and on the simulator's climb and start THEN every fixed state stays within its tolerance, the modes agree, and P~ is exactly symmetric every step and positive definite every 100 steps
+// GIVEN implicit Euler, Tustin and (in the EBIKE_FIXED_CVT_ZOH build) exact ZOH selected in the config (one interface: the host converter carries the scheme) WHEN each runs beside the float filter with the same scheme on the steady ride (8 s) and on the simulator's climb and start THEN every fixed state stays within its tolerance, the modes agree, and P~ is exactly symmetric every step and positive definite every 100 steps
 TEST_F(EkfFixedTest, ImplicitSchemesMatchFloatOnTheSuite) {
-  for (const Discretisation scheme : kImplicitSchemes) {
+  for (std::size_t si = 0; si < kSchemeCount; ++si) {
+    const Discretisation scheme = kImplicitSchemes[si];
     Ride ride(p_, 5.0, 3);
     ride.rider.offset_nm = 30.0;
     ride.rider.max_nm = 60.0;
@@ -361,12 +369,13 @@ TEST_F(EkfFixedTest, ImplicitSchemesMatchFloatOnTheSuite) {
   }
 }
 
-// GIVEN implicit Euler and Tustin WHEN each runs the long ride of NoErrorGrowthOverALongRide (30 s in ctest; EBIKE_EKF_RIDE_S=3600 for the hour) beside the float filter THEN the state difference stays within tolerance in the last tenth as in the second, and the fixed torque error against the truth does not grow
+// GIVEN implicit Euler, Tustin and (in the EBIKE_FIXED_CVT_ZOH build) exact ZOH WHEN each runs the long ride of NoErrorGrowthOverALongRide (30 s in ctest; EBIKE_EKF_RIDE_S=3600 for the hour) beside the float filter THEN the state difference stays within tolerance in the last tenth as in the second, and the fixed torque error against the truth does not grow
 TEST_F(EkfFixedTest, ImplicitSchemesShowNoErrorGrowthOverALongRide) {
   double duration_s = 30.0;
   if (const char* env = std::getenv("EBIKE_EKF_RIDE_S")) duration_s = std::atof(env);
   const int steps = static_cast<int>(duration_s * 1000.0);
-  for (const Discretisation scheme : kImplicitSchemes) {
+  for (std::size_t si = 0; si < kSchemeCount; ++si) {
+    const Discretisation scheme = kImplicitSchemes[si];
     Ride ride(p_, 5.0, 12);
     EkfConfig cfg = cfg_;
     cfg.scheme = scheme;
@@ -409,6 +418,113 @@ TEST_F(EkfFixedTest, ImplicitSchemesShowNoErrorGrowthOverALongRide) {
     EXPECT_LE(ratio_late, 1.0);
     EXPECT_EQ(mode_mismatch, 0);
   }
+}
+
+// GIVEN random filter states (|T_max| <= 100 N m, |v| <= 15 m/s, |alpha| <= 0.3, any phase and crank angle) and h = 1 ms or 5 ms (|T_max| <= 20 there), so that n = ||A_m h||_inf <= 4 WHEN the fixed ZOH exponential and the float ekf_discretise(kZoh) discretise the same Jacobian (A and h rounded to Q31.32 and fed to both) THEN Phi, Gamma and Psi agree within the bound of the fixed arithmetic
+TEST_F(EkfFixedTest, ZohMatchesTheFloatDiscretisation) {
+  // Bound: every product of zoh_exponential is rounded to Q15.48 (2^-49), four per entry of a
+  // 4x4 product, so the Horner result (||X|| <= 1/2 shrinks the carried error by ||X|| / (k+1)
+  // per step) is within eps0 = 2^-46 per entry. A squaring maps the errors of E1 = e^Y - I and
+  // G~ by at most 2 (1 + ||E1||) and (1 + ||E1||), and prod_q (1 + ||E1_q||) <= e^n, so after s
+  // squarings |dPhi| <= eps0 2^s e^n = 2^(s-46) e^n, |dGamma| <= h 2^(s-46) e^n, and
+  // |dPsi_ik| <= |dGamma| (|B_2k| + |B_3k|) + 2 h 2^-49 (the Q15.48 y and its two products).
+  // The Taylor remainder (1.5e-15 < 2^-49) is inside eps0; the float reference's own error,
+  // ~2^-50 e^n, is covered by using 2^(s-45) instead of 2^(s-46) (so a factor 2 is spent on it).
+  std::mt19937 gen(20261212);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int cases = 0;
+  double worst = 0.0;
+  for (int c = 0; c < 400; ++c) {
+    const bool slow = c % 2 == 1;
+    const double h_nominal = slow ? 5e-3 : 1e-3;
+    EkfVector x{};
+    x[kThetaSun] = 100.0 * u(gen);
+    x[kThetaCarrier] = 100.0 * u(gen);
+    x[kOmegaSun] = 300.0 * u(gen);
+    x[kOmegaCarrier] = 15.0 / p_.wheel_radius_m * u(gen);
+    x[kCycOffset] = 50.0 * u(gen);
+    x[kCycMax] = (slow ? 20.0 : 100.0) * u(gen);
+    x[kCycPhase] = kPi * u(gen);
+    x[kTorqueMg1] = 20.0 * u(gen);
+    x[kTorqueMg2] = 20.0 * u(gen);
+    x[kGradient] = 0.3 * u(gen);
+    EkfMatrix a{};
+    ekf_jacobian(p_, x, cfg_.static_band_mps, a);
+    // The same (Q31.32) A and h for both: the test sees the arithmetic only.
+    fc::EkfVector a2{}, a3{};
+    for (std::size_t j = 0; j < 10; ++j) {
+      a2[j] = fh::q32_from_double(a[2][j]);
+      a3[j] = fh::q32_from_double(a[3][j]);
+      a[2][j] = fh::q32_to_double(a2[j]);
+      a[3][j] = fh::q32_to_double(a3[j]);
+    }
+    const std::int64_t hq = fh::q32_from_double(h_nominal);
+    const double h = fh::q32_to_double(hq);
+    EkfDiscrete d{};
+    ekf_discretise(Discretisation::kZoh, a, h, d);
+    fc::detail::Mat4 e1{}, g{}, xs{}, t{};
+    fc::detail::zoh_exponential(a2, a3, hq, e1, g, xs, t);
+    double n = 1.0;
+    for (std::size_t r = 2; r < 4; ++r) {
+      double row = 0.0;
+      for (std::size_t j = 0; j < 4; ++j) row += std::fabs(a[r][j]);
+      n = std::fmax(n, row);
+    }
+    n *= h;
+    ASSERT_LE(n, 4.0) << "case " << c;
+    int s = 0;
+    for (double v = n; v > 0.5; v *= 0.5) ++s;
+    const double q48 = std::ldexp(1.0, -fc::kZohFrac);
+    const double dphi = std::ldexp(1.0, s - 45) * std::exp(n);
+    const double dgamma = h * dphi;
+    for (std::size_t i = 0; i < 4; ++i) {
+      for (std::size_t k = 0; k < 4; ++k) {
+        const double phi = (i == k ? 1.0 : 0.0) + static_cast<double>(e1[i][k]) * q48;
+        const double gamma = h * static_cast<double>(g[i][k]) * q48;
+        ASSERT_NEAR(phi, d.phi[i][k], dphi) << "case " << c << " Phi " << i << k;
+        ASSERT_NEAR(gamma, d.gamma[i][k], dgamma) << "case " << c << " Gamma " << i << k;
+        worst = std::fmax(worst, std::fabs(phi - d.phi[i][k]) / dphi);
+        worst = std::fmax(worst, std::fabs(gamma - d.gamma[i][k]) / dgamma);
+      }
+      for (std::size_t k = 4; k < 10; ++k) {
+        // Psi as zoh_transition forms it: y = G[:, 2:4] A[2:4, k] in Q15.48, times h.
+        const std::int64_t y =
+            fc::detail::mul_shift(g[i][2], a2[k], 32) + fc::detail::mul_shift(g[i][3], a3[k], 32);
+        const double psi = h * static_cast<double>(y) * q48;
+        const double dpsi =
+            dgamma * (std::fabs(a[2][k]) + std::fabs(a[3][k])) + 2.0 * h * std::ldexp(1.0, -49);
+        ASSERT_NEAR(psi, d.psi[i][k - 4], dpsi) << "case " << c << " Psi " << i << k;
+        worst = std::fmax(worst, std::fabs(psi - d.psi[i][k - 4]) / dpsi);
+      }
+    }
+    ++cases;
+  }
+  std::printf("ZOH Phi / Gamma / Psi: %d random states, worst |fixed - float| / bound %.3g\n",
+              cases, worst);
+  EXPECT_EQ(cases, 400);
+}
+
+// GIVEN kZoh selected in the float config WHEN it is converted (the converter no longer maps it) and run on the steady ride beside a fixed Tustin filter THEN the fixed filter carries kZoh, and runs the exact ZOH in the EBIKE_FIXED_CVT_ZOH build (it then differs from Tustin) or Tustin bit for bit otherwise
+TEST_F(EkfFixedTest, ZohRunsAsTustinByDefault) {
+  EkfConfig zoh = cfg_, tustin = cfg_;
+  zoh.scheme = Discretisation::kZoh;
+  tustin.scheme = Discretisation::kTustin;
+  const fc::EkfConstants kz = fh::to_fixed(zoh);
+  EXPECT_EQ(kz.scheme, fc::Discretisation::kZoh);
+  fc::Ekf a(kz), b(fh::to_fixed(tustin));
+  Ride ride(p_, 5.0, 3);
+  ride.rider.offset_nm = 30.0;
+  ride.rider.max_nm = 60.0;
+  ride.hold_speed_mps = 5.0;
+  bool identical = true;
+  for (int i = 0; i < 500; ++i) {
+    const fh::FixedEkfInput in = fh::to_fixed_ekf_input(ride.step(1e-3));
+    a.step(in.m, in.invalid);
+    b.step(in.m, in.invalid);
+    identical =
+        identical && a.state() == b.state() && a.scaled_covariance() == b.scaled_covariance();
+  }
+  EXPECT_EQ(identical, !fc::kZohIsExact);
 }
 
 // GIVEN the MG2-absent variant (mg2_fitted = false: T_MG2 pinned to 0 with a zero covariance row, channel 4 never used) on a steady ride WHEN both filters run 6 s THEN every fixed state is within its tolerance of the float one, the modes agree, and the fixed T_MG2 and its scaled covariance row are exactly zero on every step

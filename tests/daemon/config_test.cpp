@@ -292,9 +292,14 @@ TEST_F(ConfigTest, CvtErrorsNameTheKeyPositionAndWhy) {
   EXPECT_EQ(scheme.key, "cvt.estimator.scheme");
   EXPECT_NE(scheme.to_string().find("test.toml:2:10"), std::string::npos) << scheme.to_string();
   EXPECT_EQ(error_of("[cvt]\nlimiter = 1\n").key, "cvt.limiter");
-  const DaemonConfig fixed_zoh =
-      parsed("[strategy]\nnumeric = \"fixed\"\n[cvt.estimator]\nscheme = \"zoh\"\n");
-  EXPECT_NE(validate(fixed_zoh).find("cvt.estimator.scheme"), std::string::npos);
+  const DaemonConfig fixed_zoh = parsed(
+      "[strategy]\nnumeric = \"fixed\"\n[backend]\nkind = \"cvt_sim\"\n[cvt.estimator]\nscheme = "
+      "\"zoh\"\n");
+  if (fixed::cvt::kZohIsExact) {
+    EXPECT_EQ(validate(fixed_zoh), "") << "an EBIKE_FIXED_CVT_ZOH build has the exact ZOH";
+  } else {
+    EXPECT_NE(validate(fixed_zoh).find("cvt.estimator.scheme"), std::string::npos);
+  }
   // The fixed filter has the other three schemes.
   for (const char* ok : {"explicit_euler", "implicit_euler", "tustin"}) {
     const DaemonConfig fixed_ok = parsed(

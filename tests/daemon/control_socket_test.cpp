@@ -883,5 +883,43 @@ TEST_F(ControlSocketTest, AssistctlWatchPrintsTheRequestedNumberOfRecords) {
   EXPECT_EQ(telemetry_lines, 3);
 }
 
+TEST(TelemetryJsonTest, CvtRecordsCarryTheirOwnFieldsAndTorqueRecordsDoNot) {
+  // GIVEN a torque record and a CVT record with distinct values WHEN serialised for subscribe THEN both name their drivetrain, only the CVT one has a cvt object, and every CVT field carries its own value
+  TelemetryRecord torque;
+  torque.motor_torque_nm = 12.5;
+  const nlohmann::json t = telemetry_to_json(torque);
+  EXPECT_EQ(t.at("drivetrain"), "torque");
+  EXPECT_FALSE(t.contains("cvt"));
+  EXPECT_DOUBLE_EQ(t.at("motor_torque_nm").get<double>(), 12.5);
+
+  TelemetryRecord r;
+  r.cvt = true;
+  r.cvt_mg1_speed_target_rad_s = 101.0;
+  r.cvt_mg1_speed_requested_rad_s = 102.0;
+  r.cvt_mg2_torque_nm = 3.0;
+  r.cvt_mg2_torque_requested_nm = 4.0;
+  r.est_cyclist_torque_nm = 5.0;
+  r.est_bike_speed_mps = 6.0;
+  r.est_gradient_rad = 0.07;
+  r.est_mode = 2;
+  r.est_valid = true;
+  r.est_fault_bits = 9u;
+  r.cvt_limiter_faults = 10u;
+  const nlohmann::json j = telemetry_to_json(r);
+  EXPECT_EQ(j.at("drivetrain"), "cvt");
+  const nlohmann::json& c = j.at("cvt");
+  EXPECT_DOUBLE_EQ(c.at("mg1_speed_target_rad_s").get<double>(), 101.0);
+  EXPECT_DOUBLE_EQ(c.at("mg1_speed_requested_rad_s").get<double>(), 102.0);
+  EXPECT_DOUBLE_EQ(c.at("mg2_torque_nm").get<double>(), 3.0);
+  EXPECT_DOUBLE_EQ(c.at("mg2_torque_requested_nm").get<double>(), 4.0);
+  EXPECT_DOUBLE_EQ(c.at("est_cyclist_torque_nm").get<double>(), 5.0);
+  EXPECT_DOUBLE_EQ(c.at("est_bike_speed_mps").get<double>(), 6.0);
+  EXPECT_DOUBLE_EQ(c.at("est_gradient_rad").get<double>(), 0.07);
+  EXPECT_EQ(c.at("est_mode").get<int>(), 2);
+  EXPECT_TRUE(c.at("est_valid").get<bool>());
+  EXPECT_EQ(c.at("est_fault_bits").get<std::uint32_t>(), 9u);
+  EXPECT_EQ(c.at("limiter_faults").get<std::uint32_t>(), 10u);
+}
+
 }  // namespace
 }  // namespace ebike::assistd

@@ -456,7 +456,17 @@ TEST_F(AssistdSystemdTest, NotifyProtocolReadyStatusWatchdogOnlyWhileTheLoopAdva
                 static_cast<double>(quiet_to - quiet_from) * 1e-3);
     EXPECT_EQ(pings_in_quiet, 0u) << "WATCHDOG=1 while cycle " << s.cycle << " was stuck";
   }
-  const PingGaps stall = ping_gaps(all, stall_from - kWatchdog, resumed_at + kWatchdog);
+  // The stall's gap ends at the first ping after the resume, however late it comes (the first
+  // one needs an interval of progress first: ~WATCHDOG_USEC after the resume, and later on a
+  // loaded machine; a fixed window end could fall before it and hide the gap).
+  Clock::time_point stall_to = resumed_at + kWatchdog;
+  for (const Datagram& d : all) {
+    if (d.has("WATCHDOG=1") && d.at > resumed_at) {
+      stall_to = std::max(stall_to, d.at);
+      break;
+    }
+  }
+  const PingGaps stall = ping_gaps(all, stall_from - kWatchdog, stall_to);
   std::printf(
       "[systemd] stall: %zu pings, longest gap %.0f ms (WATCHDOG_USEC %.0f ms: systemd would "
       "kill)\n",

@@ -174,7 +174,9 @@ TEST_F(SimulatedMotorControllerTest, BadMasterFramesAreRejectedCountedAndReporte
   EXPECT_EQ(after_corrupt.echoed_sequence, 100);
   exchange(older);
   ::close(a);
-  ASSERT_TRUE(peer.wait_until([](const PeerSnapshot& s) { return s.frames_rejected >= 3; }, 1.0));
+  // A wait, not a measurement: returns as soon as the peer thread has seen the frames (5 s
+  // covers a heavily loaded machine; a CI run under load missed 1 s).
+  ASSERT_TRUE(peer.wait_until([](const PeerSnapshot& s) { return s.frames_rejected >= 3; }, 5.0));
   EXPECT_EQ(peer.snapshot().frames_accepted, 1u);
   EXPECT_EQ(peer.errors().of(LinkError::BadCrc), 1u);
   EXPECT_EQ(peer.errors().of(LinkError::RepeatedSequence), 1u);

@@ -544,11 +544,13 @@ std::string validate(const DaemonConfig& c) {
   }
   if (c.backend.kind == "cvt_sim" && !cvt_scenario_by_name(c.backend.cvt_sim.scenario))
     return "backend.cvt_sim.scenario: unknown scenario \"" + c.backend.cvt_sim.scenario + "\"";
-  // The fixed-point EKF has no matrix exponential (ebike/fixed/cvt/ekf.hpp): asking it for ZOH
-  // is an error rather than a silent substitution.
-  if (c.loop.numeric == Numeric::kFixed && c.loop.cvt_scheme == cvt::Discretisation::kZoh)
-    return "cvt.estimator.scheme: the fixed-point estimator has no matrix exponential (zoh); use "
-           "tustin, its (1,1) Pade approximant, or explicit_euler / implicit_euler";
+  // The fixed-point EKF has its exact ZOH only in an EBIKE_FIXED_CVT_ZOH build (it runs Tustin
+  // otherwise, ebike/fixed/cvt/ekf.hpp): asking it for ZOH is then an error, not a substitution.
+  if (c.backend.kind == "cvt_sim" && c.loop.numeric == Numeric::kFixed &&
+      c.loop.cvt_scheme == cvt::Discretisation::kZoh && !fixed::cvt::kZohIsExact)
+    return "cvt.estimator.scheme: this build's fixed-point estimator has no matrix exponential "
+           "(zoh needs EBIKE_FIXED_CVT_ZOH=ON); use tustin, its (1,1) Pade approximant, or "
+           "explicit_euler / implicit_euler";
   if (c.backend.kind == "replay" && c.backend.replay.file.empty())
     return "backend.replay.file: required for the replay backend";
   // The conditioning parameters as the stage will see them (the backend's own sensor is only

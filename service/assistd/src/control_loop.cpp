@@ -16,6 +16,7 @@
 #include "ebike/fixed/host/cvt_limiter_convert.hpp"
 #include "ebike/fixed/host/law_convert.hpp"
 #include "ebike/fixed/host/limiter_convert.hpp"
+#include "ebike/pluginhost/abi_convert.hpp"
 
 namespace ebike::assistd {
 
@@ -48,16 +49,6 @@ void store_max(std::atomic<std::int64_t>& target, std::int64_t value) noexcept {
   // Single writer: a plain load/compare/store is enough.
   if (value > target.load(std::memory_order_relaxed))
     target.store(value, std::memory_order_relaxed);
-}
-
-constexpr double kTwoPi = 6.283185307179586476925;
-
-// The estimator's unwrapped crank angle into [0, 2π): what a CVT plugin sees (cvt_io.hpp).
-double wrap_turn(double angle_rad) noexcept {
-  if (!std::isfinite(angle_rad)) return 0.0;
-  double a = std::fmod(angle_rad, kTwoPi);
-  if (a < 0.0) a += kTwoPi;
-  return a >= kTwoPi ? 0.0 : a;
 }
 
 cvt::EkfConfig ekf_config(const cvt::DrivetrainParams& drivetrain, cvt::Discretisation scheme,
@@ -97,12 +88,6 @@ std::optional<Numeric> parse_numeric(std::string_view text) noexcept {
 
 std::string_view to_string(Drivetrain drivetrain) noexcept {
   return drivetrain == Drivetrain::kCvt ? "cvt" : "torque";
-}
-
-std::optional<Drivetrain> parse_drivetrain(std::string_view text) noexcept {
-  if (text == "torque") return Drivetrain::kTorque;
-  if (text == "cvt") return Drivetrain::kCvt;
-  return std::nullopt;
 }
 
 std::string_view to_string(cvt::Discretisation scheme) noexcept {
@@ -197,7 +182,7 @@ ControlLoop::ControlLoop(LoopConfig config, Backend& backend, std::unique_ptr<St
       float_cvt_limiter_(cvt_limiter_params(config_.cvt_limiter, cvt_params_, dt_s_)),
       fixed_cvt_limiter_(
           fixed::host::to_fixed(cvt_limiter_params(config_.cvt_limiter, cvt_params_, dt_s_))),
-      dt_fixed_(fixed::from_double<fixed::cvt::Duration>(dt_s_)),
+      dt_fixed_s_(fixed::from_double<fixed::cvt::Duration>(dt_s_)),
       telemetry_(config_.telemetry_capacity),
       assist_level_(config_.assist_level) {
   if (config_.period_us == 0) throw std::invalid_argument("loop.period_us must be > 0");
@@ -221,9 +206,9 @@ ControlLoop::ControlLoop(LoopConfig config, Backend& backend, std::unique_ptr<St
         "initial strategy drives the " + std::string(to_string(initial->drivetrain())) +
         " drivetrain, the backend the " + std::string(to_string(drivetrain_)));
   if (drivetrain_ == Drivetrain::kCvt && config_.numeric == Numeric::kFixed &&
-      config_.cvt_scheme == cvt::Discretisation::kZoh)
+      config_.cvt_scheme == cvt::Discretisation::kZoh && !fixed::cvt::kZohIsExact)
     throw std::invalid_argument(
-        "cvt.estimator.scheme: the fixed estimator has no matrix exponential (zoh)");
+        "cvt.estimator.scheme: this build's fixed estimator has no matrix exponential (zoh)");
   // Start on the fallback when no strategy is given: the rider gets no assist, never garbage.
   active_ = initial ? initial.release() : fallback_.get();
   active_published_.store(active_, std::memory_order_release);
@@ -231,7 +216,7 @@ ControlLoop::ControlLoop(LoopConfig config, Backend& backend, std::unique_ptr<St
   seed_float_.last_input.dt_s = dt_s_;
   seed_fixed_.last_input = fixed::host::to_fixed(seed_float_.last_input);
   cvt_seed_float_.last_input.dt_s = dt_s_;
-  cvt_seed_fixed_.last_input.dt_s = dt_fixed_;
+  cvt_seed_fixed_.last_input.dt_s = dt_fixed_s_;
   static_cast<void>(reset_with_seed(*active_, 0.0));
 }
 
@@ -743,7 +728,8 @@ ControlLoop::CvtOut ControlLoop::run_cvt_float(const CvtFrame& frame, std::uint8
   if (frame.valid) est_float_ = float_ekf_.step(frame.measurement);
   pluginhost::CvtInputFloat in;
   in.estimate = est_float_;
-  in.estimate.crank_angle_rad = wrap_turn(est_float_.crank_angle_rad);
+  // The estimator's unwrapped crank angle into [0, 2π), as cvt_io.hpp promises every strategy.
+  in.estimate.crank_angle_rad = pluginhost::abi::wrap_turn_rad(est_float_.crank_angle_rad);
   in.dt_s = dt_s_;
   in.assist_level = level;
   in.brake = frame.brake;
@@ -753,8 +739,6 @@ ControlLoop::CvtOut ControlLoop::run_cvt_float(const CvtFrame& frame, std::uint8
     cmd = cvt::Command{};
   }
   out.requested = cmd;
-  const std::uint32_t bad_mask = cvt::kCvtLimBadMg1Command | cvt::kCvtLimBadMg2Command;
-  const bool bad_before = (float_cvt_limiter_.status().fault_bits & bad_mask) != 0u;
   cvt::CvtLimiterInput li;
   li.command = cmd;
   li.estimate = est_float_;
@@ -763,9 +747,9 @@ ControlLoop::CvtOut ControlLoop::run_cvt_float(const CvtFrame& frame, std::uint8
   li.force_safe = force_safe || out.strategy_fault;
   out.written = float_cvt_limiter_.step(li);
   const cvt::CvtLimiterStatus& st = float_cvt_limiter_.status();
-  // The limiter latches a non-finite or far out-of-range command: a new latch is the
-  // strategy's fault, as kBadCommand on the torque drivetrain.
-  if (!bad_before && (st.fault_bits & bad_mask) != 0u) out.strategy_fault = true;
+  // A non-finite or far out-of-range command is the strategy's fault, as kBadCommand on the
+  // torque drivetrain (the limiter also latches it).
+  if (st.bad_command) out.strategy_fault = true;
   out.estimate = est_float_;
   out.limiter_faults = st.fault_bits;
   out.safe_mode = st.safe_mode;
@@ -787,7 +771,7 @@ ControlLoop::CvtOut ControlLoop::run_cvt_fixed(const CvtFrame& frame, std::uint8
   }
   pluginhost::CvtInputFixed in;
   in.estimate = est_fixed_;  // the fixed estimate's crank angle is already one turn
-  in.dt_s = dt_fixed_;
+  in.dt_s = dt_fixed_s_;
   in.assist_level = level;
   in.brake = frame.brake;
   fixed::cvt::Command cmd{};
@@ -796,9 +780,6 @@ ControlLoop::CvtOut ControlLoop::run_cvt_fixed(const CvtFrame& frame, std::uint8
     cmd = fixed::cvt::Command{};
   }
   out.requested = fixed::host::to_double(cmd);
-  const std::uint32_t bad_mask =
-      fixed::cvt::kCvtLimBadMg1Command | fixed::cvt::kCvtLimBadMg2Command;
-  const bool bad_before = (fixed_cvt_limiter_.status().fault_bits & bad_mask) != 0u;
   fixed::cvt::CvtLimiterInput li;
   li.command = cmd;
   li.estimate = est_fixed_;
@@ -807,7 +788,7 @@ ControlLoop::CvtOut ControlLoop::run_cvt_fixed(const CvtFrame& frame, std::uint8
   li.force_safe = force_safe || out.strategy_fault;
   const fixed::cvt::Command limited = fixed_cvt_limiter_.step(li);
   const fixed::cvt::CvtLimiterStatus& st = fixed_cvt_limiter_.status();
-  if (!bad_before && (st.fault_bits & bad_mask) != 0u) out.strategy_fault = true;
+  if (st.bad_command) out.strategy_fault = true;
   out.written = fixed::host::to_double(limited);
   out.estimate = fixed::host::to_double(est_fixed_);
   out.limiter_faults = st.fault_bits;
@@ -833,11 +814,23 @@ void ControlLoop::tick_cvt(std::int64_t latency_ns, std::int64_t wake_ns) noexce
   if (!frame.valid) daemon_bits |= to_bits(DaemonFault::kBackendInvalid);
   // After a deadline fault the strategy is not stepped (it may be what is slow); without fresh
   // data there is nothing to step it on. Both, and the fallback, run the limiter's safe mode.
-  const bool step_strategy = frame.valid && !deadline_fault_;
-  const bool force_safe = !frame.valid || deadline_fault_ || active_ == fallback_.get();
-  const CvtOut out = config_.numeric == Numeric::kFixed
-                         ? run_cvt_fixed(frame, level, step_strategy, force_safe)
-                         : run_cvt_float(frame, level, step_strategy, force_safe);
+  bool step_strategy = frame.valid && !deadline_fault_;
+  bool force_safe = !frame.valid || deadline_fault_ || active_ == fallback_.get();
+  // While the strategy's command did not reach the motors (not stepped, or overridden by the
+  // limiter's safe mode) the motors went their own way and the strategy's internal state (its
+  // crank target, its MG1 hold) went stale: it is re-seeded from what reached the motors before
+  // it steps again, as after a swap, so that leaving safe mode is bumpless.
+  bool reseed_fault = false;
+  if (step_strategy && cvt_overridden_ && active_ != fallback_.get()) {
+    reseed_fault = reset_with_seed(*active_, 0.0) == StrategyStatus::kFault;
+    step_strategy = !reseed_fault;
+    force_safe = force_safe || reseed_fault;
+  }
+  CvtOut out = config_.numeric == Numeric::kFixed
+                   ? run_cvt_fixed(frame, level, step_strategy, force_safe)
+                   : run_cvt_float(frame, level, step_strategy, force_safe);
+  out.strategy_fault = out.strategy_fault || reseed_fault;
+  cvt_overridden_ = !step_strategy || out.safe_mode;
   if (out.strategy_fault) {
     strategy_faults_.store(strategy_faults_.load(std::memory_order_relaxed) + 1,
                            std::memory_order_relaxed);

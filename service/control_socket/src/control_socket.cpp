@@ -23,7 +23,7 @@ namespace ebike::assistd {
 using Clock = std::chrono::steady_clock;
 
 nlohmann::json telemetry_to_json(const TelemetryRecord& r) {
-  return nlohmann::json{
+  nlohmann::json j{
       {"cycle", r.cycle},
       {"time_us", r.time_us},
       {"wake_latency_ns", r.wake_latency_ns},
@@ -36,7 +36,26 @@ nlohmann::json telemetry_to_json(const TelemetryRecord& r) {
       {"strategy_generation", r.strategy_generation},
       {"limiter_state", r.limiter_state},
       {"assist_level", r.assist_level},
+      {"drivetrain", r.cvt ? "cvt" : "torque"},
   };
+  if (r.cvt) {
+    // On a CVT loop the torque fields above carry the estimate and MG2 (docs/daemon.md), and
+    // limiter_state is 1 in the CVT limiter's safe mode; these are the CVT's own.
+    j["cvt"] = nlohmann::json{
+        {"mg1_speed_target_rad_s", r.cvt_mg1_speed_target_rad_s},
+        {"mg1_speed_requested_rad_s", r.cvt_mg1_speed_requested_rad_s},
+        {"mg2_torque_nm", r.cvt_mg2_torque_nm},
+        {"mg2_torque_requested_nm", r.cvt_mg2_torque_requested_nm},
+        {"est_cyclist_torque_nm", r.est_cyclist_torque_nm},
+        {"est_bike_speed_mps", r.est_bike_speed_mps},
+        {"est_gradient_rad", r.est_gradient_rad},
+        {"est_mode", r.est_mode},
+        {"est_valid", r.est_valid},
+        {"est_fault_bits", r.est_fault_bits},
+        {"limiter_faults", r.cvt_limiter_faults},
+    };
+  }
+  return j;
 }
 
 namespace {

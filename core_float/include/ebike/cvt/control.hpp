@@ -134,6 +134,9 @@ double steady_mg1_speed_rad_s(const CadenceControlParams& p, double v_mps) noexc
 // f_s(v) of seed 002 sec. 3.3.4, Willis-consistent torque ratio, clamped to [0, support_max].
 double support_factor_formula(const CadenceControlParams& p, double v_mps) noexcept;
 std::array<double, kSupportNodes> support_table(const CadenceControlParams& p) noexcept;
+// The stop filter's per-tick gain dt / tau, clamped to (0, 1]: a tau at or below dt (or zero,
+// negative, non-finite) would make the first-order filter overshoot or diverge; 1 = no filter.
+double stop_filter_alpha(const CadenceControlParams& p) noexcept;
 }  // namespace detail
 
 class CadenceController {

@@ -91,6 +91,7 @@ struct CvtLimiterInput {
 struct CvtLimiterStatus {
   std::uint32_t fault_bits = 0;  // CvtLimiterFault bits: this tick's plus the latched ones
   bool safe_mode = false;
+  bool bad_command = false;          // this tick's command was non-finite or far out of range
   bool speed_cut = false;            // the speed fade reduced the MG2 bound (or cut it to 0)
   bool power_limited = false;        // MG2 clipped to P / |w_wheel|
   bool rate_limited = false;         // MG1 or MG2 slewed this tick
@@ -104,8 +105,8 @@ class CvtLimiter {
   explicit CvtLimiter(const CvtLimiterParams& params = {}) noexcept;
 
   Command step(const CvtLimiterInput& in) noexcept;
-  // Rider reset: clears latched faults (not kCvtLimBadConfig); MG2 restarts from 0, the MG1
-  // target continues from where it is (MG1 is spinning: no jump).
+  // Rider reset: clears latched faults (not kCvtLimBadConfig); both targets continue from where
+  // they are (MG2 is already 0 after a latch; MG1 is spinning: no jump).
   void reset() noexcept;
   // Bumpless start from what the motors got: the slews continue from `last` (clamped to the
   // bounds; a non-finite field seeds 0). Does not clear latched faults.

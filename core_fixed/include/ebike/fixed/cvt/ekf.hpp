@@ -1,7 +1,9 @@
 // Fixed-point twin of the 10-state CVT EKF (ebike/cvt/ekf.hpp, seed 002 sec. 2.4.2, 3.1, 3.2,
 // 5): the same algorithm step by step, in integers only. Explicit Euler, implicit Euler and
-// Tustin (sec. 3.2.3-3.2.5; ZOH runs as Tustin), and whole-turn angle re-basing;
-// docs/cvt-estimator.md "Fixed point" and "Angle re-basing" have the derivations.
+// Tustin (sec. 3.2.3-3.2.5), the exact ZOH (sec. 3.2.2; in the filter only with
+// EBIKE_FIXED_CVT_ZOH=1, otherwise kZoh runs as Tustin: the codegen size budgets), and
+// whole-turn angle re-basing; docs/cvt-estimator.md
+// "Fixed point", "The exact ZOH in fixed point" and "Angle re-basing" have the derivations.
 //
 // Conventions
 // - State x in the float filter's order and SI units (cvt::EkfState), each stored as a signed
@@ -34,6 +36,7 @@ inline constexpr std::size_t kEkfMeasurements = 5;
 inline constexpr int kStateFrac = 32;  // Q31.32 states and model intermediates
 inline constexpr int kGainFrac = 40;   // scaled Kalman gains k~ (Q23.40)
 inline constexpr int kTurnFrac = 56;   // the re-basing constants per turn (Q7.56)
+inline constexpr int kZohFrac = 48;    // the ZOH exponential's matrices (Q15.48)
 
 using Wide = std::int64_t;  // a Q31.32 value unless a comment says otherwise
 using EkfVector = std::array<Wide, kEkfStates>;
@@ -49,9 +52,15 @@ inline constexpr std::array<int, kEkfStates> kCovScale{23, 23, 20, 23, 20, 20, 2
 inline constexpr std::array<int, kEkfMeasurements> kChannelScale{21, 21, 18, 20, 20};
 
 // Discretisation of the Jacobian (seed 002 sec. 3.2), the same enumerators and values as
-// ebike::cvt::Discretisation. The fixed filter has no matrix exponential: kZoh is run as Tustin
-// (the (1,1) Pade approximant of e^{Ah}: the same to O(h^3) per step; docs/cvt-estimator.md).
+// ebike::cvt::Discretisation. kZoh: the exact matrix exponential of the mechanical block in
+// Q15.48 (kZohFrac, detail::zoh_exponential) when built with EBIKE_FIXED_CVT_ZOH=1; by default
+// it runs as Tustin, because the exponential puts core_fixed over its codegen size budgets
+// (Cortex-M0+ and aarch64; docs/cvt-estimator.md "The exact ZOH in fixed point").
 enum class Discretisation : std::uint8_t { kZoh, kExplicitEuler, kImplicitEuler, kTustin };
+#ifndef EBIKE_FIXED_CVT_ZOH
+#define EBIKE_FIXED_CVT_ZOH 0
+#endif
+inline constexpr bool kZohIsExact = EBIKE_FIXED_CVT_ZOH != 0;
 
 // Fault bits: the same values as ebike::cvt::ekf_fault.
 namespace ekf_fault {
@@ -106,7 +115,7 @@ struct EkfConstants {
   Wide sine_enter_nm = 0, sine_exit_nm = 0, sine_exit_max_s = 0, v_min_mps = 0;
   Wide phase_default_rad = 0, dt_nominal_s = 0, dt_max_s = 0;
   bool mg2_fitted = true;
-  Discretisation scheme = Discretisation::kExplicitEuler;  // kZoh runs as kTustin
+  Discretisation scheme = Discretisation::kExplicitEuler;
 };
 
 namespace detail {
@@ -140,6 +149,80 @@ struct HEntry {
 };
 // Into [-pi, pi] (unchanged inside).
 Wide wrap_pi(Wide rad) noexcept;
+using Mat4 = std::array<std::array<Wide, 4>, 4>;
+// Exact ZOH of the mechanical block (seed 002 sec. 3.2.2): A_m = [[0, I], [a2; a3]] with a2, a3
+// rows 2, 3 of A over the states 0..3 (Q31.32) and h (Q31.32). Out, in Q15.48 (kZohFrac):
+// e1 = e^{A_m h} - I and g = Gamma_m / h (Gamma_m = int_0^h e^{A_m s} ds). x and t are
+// scratch. Scaling and squaring to ||X||_inf <= 1/2, Taylor order kZohOrder (the bound is in
+// docs/cvt-estimator.md); saturates (never wraps) where e^{A_m h} leaves Q15.48.
+// Inline (no code in core_fixed unless the ZOH build calls it); the test checks it against the
+// float ekf_discretise on random states.
+inline constexpr int kZohOrder = 12;
+inline Wide zoh_add(Wide a, Wide b) noexcept {  // saturating to +-(2^63 - 1)
+  constexpr Wide kMax = 0x7FFFFFFFFFFFFFFFLL;
+  if (b > 0 && a > kMax - b) return kMax;
+  if (b < 0 && a < -kMax - b) return -kMax;
+  return a + b;
+}
+// out = a b with every product rounded by 2^-shift (shift = kZohFrac keeps Q15.48), saturated.
+[[gnu::cold]] [[gnu::noinline, gnu::noclone]] inline void zoh_mul(const Mat4& a, const Mat4& b,
+                                                                  int shift, Mat4& out) noexcept {
+  for (std::size_t i = 0; i < 4; ++i)
+    for (std::size_t j = 0; j < 4; ++j) {
+      Wide acc = 0;
+      for (std::size_t l = 0; l < 4; ++l) acc = zoh_add(acc, mul_shift(a[i][l], b[l][j], shift));
+      out[i][j] = acc;
+    }
+}
+// X = A_m h 2^-s with s the least shift giving ||X||_inf <= 1/2 (+ 2^-33 from rounding the
+// norm). phi1(X) = sum_k X^k / (k+1)! by Horner to order kZohOrder: the remainder is below
+// ||X||^13 / 14! / (1 - ||X|| / 15) = 1.5e-15 < 2^-49 (half an LSB of Q15.48). Then
+// e^X - I = X phi1(X), and Gamma(t) / h = 2^-s phi1(X) is carried as G~ = 2^(s - q)
+// Gamma(2^q t) / h through the squarings q = 0..s-1: e^{2Y} - I = 2 (e^Y - I) + (e^Y - I)^2
+// and Gamma(2t) = (I + e^{Yt}) Gamma(t), i.e. G~ += (e^Y - I) G~ / 2 (the halving in the shift).
+[[gnu::cold]] [[gnu::noinline]] inline void zoh_exponential(const EkfVector& a2,
+                                                            const EkfVector& a3, Wide h, Mat4& e1,
+                                                            Mat4& g, Mat4& x, Mat4& t) noexcept {
+  constexpr Wide kOneQ32 = Wide{1} << kStateFrac;
+  constexpr Wide kOneZ = Wide{1} << kZohFrac;
+  Wide norm = kOneQ32;  // rows 0, 1 of A_m are unit rows
+  for (std::size_t r = 0; r < 2; ++r) {
+    Wide sum = 0;
+    for (std::size_t j = 0; j < 4; ++j) {
+      const Wide v = (r == 0 ? a2 : a3)[j];
+      sum = zoh_add(sum, v < 0 ? -v : v);
+    }
+    norm = sum > norm ? sum : norm;
+  }
+  Wide nh = mul_shift(norm, h, kStateFrac);
+  int s = 0;
+  while (nh > kOneQ32 / 2 && s < 62) {  // halving rounded up: never below the true norm
+    nh = (nh + 1) >> 1;
+    ++s;
+  }
+  for (std::size_t i = 0; i < 4; ++i)
+    for (std::size_t j = 0; j < 4; ++j) {
+      const Wide am = i < 2 ? (j == i + 2 ? kOneQ32 : 0) : (i == 2 ? a2 : a3)[j];
+      x[i][j] = mul_shift(am, h, 2 * kStateFrac - kZohFrac + s);
+      g[i][j] = i == j ? kOneZ : 0;
+    }
+  for (int k = kZohOrder; k >= 1; --k) {  // G = I + X G / (k + 1)
+    zoh_mul(x, g, kZohFrac, t);
+    const Wide recip = ((Wide{1} << 62) + (k + 1) / 2) / (k + 1);  // round(2^62 / (k + 1))
+    for (std::size_t i = 0; i < 4; ++i)
+      for (std::size_t j = 0; j < 4; ++j)
+        g[i][j] = zoh_add(i == j ? kOneZ : 0, mul_shift(t[i][j], recip, 62));
+  }
+  zoh_mul(x, g, kZohFrac, e1);
+  for (int q = 0; q < s; ++q) {
+    zoh_mul(e1, g, kZohFrac + 1, t);
+    for (std::size_t i = 0; i < 4; ++i)
+      for (std::size_t j = 0; j < 4; ++j) g[i][j] = zoh_add(g[i][j], t[i][j]);
+    zoh_mul(e1, e1, kZohFrac, t);
+    for (std::size_t i = 0; i < 4; ++i)
+      for (std::size_t j = 0; j < 4; ++j) e1[i][j] = zoh_add(zoh_add(e1[i][j], e1[i][j]), t[i][j]);
+  }
+}
 }  // namespace detail
 
 class Ekf {
@@ -168,6 +251,7 @@ class Ekf {
   void propagate_covariance(Wide h) noexcept;
   void model_step() noexcept;
   void implicit_transition(Wide h) noexcept;
+  void zoh_transition(Wide h) noexcept;
   void build_transition(Wide h, Wide dload_dw, Wide dload_da) noexcept;
   void joseph(int sh) noexcept;
   // Gain and state step of one channel; returns the covariance gain's shift for joseph(), or
@@ -217,6 +301,9 @@ class Ekf {
   std::array<std::array<Wide, 4>, 4> n_{};
   std::array<std::array<Wide, 2>, 2> w_{}, wp_{}, wm_{};
   std::array<Wide, 4> dx_{};
+#if EBIKE_FIXED_CVT_ZOH
+  detail::Mat4 ze_{}, zg_{}, zx_{};  // zoh_transition()'s e^X - I, Gamma / h and X (the M0+ stack)
+#endif
   Wide torque_cache_ = 0;  // T_cyc of the current state, when torque_cached_
   bool torque_cached_ = false;
   std::uint32_t rebases_ = 0;

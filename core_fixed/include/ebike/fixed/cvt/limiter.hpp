@@ -69,6 +69,7 @@ struct CvtLimiterParams {
 struct CvtLimiterStatus {
   std::uint32_t fault_bits = 0;
   bool safe_mode = false;
+  bool bad_command = false;  // this tick's command was non-finite or far out of range
   bool speed_cut = false;
   bool power_limited = false;
   bool rate_limited = false;

@@ -33,7 +33,7 @@ inline fixed::cvt::CadenceControlParams to_fixed(
   o.torque_threshold_nm = from_double<fc::Torque>(p.torque_threshold_nm);
   o.inv_torque_span = from_double<fc::Q5_26>(1.0 / (p.torque_full_nm - p.torque_threshold_nm));
   o.stop_torque_nm = from_double<fc::Torque>(p.stop_torque_nm);
-  o.stop_alpha = from_double<fc::Fraction>(p.dt_s / p.stop_filter_tau_s);
+  o.stop_alpha = from_double<fc::Fraction>(ebike::cvt::detail::stop_filter_alpha(p));
   o.rise_step = from_double<fc::CrankState>(p.omega_opt_rad_s *
                                             ebike::cvt::detail::velocity_scaling(p, p.v_fix_mps) /
                                             p.build_up_time_s * p.dt_s);

@@ -106,10 +106,8 @@ inline fixed::cvt::EkfConstants to_fixed(const ebike::cvt::EkfConfig& c) noexcep
   k.dt_nominal_s = q32_from_double(c.dt_nominal_s);
   k.dt_max_s = q32_from_double(c.dt_max_s);
   k.mg2_fitted = p.mg2_fitted;
-  // The fixed filter has no matrix exponential: ZOH runs as Tustin (fixed/cvt/ekf.hpp).
-  k.scheme = c.scheme == ebike::cvt::Discretisation::kZoh
-                 ? fc::Discretisation::kTustin
-                 : static_cast<fc::Discretisation>(static_cast<std::uint8_t>(c.scheme));
+  // The same enumerators and values in both cores (every scheme, ZOH included).
+  k.scheme = static_cast<fc::Discretisation>(static_cast<std::uint8_t>(c.scheme));
   return k;
 }
 

@@ -80,7 +80,7 @@ struct LoopConfig {
   bool conditioning_enabled = false;            // conditioning.enabled
   law::ConditioningParams<flt::Numerics> conditioning{};  // converted for the fixed core
   // CVT drivetrain only. The EKF's discretisation ([cvt.estimator] scheme; the fixed filter
-  // has explicit Euler only) and the CVT limiter's parameters (its drivetrain and dt_s are
+  // has no matrix exponential: zoh is float only) and the CVT limiter's parameters (its drivetrain and dt_s are
   // replaced by the backend's drivetrain and the loop period).
   cvt::Discretisation cvt_scheme = cvt::Discretisation::kExplicitEuler;
   cvt::CvtLimiterParams cvt_limiter{};
@@ -301,7 +301,7 @@ class ControlLoop {
   fixed::cvt::Ekf fixed_ekf_;
   cvt::CvtLimiter float_cvt_limiter_;
   fixed::cvt::CvtLimiter fixed_cvt_limiter_;
-  fixed::cvt::Duration dt_fixed_;
+  fixed::cvt::Duration dt_fixed_s_;
   std::vector<std::string> warnings_;
 
   // Loop-thread state (only the loop touches these while it runs).
@@ -324,6 +324,7 @@ class ControlLoop {
   pluginhost::CvtSeedFloat cvt_seed_float_{};
   pluginhost::CvtSeedFixed cvt_seed_fixed_{};
   cvt::Command cvt_written_{};
+  bool cvt_overridden_ = false;  // last tick's motor command was not the strategy's
 
   // Mailboxes (lock-free single slots).
   std::atomic<Strategy*> pending_{nullptr};

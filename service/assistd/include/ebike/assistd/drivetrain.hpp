@@ -9,7 +9,6 @@
 #pragma once
 
 #include <cstdint>
-#include <optional>
 #include <string_view>
 
 namespace ebike::assistd {
@@ -18,6 +17,5 @@ enum class Drivetrain : std::uint32_t { kTorque = 0, kCvt = 1 };
 
 // "torque", "cvt".
 [[nodiscard]] std::string_view to_string(Drivetrain drivetrain) noexcept;
-[[nodiscard]] std::optional<Drivetrain> parse_drivetrain(std::string_view text) noexcept;
 
 }  // namespace ebike::assistd
