@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -234,6 +236,76 @@ TEST_P(CvtLoopTest, InvalidFramesForceTheSafeMode) {
     EXPECT_EQ(r.limiter_state, 1u) << "cycle " << r.cycle;
   }
   EXPECT_GE(invalid, 150u);  // 400 cycles, the ride ends after 200
+}
+
+// The cvt_sim ride with a gap in the measurements: frames of ticks [gap_from, gap_to) are
+// marked invalid (the simulator keeps running on the loop's commands); records the simulator's
+// true crank speed at every tick (fixed array: no allocation on the loop thread).
+class GappedCvtBackend final : public Backend {
+ public:
+  static constexpr std::size_t kMaxTicks = 8192;
+  GappedCvtBackend(const cvt::Scenario& s, std::size_t gap_from, std::size_t gap_to)
+      : inner_(s, false), gap_from_(gap_from), gap_to_(gap_to) {}
+  void read(BackendFrame& frame) noexcept override { frame.valid = false; }
+  void write(double /*motor_torque_nm*/) noexcept override {}
+  void read_cvt(CvtFrame& frame) noexcept override {
+    inner_.read_cvt(frame);
+    const std::size_t n = ticks_.fetch_add(1);
+    if (n < kMaxTicks) crank_rad_s_[n] = inner_.crank_speed_rad_s();
+    if (n >= gap_from_ && n < gap_to_) frame.valid = false;
+  }
+  void write_cvt(const cvt::Command& command) noexcept override { inner_.write_cvt(command); }
+  [[nodiscard]] Drivetrain drivetrain() const noexcept override { return Drivetrain::kCvt; }
+  [[nodiscard]] cvt::DrivetrainParams cvt_drivetrain() const override {
+    return inner_.cvt_drivetrain();
+  }
+  [[nodiscard]] BackendStatus status() const override { return inner_.status(); }
+  [[nodiscard]] const char* name() const noexcept override { return "gapped_cvt_sim"; }
+  [[nodiscard]] double crank_rad_s(std::size_t tick) const noexcept { return crank_rad_s_[tick]; }
+
+ private:
+  CvtSimBackend inner_;
+  std::size_t gap_from_;
+  std::size_t gap_to_;
+  std::atomic<std::size_t> ticks_{0};
+  std::array<double, kMaxTicks> crank_rad_s_{};
+};
+
+TEST_P(CvtLoopTest, AfterAMeasurementGapTheStrategyResumesFromTheBikeAsItIs) {
+  // GIVEN the cadence law building the cadence up at speed (the rider pedalling) WHEN the measurements drop out for 100 ms at t = 3 s THEN the safe mode stops the crank, and after the frames return the estimator restarts and the law builds the cadence up again from rest instead of snapping back to the cadence it had before the gap
+  cvt::Scenario s = scenario(cvt::scenarios::stop_pedalling_at_speed(), 4.0);
+  s.program.segments[1].start_s = 10.0;  // the rider keeps pedalling through the ride
+  constexpr std::size_t kGapFrom = 3000;
+  constexpr std::size_t kGapTo = 3100;
+  GappedCvtBackend backend(s, kGapFrom, kGapTo);
+  cvt::CadenceControlParams law;
+  law.drivetrain = backend.cvt_drivetrain();
+  auto loop = make(backend, std::make_unique<CadenceCvtStrategy>(law, GetParam()));
+  loop->start();
+  const auto records = run_until(*loop, 3600);
+  ASSERT_GE(records.size(), 3600u);
+  // Before the gap the crank turns (the law is still in its 2 s build-up after the cold start
+  // at speed: about 2 rad/s at 3 s).
+  double before = 1e9;
+  for (std::size_t i = kGapFrom - 100; i < kGapFrom; ++i)
+    before = std::min(before, backend.crank_rad_s(i));
+  ASSERT_GT(before, 0.2 * law.omega_opt_rad_s);
+  // The gap's safe mode (electronic freewheel) brings the crank to rest; after the frames return
+  // the limiter holds safe mode kCvtSettleTicks (100) more ticks while the filter re-converges,
+  // re-seeding the law each tick. From rest the law's build-up, (omega_opt C_v(v_fix)) / 2 s
+  // = 1.83 rad/s^2 at the crank, reaches about 0.55 rad/s in the 0.3 s after the settling. A law
+  // resuming from its stale state would instead drive the crank back to its pre-gap cadence at
+  // the limiter's MG1 slew (3979 rad/s^2 at MG1: tens of ms). Three quarters of the pre-gap
+  // cadence separates the two with room for the chain freeplay.
+  double after = 0.0;
+  for (std::size_t i = kGapTo + 150; i < kGapTo + 400; ++i)
+    after = std::max(after, std::fabs(backend.crank_rad_s(i)));
+  EXPECT_LT(after, 0.75 * before);
+  EXPECT_EQ(loop->status().strategy_faults, 0u) << "a gap is not the strategy's fault";
+  std::printf(
+      "gap: crank >= %.2f rad/s before, at most %.2f rad/s in the 250 ms after the "
+      "settling\n",
+      before, after);
 }
 
 TEST_P(CvtLoopTest, GarbageMeasurementsNeverReachTheMotorsAsNaNOrUnbounded) {

@@ -803,11 +803,17 @@ ControlLoop::CvtOut ControlLoop::run_cvt_fixed(const CvtFrame& frame, std::uint8
 void ControlLoop::tick_cvt(std::int64_t latency_ns, std::int64_t wake_ns) noexcept {
   CvtFrame frame;
   backend_.read_cvt(frame);
-  if (frame.restarted) {
-    // The backend's state jumped (a new simulator lap): the filter starts from the next sample.
+  if (frame.restarted || (frame.valid && cvt_measurement_gap_)) {
+    // The backend's state jumped (a new simulator lap), or the measurements stopped for a while
+    // and the bike moved on unobserved (the filter was not stepped: its angles could alias on
+    // the next sample): the filter starts again from this sample. Until it has re-converged
+    // the limiter stays in safe mode and the strategy is re-seeded every tick (below), so that
+    // the strategy resumes from the estimate of the bike as it is, not as it was.
     float_ekf_.reset();
     fixed_ekf_.reset();
+    cvt_settle_ticks_ = kCvtSettleTicks;
   }
+  cvt_measurement_gap_ = !frame.valid;
   const std::uint8_t level = assist_level_.load(std::memory_order_relaxed);
 
   std::uint32_t daemon_bits = 0;
@@ -815,7 +821,8 @@ void ControlLoop::tick_cvt(std::int64_t latency_ns, std::int64_t wake_ns) noexce
   // After a deadline fault the strategy is not stepped (it may be what is slow); without fresh
   // data there is nothing to step it on. Both, and the fallback, run the limiter's safe mode.
   bool step_strategy = frame.valid && !deadline_fault_;
-  bool force_safe = !frame.valid || deadline_fault_ || active_ == fallback_.get();
+  bool force_safe =
+      !frame.valid || deadline_fault_ || active_ == fallback_.get() || cvt_settle_ticks_ > 0;
   // While the strategy's command did not reach the motors (not stepped, or overridden by the
   // limiter's safe mode) the motors went their own way and the strategy's internal state (its
   // crank target, its MG1 hold) went stale: it is re-seeded from what reached the motors before
@@ -831,6 +838,10 @@ void ControlLoop::tick_cvt(std::int64_t latency_ns, std::int64_t wake_ns) noexce
                    : run_cvt_float(frame, level, step_strategy, force_safe);
   out.strategy_fault = out.strategy_fault || reseed_fault;
   cvt_overridden_ = !step_strategy || out.safe_mode;
+  // The settling lasts kCvtSettleTicks valid samples, and longer while the re-started filter's
+  // estimate is not yet valid.
+  if (frame.valid && cvt_settle_ticks_ > 0 && (out.estimate.valid || cvt_settle_ticks_ > 1))
+    --cvt_settle_ticks_;
   if (out.strategy_fault) {
     strategy_faults_.store(strategy_faults_.load(std::memory_order_relaxed) + 1,
                            std::memory_order_relaxed);

@@ -324,7 +324,12 @@ class ControlLoop {
   pluginhost::CvtSeedFloat cvt_seed_float_{};
   pluginhost::CvtSeedFixed cvt_seed_fixed_{};
   cvt::Command cvt_written_{};
-  bool cvt_overridden_ = false;  // last tick's motor command was not the strategy's
+  bool cvt_overridden_ = false;       // last tick's motor command was not the strategy's
+  bool cvt_measurement_gap_ = false;  // last tick had no fresh measurement
+  // Ticks of safe mode after the estimator restarted (a gap or a lap): its cold start converges
+  // in about 0.1 s at speed (docs/cvt-estimator.md), and is invalid for its first 50 samples.
+  static constexpr std::uint32_t kCvtSettleTicks = 100;
+  std::uint32_t cvt_settle_ticks_ = 0;
 
   // Mailboxes (lock-free single slots).
   std::atomic<Strategy*> pending_{nullptr};
