@@ -28,6 +28,11 @@ endif()
 
 add_subdirectory(plugins/interface)
 add_subdirectory(core_fixed)
+if(EBIKE_CORES_ONLY)
+  # The built-in plugins' fixed paths (no floating point) for the aarch64 codegen check; the
+  # full build adds them from plugins/builtin/.
+  add_subdirectory(plugins/builtin/fixed)
+endif()
 
 if(NOT EBIKE_CORES_ONLY)
   add_subdirectory(core_float)

@@ -45,6 +45,21 @@ foreach(bad heap_call libm_call)
     -DSRC=${here}/bad/${bad}.cpp -DOBJ=${obj} -P ${here}/expect_rejected.cmake)
 endforeach()
 
+# The built-in plugins' fixed paths are split out of their host halves: no host object of a
+# built-in plugin defines reset_q / step_q (reset_cvt_q / step_cvt_q) of a fixed instance, every
+# fixed-path object defines one (the objects the aarch64 check below compiles are the ones the
+# modules run). Companion: a host half that defines its fixed step itself.
+if(TARGET ebike_builtin_plugins)
+  ebike_codegen_test(host_plugin_fixed_split
+    ${here}/split_check.sh ${CMAKE_NM} --host ${CMAKE_BINARY_DIR}/plugins/builtin/CMakeFiles
+    --fixed ${CMAKE_BINARY_DIR}/plugins/builtin/fixed)
+endif()
+ebike_codegen_test(bad_fixed_path_in_host_half_rejected
+  ${expect_fail} --compile ${CMAKE_CXX_COMPILER} ${here}/bad/fixed_path_in_host_tu.cpp
+  ${out}/bad_fixed_path_in_host_tu.o -std=c++20 -O0 -I${PROJECT_SOURCE_DIR}/plugins/sdk/include ::
+  "defines a fixed-path function" --
+  ${here}/split_check.sh ${CMAKE_NM} --host ${out}/bad_fixed_path_in_host_tu.o)
+
 # --- The daemon's tick: its call graph, with the cores it calls ----------------------------------
 # ControlLoop::tick and every function it reaches directly (control_loop.cpp + the limiter and
 # conditioning sources of both cores, and for the CVT drivetrain the estimator and the CVT
@@ -106,6 +121,31 @@ if(EBIKE_AARCH64_CXX AND EBIKE_AARCH64_NM)
                          PROPERTIES FIXTURES_REQUIRED codegen_a64)
   endif()
 
+  # The built-in plugins' fixed paths (plugins/builtin/fixed: reset_q / step_q of every law's
+  # fixed instance and of cvt_cadence's), built in the same cores-only tree with
+  # -mgeneral-regs-only (after the core: same tree, FIXTURES_REQUIRED orders them), one object
+  # each, none referencing the heap, a soft-float helper or libm.
+  list(LENGTH EBIKE_BUILTIN_FIXED_PATH_TARGETS fixed_path_count)
+  ebike_codegen_test(aarch64_plugin_fixed_paths ${here}/cross_check.sh ${PROJECT_SOURCE_DIR} ${a64}
+    ebike_builtin_fixed_paths plugins/builtin/fixed ${fixed_path_count})
+  set_tests_properties(codegen.aarch64_plugin_fixed_paths PROPERTIES TIMEOUT 900
+                       FIXTURES_REQUIRED codegen_a64)
+  # Companion: a plugin fixed path with a double operation in its step_q, compiled with the
+  # fixed paths' own compile command of that tree, must not compile.
+  ebike_codegen_test(bad_plugin_fixed_double_rejected
+    ${expect_fail} "incompatible with the use of floating-point types" --
+    ${here}/fixed_tu_check.sh ${EBIKE_AARCH64_NM} ${a64}/compile_commands.json
+    "/plugins/builtin/fixed/law_plugin_fixed\\.cpp" ${here}/bad/plugin_fixed_double.cpp
+    ${out}/bad_plugin_fixed_double.o)
+  # ... and the same compile command accepts a good fixed path (cvt_cadence's, compiled as
+  # the laws' one is): the companion fails for the double, not for a broken command.
+  ebike_codegen_test(plugin_fixed_tu_check_accepts_good
+    ${here}/fixed_tu_check.sh ${EBIKE_AARCH64_NM} ${a64}/compile_commands.json
+    "/plugins/builtin/fixed/law_plugin_fixed\\.cpp"
+    ${PROJECT_SOURCE_DIR}/plugins/builtin/fixed/cvt_cadence_fixed.cpp ${out}/good_plugin_fixed.o)
+  set_tests_properties(codegen.bad_plugin_fixed_double_rejected
+                       codegen.plugin_fixed_tu_check_accepts_good PROPERTIES FIXTURES_REQUIRED codegen_a64)
+
   # Companions: each bad object must make a check fail.
   ebike_codegen_test(bad_float_rejected_by_general_regs_only
     ${EBIKE_AARCH64_CXX} -mgeneral-regs-only -O2 -c ${here}/bad/general_regs_float.cpp -o ${out}/bad_float_a64.o)
@@ -128,6 +168,9 @@ set(entries
   "ebike::law::AssistCommand<ebike::fixed::Numerics> ebike::fixed::[A-Za-z]+::step\\("
   "ebike::fixed::SafetyLimiter::step\\("
   "ebike::fixed::cvt::[A-Za-z]+::step\\(")
+# The flags every bare-metal compile of the core must carry (cmake/toolchains/
+# arm-none-eabi-common.cmake; docs/codegen.md, "Bare-metal builds: exceptions and RTTI").
+set(mcu_required_flags -fno-rtti -fno-exceptions)
 if(EBIKE_ARM_EABI_CXX AND EBIKE_ARM_EABI_NM AND EBIKE_ARM_EABI_SIZE)
   foreach(cpu cortex-m0plus cortex-m4)
     set(dir ${CMAKE_BINARY_DIR}/codegen-${cpu})
@@ -140,8 +183,17 @@ if(EBIKE_ARM_EABI_CXX AND EBIKE_ARM_EABI_NM AND EBIKE_ARM_EABI_SIZE)
     ebike_codegen_test(${cpu}_size
       ${here}/size_check.sh ${EBIKE_ARM_EABI_SIZE} ${dir}/core_fixed/libebike_core_fixed.a ${cpu} ${budgets})
     ebike_codegen_test(${cpu}_no_fast_math ${here}/flags_check.sh ${dir}/compile_commands.json)
+    # A firmware has no unwinder and no use for typeinfo: every compile of the core carries
+    # ${mcu_required_flags}, and no object (the core's, the tick's) references the exception
+    # runtime, the unwinder or typeinfo.
+    ebike_codegen_test(${cpu}_required_flags ${here}/required_flags_check.sh
+      ${dir}/compile_commands.json "/core_fixed/src/[^ ]+\\.cpp" ${mcu_required_flags})
+    ebike_codegen_test(${cpu}_no_exception_runtime ${here}/exception_runtime_check.sh
+      ${EBIKE_ARM_EABI_NM} ${dir}/core_fixed ${dir}/codegen_tick)
     set_tests_properties(codegen.${cpu}_objects codegen.${cpu}_stack codegen.${cpu}_size
-                         codegen.${cpu}_no_fast_math PROPERTIES FIXTURES_REQUIRED codegen_${cpu})
+                         codegen.${cpu}_no_fast_math codegen.${cpu}_required_flags
+                         codegen.${cpu}_no_exception_runtime
+                         PROPERTIES FIXTURES_REQUIRED codegen_${cpu})
   endforeach()
 
   # Companions, Cortex-M0+ (the scripts are the same for the M4).
@@ -155,6 +207,15 @@ if(EBIKE_ARM_EABI_CXX AND EBIKE_ARM_EABI_NM AND EBIKE_ARM_EABI_SIZE)
     ${expect_fail} --compile ${EBIKE_ARM_EABI_CXX} ${here}/bad/float_op.cpp ${out}/bad_m0_float.o ${m0_flags} ::
     "__aeabi_fmul" -- ${here}/extern_check.sh ${EBIKE_ARM_EABI_NM} ${here}/arm_allowed_externals.txt
     ${out}/bad_m0_float.o)
+  # Companions of the flags and exception-runtime checks: compile commands without the flags
+  # (fixtures/compile_commands_mcu_no_flags.json), an object that throws.
+  ebike_codegen_test(bad_mcu_flags_rejected
+    ${expect_fail} "lack -fno-rtti" -- ${here}/required_flags_check.sh
+    ${here}/fixtures/compile_commands_mcu_no_flags.json "/core_fixed/src/[^ ]+\\.cpp" -fno-rtti -fno-exceptions)
+  ebike_codegen_test(bad_m0plus_exception_runtime_rejected
+    ${expect_fail} --compile ${EBIKE_ARM_EABI_CXX} ${here}/bad/exception.cpp ${out}/bad_m0_throw_eh.o ${m0_flags} ::
+    "references the exception runtime.*|__cxa_throw" -- ${here}/exception_runtime_check.sh ${EBIKE_ARM_EABI_NM}
+    ${out}/bad_m0_throw_eh.o)
   ebike_codegen_test(bad_m0plus_exception_rejected
     ${expect_fail} --compile ${EBIKE_ARM_EABI_CXX} ${here}/bad/exception.cpp ${out}/bad_m0_throw.o ${m0_flags} ::
     "FAIL references outside" -- ${here}/extern_check.sh ${EBIKE_ARM_EABI_NM}

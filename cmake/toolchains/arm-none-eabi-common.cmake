@@ -12,11 +12,11 @@ set(CMAKE_RANLIB arm-none-eabi-ranlib CACHE FILEPATH "")
 set(CMAKE_TRY_COMPILE_TARGET_TYPE STATIC_LIBRARY)
 
 # One section per function so that the linker of a firmware can drop what it does not call. No
-# RTTI. Exceptions stay enabled: q.hpp's consteval literals reject an out-of-range literal with
-# a `throw` (a compile-time error), which -fno-exceptions refuses even in a consteval function;
-# the control path throws nothing, and codegen_checks/ rejects any __cxa_* reference.
+# RTTI and no exceptions: a firmware has no unwinder (codegen.<cpu>_required_flags checks every
+# compile command for both, codegen.<cpu>_no_exception_runtime every object for the runtime;
+# docs/codegen.md "Bare-metal builds: exceptions and RTTI").
 set(CMAKE_C_FLAGS_INIT "${EBIKE_ARM_CPU_FLAGS} -ffunction-sections -fdata-sections")
-set(CMAKE_CXX_FLAGS_INIT "${EBIKE_ARM_CPU_FLAGS} -ffunction-sections -fdata-sections -fno-rtti")
+set(CMAKE_CXX_FLAGS_INIT "${EBIKE_ARM_CPU_FLAGS} -ffunction-sections -fdata-sections -fno-rtti -fno-exceptions")
 
 # The fixed core asks for position-independent code (it is also linked into host plugins);
 # bare-metal firmware is linked at a fixed address, so PIC would only add GOT indirections

@@ -51,6 +51,17 @@ Wide clamp_abs(Wide v, Wide lim) noexcept { return v > lim ? lim : (v < -lim ? -
 // Q1_30 trig result to Q31.32 (exact).
 Wide q32(Q1_30 v) noexcept { return Wide{v.raw()} * 4; }
 
+// sin and cos in Q31.32. Out of line with the native 128-bit product: trig.hpp's sin is then
+// small enough for the compiler to inline it into every caller (+3.8 KB on aarch64, the size
+// budget); on the 32-bit targets the compiler's choice (one shared sin, ~0.5 KB smaller there).
+#if EBIKE_FIXED_NATIVE_WIDE
+[[gnu::noinline]] Wide sin_q32(BinaryAngle a) noexcept { return q32(sin(a)); }
+[[gnu::noinline]] Wide cos_q32(BinaryAngle a) noexcept { return q32(cos(a)); }
+#else
+Wide sin_q32(BinaryAngle a) noexcept { return q32(sin(a)); }
+Wide cos_q32(BinaryAngle a) noexcept { return q32(cos(a)); }
+#endif
+
 // round(a 2^frac / b) for b > 0, a >= 0 small enough; both operands normalised so that the
 // 64-bit division keeps >= 30 significant bits (the mode thresholds and the variance band
 // need no more).
@@ -95,6 +106,19 @@ namespace {
 #else
 #define EBIKE_EKF_INLINE [[gnu::noinline, gnu::noclone]]
 #endif
+// Specialisations that cost code size, only on x86-64 (the development and simulation host,
+// which has no size budget): the all-states-live case of the covariance loops, the
+// unsaturated fast path of propagate_covariance(), the state step's product inlined, and the
+// implicit schemes' transition optimised for speed. aarch64 and the Cortex-M targets are
+// budgeted (codegen_checks/budgets.txt) and keep the generic loops, the rare-path attribute
+// and the out-of-line kernels; the results are bit-identical on every target.
+#if defined(__x86_64__)
+#define EBIKE_EKF_SPECIALISE 1
+#define EBIKE_EKF_IMPLICIT_COLD
+#else
+#define EBIKE_EKF_SPECIALISE 0
+#define EBIKE_EKF_IMPLICIT_COLD [[gnu::cold]]  // optimised for size (the budgets)
+#endif
 EBIKE_EKF_INLINE Wide mul_shift_inline(Wide a, Wide b, int shift) noexcept {
   // Pinned rows and columns of P and the sparse F make zero operands common.
   if (a == 0 || b == 0) return 0;
@@ -103,54 +127,8 @@ EBIKE_EKF_INLINE Wide mul_shift_inline(Wide a, Wide b, int shift) noexcept {
       a < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(a) : static_cast<std::uint64_t>(a);
   const std::uint64_t ub =
       b < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(b) : static_cast<std::uint64_t>(b);
-  std::uint64_t hi = 0, lo = 0;
-  if (((ua | ub) >> 32) == 0) {
-    lo = ua * ub;  // both below 2^32: one 64-bit product is exact
-  } else if ((ua >> 32) == 0 || (ub >> 32) == 0) {
-    // One factor below 2^32 (h, most gear constants, the trigonometry): two partial products.
-    const std::uint64_t small = (ua >> 32) == 0 ? ua : ub;
-    const std::uint64_t large = (ua >> 32) == 0 ? ub : ua;
-    const std::uint64_t p0 = (large & 0xFFFFFFFFULL) * small;
-    const std::uint64_t p1 = (large >> 32) * small + (p0 >> 32);
-    hi = p1 >> 32;
-    lo = (p1 << 32) | (p0 & 0xFFFFFFFFULL);
-  } else {
-    const ebike::fixed::detail::U128 p = ebike::fixed::detail::mul_wide(ua, ub);
-    hi = p.hi;
-    lo = p.lo;
-  }
-  std::uint64_t r = 0;
-  if (shift <= 0) {
-    const int left = -shift;
-    if (hi != 0 || left >= 63 || lo > (static_cast<std::uint64_t>(kMax) >> left)) {
-      r = static_cast<std::uint64_t>(kMax);
-    } else {
-      r = lo << left;
-    }
-  } else if (shift >= 127) {
-    r = 0;
-  } else {
-    // Round half away from zero on the magnitude: add 2^(shift-1) with carry.
-    if (shift - 1 < 64) {
-      const std::uint64_t half = std::uint64_t{1} << (shift - 1);
-      const std::uint64_t s = lo + half;
-      hi += s < lo ? 1U : 0U;
-      lo = s;
-    } else {
-      hi += std::uint64_t{1} << (shift - 65);
-    }
-    std::uint64_t rhi = 0, rlo = 0;
-    if (shift < 64) {
-      rhi = hi >> shift;
-      rlo = (lo >> shift) | (hi << (64 - shift));
-    } else {
-      rlo = hi >> (shift - 64);
-    }
-    r = (rhi != 0 || rlo > static_cast<std::uint64_t>(kMax)) ? static_cast<std::uint64_t>(kMax)
-                                                             : rlo;
-  }
-  const auto s = static_cast<Wide>(r);
-  return negative ? -s : s;
+  const auto r = static_cast<Wide>(ebike::fixed::detail::mul_shift_mag(ua, ub, shift));
+  return negative ? -r : r;
 }
 
 }  // namespace
@@ -158,6 +136,10 @@ EBIKE_EKF_INLINE Wide mul_shift_inline(Wide a, Wide b, int shift) noexcept {
 [[gnu::noinline]] Wide mul(Wide a, Wide b) noexcept { return mul_shift_inline(a, b, kStateFrac); }
 
 namespace {
+
+// Rows 2, 3 of T~ first: the implicit schemes' rows 0, 1 are formed from them (fb_).
+// q = 0..3 gives 2, 3, 0, 1.
+constexpr std::size_t row_order(std::size_t q) noexcept { return (q + 2) & 3U; }
 
 // ---------------------------------------------------------------------------------------------
 // 64 x 32-bit products (the covariance work; docs/cvt-estimator.md "Products")
@@ -222,6 +204,12 @@ EBIKE_EKF_INLINE Wide mul_s32(Wide a, std::int32_t m, int shift) noexcept {
   return mul_s32(a, m, shift);
 }
 
+// acc + a f, saturating, as a call: the implicit schemes' beta' products of
+// propagate_covariance() (code size on every budgeted target).
+[[gnu::noinline]] Wide add_product(Wide acc, Wide a, const detail::FEntry& f) noexcept {
+  return add(acc, mul_s32_call(a, f.m, f.shift));
+}
+
 // mul_u32 for any shift (a state increment's shift depends on the data): outside [0, 64] the
 // exact 128-bit path.
 [[gnu::noinline]] Wide mul_u32_any(Wide a, std::uint32_t m, int shift) noexcept {
@@ -236,22 +224,6 @@ ebike::fixed::detail::U128 mag128(Wide a, Wide b) noexcept {
   return ebike::fixed::detail::mul_wide(
       a < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(a) : static_cast<std::uint64_t>(a),
       b < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(b) : static_cast<std::uint64_t>(b));
-}
-
-// round(p / 2^r) for a 128-bit p, 1 <= r; the callers keep the result below 2^33.
-std::uint64_t shr_round(ebike::fixed::detail::U128 p, int r) noexcept {
-  if (r > 127) return 0;
-  std::uint64_t hi = p.hi, lo = p.lo;
-  if (r <= 64) {
-    const std::uint64_t s = lo + (std::uint64_t{1} << (r - 1));
-    hi += s < lo ? 1U : 0U;
-    lo = s;
-  } else {
-    hi += std::uint64_t{1} << (r - 65);
-  }
-  if (r < 64) return (lo >> r) | (hi << (64 - r));
-  if (r == 64) return hi;
-  return hi >> (r - 64);
 }
 
 // p 2^-base as mant 2^-shift with mant < 2^bits (bits = 31 or 32): rounded to nearest, so the
@@ -273,7 +245,7 @@ struct Mant {
   }
   const std::uint64_t sat = (std::uint64_t{1} << bits) - 1;
   if (shift < 0) return {static_cast<std::uint32_t>(sat), 0};
-  std::uint64_t m = drop == 0 ? p.lo : shr_round(p, drop);
+  std::uint64_t m = drop == 0 ? p.lo : ebike::fixed::detail::shr_round(p, drop);  // < 2^33
   if (m > sat) {  // rounding carried into bit `bits`: m = 2^bits, halving is exact
     m >>= 1;
     if (--shift < 0) return {static_cast<std::uint32_t>(sat), 0};
@@ -372,7 +344,7 @@ Wide Ekf::crank_angle() const noexcept {
 Wide Ekf::cyclist_torque() const noexcept {
   const BinaryAngle a = detail::rad_to_angle(crank_angle());
   const BinaryAngle c = a + a + detail::rad_to_angle(x_[kCycPhase]);
-  const Wide shape = (q32(sin(c)) + kOne) / 2;  // 0.5 sin + 0.5, exact (low bits are zero)
+  const Wide shape = (sin_q32(c) + kOne) / 2;  // 0.5 sin + 0.5, exact (low bits are zero)
   return add(x_[kCycOffset], mul(x_[kCycMax], shape));
 }
 
@@ -421,7 +393,7 @@ void Ekf::pin(std::size_t i, Wide value) noexcept {
 [[gnu::cold]] void Ekf::fold_sine_into_offset() noexcept {
   const BinaryAngle a = detail::rad_to_angle(crank_angle());
   const BinaryAngle c = a + a + detail::rad_to_angle(x_[kCycPhase]);
-  const Wide sin_c = q32(sin(c)), cos_c = q32(cos(c));
+  const Wide sin_c = sin_q32(c), cos_c = cos_q32(c);
   const Wide dt_dcrank = mul(x_[kCycMax], cos_c);
   EkfVector& g = u_;  // scratch (never nested in update_scalar)
   g.fill(0);
@@ -562,7 +534,7 @@ void Ekf::update_modes(Wide h) noexcept {
 // S = A[2:4, 4:10], Gamma = h N. N - I is formed without the cancellation of 1 - 1: W - I = W M,
 // and 1 / det = 1 + (1 - det) / det. All in Q31.32 (2^-33 per operation, as the first version's
 // F); each entry of Phi - I and Psi then becomes a 31-bit mantissa.
-[[gnu::cold]] [[gnu::noinline]] void Ekf::implicit_transition(Wide h) noexcept {
+EBIKE_EKF_IMPLICIT_COLD [[gnu::noinline]] void Ekf::implicit_transition(Wide h) noexcept {
   const EkfVector& a2 = t_[0];
   const EkfVector& a3 = t_[1];
   const bool tustin = k_.scheme != Discretisation::kImplicitEuler;  // kZoh without the ZOH build
@@ -604,35 +576,43 @@ void Ekf::update_modes(Wide h) noexcept {
     dx[i] = mul(h, acc);
   }
   // The covariance entries of Phi - I and Psi, each from one exact product of a Q31.32 factor
-  // (W P, W, W M, W S: all of order one or their natural size) with the exact beta =
-  // h 2^-bf, beta^2 = h^2 2^-2bf (h < 2^28 raw for dt <= 0.05 s, so h^2 fits 64 bits) or h,
-  // then a 31-bit mantissa: relative 2^-31 as for explicit Euler, where forming beta^2 W P in
-  // Q31.32 first would leave 1e-6 relative on its 1e-4 entries (the phase drifted to 1.03x its
-  // tolerance over the hour that way). Tustin's Phi - I = 2 (N - I): one fraction bit less.
+  // (W P, W M, W S: all of order one or their natural size) with the exact beta = h 2^-bf or
+  // h, then a 31-bit mantissa: relative 2^-31 as for explicit Euler, where forming beta W P in
+  // Q31.32 first would lose bits on the small entries (the first version formed beta^2 W P so,
+  // and the phase drifted to 1.03x its tolerance over the hour). Tustin's Phi - I = 2 (N - I):
+  // one fraction bit less. Rows 0, 1 are beta times rows 2, 3 (below).
   const auto h_mag = static_cast<Wide>(h);  // step() keeps h in (0, dt_max]
-  const Wide h2 = h_mag * h_mag;
   const int bf = tustin ? 33 : 32;
   const int tw = tustin ? 1 : 0;
-  for (std::size_t i = 0; i < 4; ++i) {
-    const std::size_t r = i & 1U;  // the row of W
-    const bool top = i < 2;
+  // Rows 0, 1 (top) of F - I are beta times rows 2, 3 plus gamma on the speed: beta^2 W P =
+  // beta (beta W P), beta W = beta (W M) + beta I, h beta W S = beta (h W S); Tustin doubles
+  // Phi - I but not Psi, so gamma = beta (1 + tw). propagate_covariance() then forms T~ rows
+  // 0, 1 from rows 2, 3: one or two products per column instead of up to ten
+  // (docs/cvt-estimator.md "Native 128-bit kernels and fast paths").
+  // With beta' = beta 2^(c_r - c_(r+2)): T~_r = P~_r + beta' (T~_(r+2) - P~_(r+2)) + gamma'
+  // P~_(r+2) = P~_r + beta' T~_(r+2) + (gamma' - beta') P~_(r+2), and gamma' - beta' is 0
+  // (implicit Euler) or beta' (Tustin): one entry or none, plus beta' times row r + 2 of T~.
+  for (std::size_t r = 0; r < 2; ++r) {
+    fb_[r] = f_entry(r, 2 + r, kOne, h_mag, bf);  // beta'
+    fe_[r][0] = fb_[r];
+    fn_[r] = tustin ? 1 : 0;
+  }
+  for (std::size_t i = 2; i < 4; ++i) {  // rows 2, 3 (bottom)
+    const std::size_t r = i & 1U;        // the row of W
     std::uint32_t cnt = 0;
     for (std::size_t k = 0; k < kEkfStates; ++k) {
       if (pinned_[k]) continue;
-      Wide x = 0, c = 1;
-      int frac = 0;
-      if (k < 2) {  // beta^2 W P (top), beta W P (bottom)
+      Wide x = 0, c = h_mag;
+      int frac = 32;
+      if (k < 2) {  // beta W P
         x = wp[r][k];
-        c = top ? h2 : h_mag;
-        frac = (top ? 2 * bf : bf) - tw;
-      } else if (k < 4) {  // beta W (top), W M (bottom)
-        x = top ? w[r][k - 2] : wm[r][k - 2];
-        c = top ? h_mag : 1;
-        frac = (top ? bf : 0) - tw;
-      } else {  // Psi = h [beta W; W] S
+        frac = bf - tw;
+      } else if (k < 4) {  // W M
+        x = wm[r][k - 2];
+        c = 1;
+        frac = -tw;
+      } else {  // Psi = h W S
         x = add(mul(w[r][0], a2[k]), mul(w[r][1], a3[k]));
-        c = top ? h2 : h_mag;
-        frac = top ? 32 + bf : 32;
       }
       if (x != 0) fe_[i][cnt++] = f_entry(i, k, x, c, frac);
     }
@@ -655,6 +635,8 @@ void Ekf::update_modes(Wide h) noexcept {
 [[gnu::cold]] [[gnu::noinline]] void Ekf::zoh_transition(Wide h) noexcept {
   const EkfVector& a2 = t_[0];
   const EkfVector& a3 = t_[1];
+  // fb_ stays zero (the scheme is fixed at construction): Phi's top rows are not beta times
+  // its bottom rows.
   for (std::size_t i = 0; i < 4; ++i) {
     Wide acc = 0;
     for (std::size_t k = 0; k < 4; ++k)
@@ -703,9 +685,9 @@ void Ekf::predict(Wide h) noexcept {
 [[gnu::noinline]] void Ekf::model_step() noexcept {
   const BinaryAngle ca = detail::rad_to_angle(crank_angle());
   const BinaryAngle c = ca + ca + detail::rad_to_angle(x_[kCycPhase]);
-  const Wide sin_c = q32(sin(c)), cos_c = q32(cos(c));
+  const Wide sin_c = sin_q32(c), cos_c = cos_q32(c);
   const BinaryAngle ga = detail::rad_to_angle(x_[kGradient]);
-  const Wide sin_a = q32(sin(ga)), cos_a = q32(cos(ga));
+  const Wide sin_a = sin_q32(ga), cos_a = cos_q32(ga);
   const Wide v = mul(x_[kOmegaCarrier], k_.wheel_radius_m);
   const Wide abs_v = abs_w(v);
   const Wide u = mul(v, k_.inv_static_band);
@@ -742,19 +724,106 @@ void Ekf::predict(Wide h) noexcept {
   fx_ = {x_[kOmegaSun], x_[kOmegaCarrier], f2, f3};  // f(x) on the mechanical states
 }
 
+#if EBIKE_EKF_SPECIALISE
+namespace {
+// mul_s32 for shift in [33, 64] (its first branch, the same result): never saturates, since
+// |hi| <= 2^62 + 2^31 and the shift is at least one.
+Wide mul_s32_right(Wide a, std::int32_t m, int shift) noexcept {
+  const Wide ah = a >> 32;
+  const Wide lo = static_cast<Wide>(static_cast<std::uint64_t>(a) & 0xFFFFFFFFULL) * m;
+  const Wide hi = ah * m + (lo >> 32);
+  const int k = shift - 32;
+  return (hi + (Wide{1} << (k - 1))) >> k;
+}
+
+// The fast path of propagate_covariance(): the same products and the same sums without the
+// saturation, valid when no partial sum can leave the range. That is decided after the loop,
+// from the magnitudes actually read (OR of a ^ (a >> 63) bounds every |a| by 2^bits):
+// - every hA~ entry has shift >= 33, so |m 2^-shift| < 2^31 2^-33 = 1/4 (the caller checks);
+// - |P~| <= 2^57 on every entry read: each term |P~ m 2^-shift| + 1/2 <= 2^55 + 1, and a row
+//   has at most 10 entries, so |T~| <= 2^57 + 10 (2^55 + 1) < 2^59;
+// - the top-left block then sums T~ and at most 10 terms |T~| / 4 + 1/2: < 2^59 + 10 (2^57 +
+//   1/2) < 2^60.9. No partial sum saturates, so plain sums equal the saturating ones bit for
+//   bit.
+// The sums run in uint64 (wrapping, defined) so that an out-of-bound input cannot overflow a
+// signed sum before the check rejects it; then the caller runs the saturating loops.
+// The implicit schemes' rows 0, 1 (one entry or none) add beta' (< 1/4, same rescaling) times
+// T~_(i+2) (< 2^59): |T~| < 2^57 + 2^55 + 1 + 2^57 < 2^59 still; in the top-left block they
+// add beta' P~+_(i,j+2) (< 2^61 / 4): < 2^59 + 2^57 + 1 + 2^59 < 2^61.
+template <bool kDense>
+bool propagate_rank4(const EkfMatrix& p, std::array<EkfVector, 4>& t,
+                     const std::array<std::array<detail::FEntry, kEkfStates>, 4>& fe,
+                     const std::array<std::uint32_t, 4>& fn,
+                     const std::array<detail::FEntry, 2>& fb,
+                     const std::array<std::uint8_t, kEkfStates>& live, std::size_t n) noexcept {
+  std::uint64_t mag = 0;
+  for (std::size_t jj = 0; jj < n; ++jj) {
+    const std::size_t j = kDense ? jj : live[jj];
+    for (std::size_t q = 0; q < 4; ++q) {
+      const std::size_t i = row_order(q);
+      const Wide p0 = p[i][j];
+      mag |= static_cast<std::uint64_t>(p0 ^ (p0 >> 63));
+      auto acc = static_cast<std::uint64_t>(p0);
+      for (std::uint32_t e = 0; e < fn[i]; ++e) {
+        const detail::FEntry& f = fe[i][e];
+        const Wide a = p[f.col][j];
+        mag |= static_cast<std::uint64_t>(a ^ (a >> 63));
+        acc += static_cast<std::uint64_t>(mul_s32_right(a, f.m, f.shift));
+      }
+      if (i < 2 && fb[i].m != 0)  // beta' T~_(i+2), |T~| < 2^59: see above
+        acc += static_cast<std::uint64_t>(mul_s32_right(t[i + 2][j], fb[i].m, fb[i].shift));
+      t[i][j] = static_cast<Wide>(acc);
+    }
+  }
+  return mag < (std::uint64_t{1} << 57);
+}
+}  // namespace
+#endif
+
 // P~+ = F~ P~ F~^T + Q h with the hA~ rows of predict() (its own frame: the M0+ stack budget).
 [[gnu::noinline]] void Ekf::propagate_covariance(Wide h) noexcept {
-  // T~ = F~[0:4, :] P~ = P~[0:4, :] + hA~ P~, over the unpinned columns (pinned ones are 0).
   std::array<EkfVector, 4>& t = t_;
-  for (std::size_t jj = 0; jj < n_live_; ++jj) {
-    const std::size_t j = live_[jj];
-    for (std::size_t i = 0; i < 4; ++i) {
-      Wide acc = p_[i][j];
-      for (std::uint32_t e = 0; e < fn_[i]; ++e) {
-        const detail::FEntry& f = fe_[i][e];
-        acc = add(acc, mul_s32(p_[f.col][j], f.m, f.shift));
+#if EBIKE_EKF_SPECIALISE
+  // The fast path needs every entry as m 2^-shift with shift >= 33. An entry with a smaller
+  // shift whose mantissa has room is rescaled exactly (m 2^d / 2^(shift + d): every product
+  // rounds to the same value); then |m 2^-shift| < 2^31 2^-33 = 1/4 for all.
+  bool scaled = true;
+  const auto rescale = [&scaled](detail::FEntry& f) {
+    if (f.shift >= 33) return;
+    const int d = 33 - f.shift;
+    const auto mag = static_cast<std::uint32_t>(f.m < 0 ? -f.m : f.m);  // |m| < 2^31
+    if (d < 31 && (mag >> (31 - d)) == 0) {
+      f.m = static_cast<std::int32_t>(static_cast<std::uint32_t>(f.m) << d);
+      f.shift = 33;
+    } else {
+      scaled = false;
+    }
+  };
+  for (std::size_t i = 0; i < 4; ++i)
+    for (std::uint32_t e = 0; e < fn_[i]; ++e) rescale(fe_[i][e]);
+  rescale(fb_[0]);
+  rescale(fb_[1]);
+  const bool fast = scaled && (n_live_ == kEkfStates
+                                   ? propagate_rank4<true>(p_, t, fe_, fn_, fb_, live_, kEkfStates)
+                                   : propagate_rank4<false>(p_, t, fe_, fn_, fb_, live_, n_live_));
+#else
+  constexpr bool fast = false;
+#endif
+  // T~ = F~[0:4, :] P~ = P~[0:4, :] + hA~ P~, over the unpinned columns (pinned ones are 0);
+  // the implicit schemes' rows 0, 1 add beta' T~_(i+2) (fb_, implicit_transition()).
+  if (!fast) {
+    for (std::size_t jj = 0; jj < n_live_; ++jj) {
+      const std::size_t j = live_[jj];
+      for (std::size_t q = 0; q < 4; ++q) {
+        const std::size_t i = row_order(q);
+        Wide acc = p_[i][j];
+        for (std::uint32_t e = 0; e < fn_[i]; ++e) {
+          const detail::FEntry& f = fe_[i][e];
+          acc = add(acc, mul_s32(p_[f.col][j], f.m, f.shift));
+        }
+        if (i < 2 && fb_[i].m != 0) acc = add_product(acc, t[i + 2][j], fb_[i]);
+        t[i][j] = acc;
       }
-      t[i][j] = acc;
     }
   }
   for (std::size_t i = 0; i < 4; ++i)
@@ -764,17 +833,37 @@ void Ekf::predict(Wide h) noexcept {
       p_[i][j] = t[i][j];
       p_[j][i] = t[i][j];
     }
-  // P~+ top-left = T~ F~[0:4, :]^T, upper triangle, mirrored (exact symmetry).
-  for (std::size_t j = 0; j < 4; ++j)
+  // P~+ top-left = T~ F~[0:4, :]^T, upper triangle, mirrored (exact symmetry). Columns 2, 3
+  // first: the implicit schemes' columns 0, 1 add beta' P~+_(i,j+2), by the same identity.
+  for (std::size_t q = 0; q < 4; ++q) {
+    const std::size_t j = row_order(q);
     for (std::size_t i = 0; i <= j; ++i) {
       Wide acc = t[i][j];
       for (std::uint32_t e = 0; e < fn_[j]; ++e) {
         const detail::FEntry& f = fe_[j][e];
+#if EBIKE_EKF_SPECIALISE
+        if (fast) {  // bounded (propagate_rank4): plain sums, the same result
+          acc += mul_s32_right(t[i][f.col], f.m, f.shift);
+          continue;
+        }
+#endif
         acc = add(acc, mul_s32(t[i][f.col], f.m, f.shift));
+      }
+      if (j < 2 && fb_[j].m != 0) {  // beta' P~+_(i,j+2) (computed above: i <= j < j + 2)
+#if EBIKE_EKF_SPECIALISE
+        if (fast) {
+          acc += mul_s32_right(p_[i][j + 2], fb_[j].m, fb_[j].shift);
+        } else {
+          acc = add_product(acc, p_[i][j + 2], fb_[j]);
+        }
+#else
+        acc = add_product(acc, p_[i][j + 2], fb_[j]);
+#endif
       }
       p_[i][j] = acc;
       p_[j][i] = acc;
     }
+  }
   for (std::size_t i = 0; i < kEkfStates; ++i)
     if (active_[i] || i < 4) p_[i][i] = add(p_[i][i], mul(k_.process_density[i], h));
 }
@@ -847,7 +936,14 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
   for (std::size_t ii = 0; ii < n_live_; ++ii) {
     const std::size_t i = live_[ii];
     if (!active_[i]) continue;
-    x_[i] = add(x_[i], mul_u32_any(negate_if(u[i], nu_sign), w.mag, w.shift + kCovScale[i] - cy));
+    const int shift = w.shift + kCovScale[i] - cy;
+#if EBIKE_EKF_SPECIALISE
+    if (shift >= 0 && shift <= 64) {  // mul_u32_any's first case, inlined
+      x_[i] = add(x_[i], mul_u32(negate_if(u[i], nu_sign), w.mag, shift));
+      continue;
+    }
+#endif
+    x_[i] = add(x_[i], mul_u32_any(negate_if(u[i], nu_sign), w.mag, shift));
   }
   // Covariance gain as a block: K_j = u~_j R32 2^-t with t = max(32, bits(max |u~|) + 1), so
   // |K_j| < 2^31, and k~'_j = K_j 2^-shP, shP = 94 - n - t (R32 = R 2^-31 < 2^32).
@@ -879,6 +975,30 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
   }
   return sh;
 }
+
+namespace {
+// The fast path of Ekf::joseph(): P~_ij -= round(U_i K_j 2^-su_i) + round(Z_j K_i 2^-sz_j) over
+// the upper triangle of the live states, mirrored. um, zm, kc are indexed by the position in
+// live; kDense: every state is live (live = identity).
+template <bool kDense>
+void joseph_rank2(EkfMatrix& p, const std::array<std::uint8_t, kEkfStates>& live, std::size_t n,
+                  const std::array<detail::Term, kEkfStates>& um,
+                  const std::array<detail::Term, kEkfStates>& zm, const EkfVector& kc) noexcept {
+  for (std::size_t jj = 0; jj < n; ++jj) {
+    const std::size_t j = kDense ? jj : live[jj];
+    const Wide kj = kc[jj];
+    const detail::Term zj = zm[jj];
+    for (std::size_t ii = 0; ii <= jj; ++ii) {
+      const std::size_t i = kDense ? ii : live[ii];
+      const detail::Term& ui = um[ii];
+      const Wide d = ((ui.m * kj + ui.half) >> ui.shift) + ((zj.m * kc[ii] + zj.half) >> zj.shift);
+      const Wide v = sub(p[i][j], d);
+      p[i][j] = v;
+      p[j][i] = v;
+    }
+  }
+}
+}  // namespace
 
 // P~_ij -= u~_i k~'_j + k~'_i z~_j over the upper triangle of the unpinned states, mirrored (its
 // own frame: the M0+ stack budget).
@@ -915,23 +1035,22 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
       const int shift = sh - e;  // >= 0: b < 31 + sh
       return detail::Term{m, shift, shift > 0 ? Wide{1} << (shift - 1) : 0};
     };
+    // Compact copies indexed by the position in live_ (the loops below then read contiguous
+    // arrays; with every state live the index map is the identity and is dropped).
+    EkfVector& kc = kg_;  // scratch (fold_sine_into_offset() never runs inside an update)
     for (std::size_t ii = 0; ii < n_live_; ++ii) {
       const std::size_t i = live_[ii];
-      um[i] = split(u[i]);
-      zm[i] = split(z[i]);
+      um[ii] = split(u[i]);
+      zm[ii] = split(z[i]);
+      kc[ii] = kq[i];
     }
-    for (std::size_t jj = 0; jj < n_live_; ++jj) {
-      const std::size_t j = live_[jj];
-      const Wide kj = kq[j];
-      const detail::Term zj = zm[j];
-      for (std::size_t ii = 0; ii <= jj; ++ii) {
-        const std::size_t i = live_[ii];
-        const detail::Term& ui = um[i];
-        const Wide d = ((ui.m * kj + ui.half) >> ui.shift) + ((zj.m * kq[i] + zj.half) >> zj.shift);
-        p_[i][j] = sub(p_[i][j], d);
-        p_[j][i] = p_[i][j];
-      }
+#if EBIKE_EKF_SPECIALISE
+    if (n_live_ == kEkfStates) {
+      joseph_rank2<true>(p_, live_, kEkfStates, um, zm, kc);
+      return;
     }
+#endif
+    joseph_rank2<false>(p_, live_, n_live_, um, zm, kc);
     return;
   }
   for (std::size_t jj = 0; jj < n_live_; ++jj) {

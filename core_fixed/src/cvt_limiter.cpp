@@ -20,6 +20,12 @@ Q<I, F> slew(Q<I, F> state, Q<I, F> target, Q<I, F> step) noexcept {
   return state + clamp(target - state, -step, step);
 }
 
+// P / |w| for both power bounds (MG2's and the safe MG1 cap): one copy of the rounding division
+// on the Cortex-M0+, whose size budget is tight.
+[[gnu::noinline]] Torque power_quotient(Q16_15 power, ShaftSpeed w_abs) noexcept {
+  return div<Torque>(power, w_abs);
+}
+
 bool config_ok(const CvtLimiterParams& p) noexcept {
   // The host converter checks the float values; here only what a hand-built struct could break
   // (non-positive bounds and steps, saturated plausibility limits).
@@ -31,7 +37,9 @@ bool config_ok(const CvtLimiterParams& p) noexcept {
          p.mg1_fault_rad_s < MotorSpeed::max() && p.mg2_fault_nm >= p.mg2_max_torque_nm &&
          p.mg2_fault_nm < Torque::max() && p.max_bike_speed_mps > BikeSpeed{} &&
          p.max_bike_speed_mps < BikeSpeed::max() && p.max_wheel_speed_rad_s > ShaftSpeed{} &&
-         p.max_wheel_speed_rad_s < ShaftSpeed::max();
+         p.max_wheel_speed_rad_s < ShaftSpeed::max() && p.mg1_max_torque_nm > Torque{} &&
+         p.mg1_safe_stop_torque_nm >= Torque{} && p.safe_cap_wheel_w > Q16_15{} &&
+         p.mg1_cap_step_nm > Torque{};
 }
 
 }  // namespace
@@ -41,7 +49,10 @@ CvtLimiter::CvtLimiter(const CvtLimiterParams& params) noexcept : p_(params) {
     latched_bits_ = kCvtLimBadConfig;
     status_.fault_bits = latched_bits_;
     status_.safe_mode = true;
+    out_.mg1_torque_limit_nm = Torque{};
+    return;
   }
+  out_.mg1_torque_limit_nm = p_.mg1_max_torque_nm;
 }
 
 void CvtLimiter::reset() noexcept {
@@ -52,17 +63,10 @@ void CvtLimiter::reset() noexcept {
   status_.safe_mode = latched_bits_ != 0;
 }
 
-void CvtLimiter::reset(const Command& last) noexcept {
-  if (latched_bits_ & kCvtLimBadConfig) return;
-  out_.mg1_speed_target_rad_s =
-      clamp(last.mg1_speed_target_rad_s, -p_.mg1_max_speed_rad_s, p_.mg1_max_speed_rad_s);
-  out_.mg2_torque_target_nm =
-      clamp(last.mg2_torque_target_nm, -p_.mg2_max_torque_nm, p_.mg2_max_torque_nm);
-}
-
 Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   if (latched_bits_ & kCvtLimBadConfig) {
     out_ = Command{};
+    out_.mg1_torque_limit_nm = Torque{};  // MG1 free
     status_ = CvtLimiterStatus{};
     status_.fault_bits = latched_bits_;
     status_.safe_mode = true;
@@ -84,20 +88,40 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   st.estimate_ok = e.valid && within(e.bike_speed_mps, p_.max_bike_speed_mps) &&
                    within(e.wheel_speed_rad_s, p_.max_wheel_speed_rad_s);
   if (!st.estimate_ok) bits |= kCvtLimEstimateInvalid;
-  if (st.estimate_ok) {
-    // |w| <= 100 rad/s times 14.6 = 1460 rad/s: inside Q12_19 before the clamp.
-    st.freewheel_mg1_rad_s = clamp(mul<MotorSpeed>(p_.willis_wheel, e.wheel_speed_rad_s),
-                                   -p_.mg1_max_speed_rad_s, p_.mg1_max_speed_rad_s);
-  }
+  // |w| <= 100 rad/s times 14.6 = 1460 rad/s: inside Q12_19 before the clamp.
+  const MotorSpeed w_fw =
+      st.estimate_ok ? mul<MotorSpeed>(p_.willis_wheel, e.wheel_speed_rad_s) : MotorSpeed{};
+  st.freewheel_mg1_rad_s = clamp(w_fw, -p_.mg1_max_speed_rad_s, p_.mg1_max_speed_rad_s);
 
-  // 3. Safe mode.
+  // 3. Safe mode, and the MG1 torque cap (as the float twin).
   if (in.force_safe) bits |= kCvtLimForcedSafe;
   st.safe_mode = in.force_safe || latched();
+  Torque cap = p_.mg1_max_torque_nm;
+  if (st.safe_mode) {
+    Torque safe_cap{};
+    if (st.estimate_ok) {
+      // P_safe / |w_fw| as (P_safe / 14.6) / |w_wheel|: the MG2 bound's product and quotient
+      // formats (code shared). 12 N·m x 100 rad/s = 1200: inside Q16_15.
+      const ShaftSpeed w = abs(e.wheel_speed_rad_s);
+      safe_cap = mul<Q16_15>(p_.mg1_max_torque_nm, w) > p_.safe_cap_wheel_w
+                     ? power_quotient(p_.safe_cap_wheel_w, w)
+                     : p_.mg1_max_torque_nm;
+    }
+    if (safe_ticks_ < p_.stop_ticks) safe_cap = max(safe_cap, p_.mg1_safe_stop_torque_nm);
+    cap = min(cap, safe_cap);
+    if (safe_ticks_ < p_.stop_ticks) ++safe_ticks_;
+  } else {
+    safe_ticks_ = 0;
+  }
+  cap = min(cap, out_.mg1_torque_limit_nm + p_.mg1_cap_step_nm);
+  if (cap < p_.mg1_max_torque_nm) bits |= kCvtLimMg1TorqueCap;
+  st.mg1_torque_cap_nm = cap;
+
   if (st.safe_mode) {
     const MotorSpeed target = st.estimate_ok ? st.freewheel_mg1_rad_s : out_.mg1_speed_target_rad_s;
     const MotorSpeed mg1 = slew(out_.mg1_speed_target_rad_s, target, p_.safe_step_rad_s);
     if (mg1 != target) bits |= kCvtLimMg1Slew;
-    out_ = Command{mg1, Torque{}};
+    out_ = Command{mg1, Torque{}, cap};
     st.rate_limited = (bits & kCvtLimMg1Slew) != 0;
     st.fault_bits = bits | latched_bits_;
     status_ = st;
@@ -132,7 +156,7 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
         (mg2 > Torque{} && w > ShaftSpeed{}) || (mg2 < Torque{} && w < ShaftSpeed{});
     // |T w| <= 40 x 100 = 4000 W: inside Q16_15.
     if (driving && mul<Q16_15>(abs(mg2), abs(w)) > p_.mg2_max_power_w) {
-      const Torque power_bound = div<Torque>(p_.mg2_max_power_w, abs(w));
+      const Torque power_bound = power_quotient(p_.mg2_max_power_w, abs(w));
       if (power_bound < bound) {
         bound = power_bound;
         bits |= kCvtLimPowerLimited;
@@ -152,7 +176,7 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   const MotorSpeed mg1 = slew(out_.mg1_speed_target_rad_s, mg1_req, p_.mg1_step_rad_s);
   if (mg1 != mg1_req) bits |= kCvtLimMg1Slew;
 
-  out_ = Command{mg1, mg2};
+  out_ = Command{mg1, mg2, cap};
   st.rate_limited = (bits & (kCvtLimMg1Slew | kCvtLimMg2Slew)) != 0;
   st.fault_bits = bits | latched_bits_;
   status_ = st;

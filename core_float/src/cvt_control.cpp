@@ -4,7 +4,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "ebike/sim/rider.hpp"  // wrap_angle_rad
+#include "ebike/math/angle.hpp"
 
 namespace ebike::cvt {
 
@@ -96,7 +96,7 @@ CadenceController::CadenceController(const CadenceControlParams& params) noexcep
   const DrivetrainParams& d = p_.drivetrain;
   // Willis solved for MG1 (seed 002 sec. 3.3.3, with w_ring = K_rc w_crank per seed-notes):
   // w_mg1 = ((1 + rho) w_wheel - K_rc w_crank) / (rho K_ms), and back for the crank.
-  willis_wheel_ = (1.0 + d.rho) / (d.rho * d.k_mg1_sun);
+  willis_wheel_ = freewheel_mg1_per_wheel(d);
   willis_crank_ = d.k_ring_crank / (d.rho * d.k_mg1_sun);
   crank_wheel_ = (1.0 + d.rho) / d.k_ring_crank;
   crank_mg1_ = d.rho * d.k_mg1_sun / d.k_ring_crank;
@@ -146,7 +146,7 @@ void CadenceController::reset(const Estimate& estimate) noexcept {
   peak_previous_nm_ = envelope;
   stop_filtered_nm_ = std::min(envelope, p_.torque_threshold_nm);
   upper_half_ = std::isfinite(estimate.crank_angle_rad) &&
-                sim::wrap_angle_rad(estimate.crank_angle_rad) >= std::numbers::pi;
+                math::wrap_angle_rad(estimate.crank_angle_rad) >= std::numbers::pi;
 }
 
 bool CadenceController::plausible(const Estimate& e) const noexcept {
@@ -188,7 +188,7 @@ Command CadenceController::step(const Estimate& e) noexcept {
   // "the crank should immediately be stopped"). A non-finite angle (it is not checked by
   // plausible(), the law does not otherwise use it) keeps the half-turn.
   const bool upper = std::isfinite(e.crank_angle_rad)
-                         ? sim::wrap_angle_rad(e.crank_angle_rad) >= std::numbers::pi
+                         ? math::wrap_angle_rad(e.crank_angle_rad) >= std::numbers::pi
                          : upper_half_;
   if (upper != upper_half_) {
     peak_previous_nm_ = peak_current_nm_;

@@ -21,10 +21,12 @@ bool config_ok(const CvtLimiterParams& p) noexcept {
          positive_finite(p.mg2_max_torque_nm) && positive_finite(p.mg2_max_power_w) &&
          positive_finite(p.mg2_max_rate_nm_s) && positive_finite(p.mg1_max_speed_rad_s) &&
          positive_finite(p.mg1_max_accel_rad_s2) && positive_finite(p.safe_stop_time_s) &&
-         std::isfinite(p.fault_range_factor) && p.fault_range_factor >= 1.0 &&
-         positive_finite(p.max_bike_speed_mps) && positive_finite(p.max_wheel_speed_rad_s) &&
-         positive_finite(d.rho) && positive_finite(d.k_mg1_sun) &&
-         positive_finite(d.wheel_radius_m);
+         positive_finite(p.mg1_max_torque_nm) && p.mg1_max_torque_nm <= kMg1TorqueNoCapNm &&
+         positive_finite(p.safe_drive_power_w) && std::isfinite(p.mg1_safe_stop_torque_nm) &&
+         p.mg1_safe_stop_torque_nm >= 0.0 && std::isfinite(p.fault_range_factor) &&
+         p.fault_range_factor >= 1.0 && positive_finite(p.max_bike_speed_mps) &&
+         positive_finite(p.max_wheel_speed_rad_s) && positive_finite(d.rho) &&
+         positive_finite(d.k_mg1_sun) && positive_finite(d.wheel_radius_m);
 }
 
 // Moves `state` toward `target` by at most `step`.
@@ -40,12 +42,11 @@ CvtLimiter::CvtLimiter(const CvtLimiterParams& params) noexcept : p_(params) {
     latched_bits_ = kCvtLimBadConfig;
     status_.fault_bits = latched_bits_;
     status_.safe_mode = true;
+    out_.mg1_torque_limit_nm = 0.0;
     return;
   }
-  const DrivetrainParams& d = p_.drivetrain;
-  // Willis (seed 002 sec. 2.1.2) with w_crank = 0: w_ring = 0, so rho w_sun = (1 + rho) w_carrier
-  // and w_mg1 = w_sun / K_ms = (1 + rho) / (rho K_ms) w_wheel.
-  willis_wheel_ = (1.0 + d.rho) / (d.rho * d.k_mg1_sun);
+  // Willis (seed 002 sec. 2.1.2) with w_crank = 0: w_mg1 = (1 + rho) / (rho K_ms) w_wheel.
+  willis_wheel_ = freewheel_mg1_per_wheel(p_.drivetrain);
   mg2_step_nm_ = p_.mg2_max_rate_nm_s * p_.dt_s;
   mg1_step_rad_s_ = p_.mg1_max_accel_rad_s2 * p_.dt_s;
   // Safe ramp: the largest gap is 2 x max (from one bound to the other); covering it in
@@ -56,6 +57,15 @@ CvtLimiter::CvtLimiter(const CvtLimiterParams& params) noexcept : p_(params) {
       std::max(1.25 * 2.0 * p_.mg1_max_speed_rad_s / p_.safe_stop_time_s, p_.mg1_max_accel_rad_s2) *
       p_.dt_s;
   inv_fade_ = 1.0 / p_.cutoff_fade_mps;
+  safe_cap_wheel_w_ = p_.safe_drive_power_w / willis_wheel_;
+  // The cap rises from 0 to the full torque in safe_stop_time_s: leaving safe mode, MG1 takes
+  // the rider's torque back over the same time the crank stop takes, not in one tick.
+  cap_step_nm_ = p_.mg1_max_torque_nm * p_.dt_s / p_.safe_stop_time_s;
+  // The stop window in whole ticks, so that both cores end it on the same tick (the converter
+  // computes the same count); fmin keeps an absurd T / dt inside 32 bits.
+  stop_ticks_ =
+      static_cast<std::uint32_t>(std::llround(std::fmin(p_.safe_stop_time_s / p_.dt_s, 4.0e9)));
+  out_.mg1_torque_limit_nm = p_.mg1_max_torque_nm;
 }
 
 void CvtLimiter::reset() noexcept {
@@ -67,17 +77,10 @@ void CvtLimiter::reset() noexcept {
   status_.safe_mode = latched_bits_ != 0;
 }
 
-void CvtLimiter::reset(const Command& last) noexcept {
-  if (latched_bits_ & kCvtLimBadConfig) return;
-  const double mg1 = std::isfinite(last.mg1_speed_target_rad_s) ? last.mg1_speed_target_rad_s : 0.0;
-  const double mg2 = std::isfinite(last.mg2_torque_target_nm) ? last.mg2_torque_target_nm : 0.0;
-  out_.mg1_speed_target_rad_s = clampd(mg1, -p_.mg1_max_speed_rad_s, p_.mg1_max_speed_rad_s);
-  out_.mg2_torque_target_nm = clampd(mg2, -p_.mg2_max_torque_nm, p_.mg2_max_torque_nm);
-}
-
 Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   if (latched_bits_ & kCvtLimBadConfig) {
     out_ = Command{};
+    out_.mg1_torque_limit_nm = 0.0;  // MG1 free: no drive at all
     status_ = CvtLimiterStatus{};
     status_.fault_bits = latched_bits_;
     status_.safe_mode = true;
@@ -105,19 +108,43 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   st.estimate_ok = e.valid && within(e.bike_speed_mps, p_.max_bike_speed_mps) &&
                    within(e.wheel_speed_rad_s, p_.max_wheel_speed_rad_s);
   if (!st.estimate_ok) bits |= kCvtLimEstimateInvalid;
-  if (st.estimate_ok)
-    st.freewheel_mg1_rad_s = clampd(willis_wheel_ * e.wheel_speed_rad_s, -p_.mg1_max_speed_rad_s,
-                                    p_.mg1_max_speed_rad_s);
+  // |w| <= 100 rad/s when estimate_ok: |w_fw| <= 1460 rad/s.
+  const double w_fw = st.estimate_ok ? willis_wheel_ * e.wheel_speed_rad_s : 0.0;
+  st.freewheel_mg1_rad_s = clampd(w_fw, -p_.mg1_max_speed_rad_s, p_.mg1_max_speed_rad_s);
 
   // 3. Safe mode: MG2 off at once; MG1 to the electronic freewheel (crank still, bike rolling),
   //    or held where it is without an estimate of the wheel speed.
   if (in.force_safe) bits |= kCvtLimForcedSafe;
   st.safe_mode = in.force_safe || latched();
+  // The MG1 torque cap. With massless gears the gear set puts (1 + rho) / (rho K_ms) T_mg1 on the
+  // wheel (drivetrain.hpp), i.e. the drive power T_mg1 |w_fw|, whether the crank stands or the
+  // rider spins it (his share is MG1's reaction too). So T <= P_safe / |w_fw| bounds it; the
+  // first safe_stop_time_s get the stop torque that brakes a turning crank to rest
+  // (docs/cvt-control.md). Without a wheel speed the power cannot be bounded: 0, MG1 free.
+  double cap = p_.mg1_max_torque_nm;
+  if (st.safe_mode) {
+    double safe_cap = 0.0;
+    if (st.estimate_ok) {
+      // P_safe / |w_fw| written as (P_safe / 14.6) / |w_wheel|, as the fixed twin computes it.
+      const double w = std::fabs(e.wheel_speed_rad_s);
+      safe_cap = p_.mg1_max_torque_nm * w > safe_cap_wheel_w_ ? safe_cap_wheel_w_ / w
+                                                              : p_.mg1_max_torque_nm;
+    }
+    if (safe_ticks_ < stop_ticks_) safe_cap = std::max(safe_cap, p_.mg1_safe_stop_torque_nm);
+    cap = std::min(cap, safe_cap);
+    if (safe_ticks_ < stop_ticks_) ++safe_ticks_;
+  } else {
+    safe_ticks_ = 0;
+  }
+  cap = std::min(cap, out_.mg1_torque_limit_nm + cap_step_nm_);
+  if (cap < p_.mg1_max_torque_nm) bits |= kCvtLimMg1TorqueCap;
+  st.mg1_torque_cap_nm = cap;
+
   if (st.safe_mode) {
     const double target = st.estimate_ok ? st.freewheel_mg1_rad_s : out_.mg1_speed_target_rad_s;
     const double mg1 = slew(out_.mg1_speed_target_rad_s, target, safe_step_rad_s_);
     if (mg1 != target) bits |= kCvtLimMg1Slew;
-    out_ = Command{mg1, 0.0};
+    out_ = Command{mg1, 0.0, cap};
     st.rate_limited = (bits & kCvtLimMg1Slew) != 0;
     st.fault_bits = bits | latched_bits_;
     status_ = st;
@@ -173,7 +200,7 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   const double mg1 = slew(out_.mg1_speed_target_rad_s, mg1_req, mg1_step_rad_s_);
   if (mg1 != mg1_req) bits |= kCvtLimMg1Slew;
 
-  out_ = Command{mg1, mg2};
+  out_ = Command{mg1, mg2, cap};
   st.rate_limited = (bits & (kCvtLimMg1Slew | kCvtLimMg2Slew)) != 0;
   st.fault_bits = bits | latched_bits_;
   status_ = st;

@@ -46,6 +46,8 @@ PlantInput sanitised(const PlantParams& p, const PlantInput& in) noexcept {
       clamp_finite(in.mg1_speed_target_rad_s, -p.mg1.max_speed_rad_s, p.mg1.max_speed_rad_s);
   out.mg2_torque_target_nm =
       clamp_finite(in.mg2_torque_target_nm, -p.mg2.max_torque_nm, p.mg2.max_torque_nm);
+  // Fail towards no torque: a cap that is not a number leaves MG1 free.
+  out.mg1_torque_limit_nm = clamp_finite(in.mg1_torque_limit_nm, 0.0, kMg1TorqueNoCapNm);
   out.gradient_rad = clamp_finite(in.gradient_rad, -0.6, 0.6);
   out.headwind_mps = clamp_finite(in.headwind_mps, -50.0, 50.0);
   out.brake_force_n = clamp_finite(in.brake_force_n, 0.0, p.max_brake_force_n);
@@ -117,11 +119,12 @@ double Plant::kinetic_energy_j() const noexcept {
                 j_carrier_ * state_.carrier_rad_s * state_.carrier_rad_s);
 }
 
-double Plant::mg1_pi(double target_rad_s, double h) noexcept {
+double Plant::mg1_pi(double target_rad_s, double cap_nm, double h) noexcept {
   const Mg1Params& m = params_.mg1;
   const double w = mg1_speed_rad_s();
   state_.mg1_limit_speed_rad_s = w;
-  const double lim = mg1_torque_limit_nm(m, w);
+  // The MCU's own limit, lowered by the command's cap (cap >= 0 after sanitised()).
+  const double lim = std::fmin(mg1_torque_limit_nm(m, w), cap_nm);
   const double e = target_rad_s - w;
   const double u = m.kp_nm_per_rad_s * e + state_.mg1_integrator_nm;
   const double t = std::clamp(u, -lim, lim);
@@ -180,7 +183,7 @@ void Plant::substep(const PlantInput& in, const TickConstants& k) noexcept {
   const double jk = p.j_crank_kgm2;
 
   // --- Drive torques for this substep ---
-  const double t_mg1 = mg1_pi(in.mg1_speed_target_rad_s, h);
+  const double t_mg1 = mg1_pi(in.mg1_speed_target_rad_s, in.mg1_torque_limit_nm, h);
   if (p.mg2_fitted) {
     // Exact first-order lag of the current loop, then the speed-dependent limit.
     s.mg2_torque_nm =

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "ebike/sim/rider.hpp"  // wrap_angle_rad: the one angle wrap of the float core
+#include "ebike/math/angle.hpp"  // the one angle wrap of the float core
 
 namespace ebike::cvt {
 namespace {
@@ -44,7 +44,7 @@ double NoiseSource::gaussian() noexcept {
 double quantise_angle(double angle_rad, int steps) noexcept {
   const int n = std::max(steps, 1);
   const double step = kTwoPi / static_cast<double>(n);
-  const double a = std::isfinite(angle_rad) ? sim::wrap_angle_rad(angle_rad) : 0.0;
+  const double a = std::isfinite(angle_rad) ? math::wrap_angle_rad(angle_rad) : 0.0;
   const double k = std::clamp(std::floor(a / step), 0.0, static_cast<double>(n - 1));
   return (k + 0.5) * step;
 }

@@ -194,6 +194,7 @@ void Simulator::fill_truth() noexcept {
   t.mg2_torque_nm = s.mg2_torque_nm;
   t.mg1_speed_target_rad_s = last_input_.mg1_speed_target_rad_s;
   t.mg2_torque_target_nm = p.mg2_fitted ? last_input_.mg2_torque_target_nm : 0.0;
+  t.mg1_torque_limit_nm = last_input_.mg1_torque_limit_nm;
   t.load_torque_nm = load_torque_nm(p, t.bike_speed_mps, t.gradient_rad);
   t.chain_gap_rad = plant_.chain_gap_rad();
   t.chain_side = s.chain_side;
@@ -211,6 +212,7 @@ SimStep Simulator::step(const Command& command) noexcept {
   in.brake_force_n = last_rider_.brake_force_n;
   in.mg1_speed_target_rad_s = command.mg1_speed_target_rad_s;
   in.mg2_torque_target_nm = command.mg2_torque_target_nm;
+  in.mg1_torque_limit_nm = command.mg1_torque_limit_nm;
   in.gradient_rad = gradient_at(scenario_.gradient, time_s_, s.distance_m);
   in.headwind_mps = scenario_.headwind_mps;
   last_input_ = sanitised(plant_.params(), in);

@@ -10,13 +10,6 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kTwoPi = 2.0 * kPi;
 }  // namespace
 
-double wrap_angle_rad(double angle_rad) noexcept {
-  double a = std::fmod(angle_rad, kTwoPi);
-  if (a < 0.0) a += kTwoPi;
-  if (a >= kTwoPi) a = 0.0;  // fmod of a tiny negative can round up to 2π
-  return a;
-}
-
 Rider::Rider(const RiderParams& params) noexcept
     : params_(params), crank_rad_(wrap_angle_rad(params.initial_crank_angle_rad)) {
   turns_ = static_cast<std::int64_t>(std::floor(params.initial_crank_angle_rad / kTwoPi));

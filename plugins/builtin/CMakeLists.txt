@@ -1,11 +1,13 @@
 # Built-in strategy plugins: every law of the cores (float law + fixed twin, through the
-# generic adapter include/ebike/plugin/builtin/law_plugin.hpp) and "noassist", each a MODULE
+# generic adapter include/ebike/plugin/builtin/law_plugin.hpp; the fixed path of each in
+# fixed/), cvt_cadence and "noassist", each a MODULE
 # libebike_strategy_<name>.so in ${CMAKE_BINARY_DIR}/plugins, the one directory the daemon and
 # the tests load from.
 set(EBIKE_PLUGIN_OUTPUT_DIR ${CMAKE_BINARY_DIR}/plugins CACHE INTERNAL "where the built-in plugins are built")
-# The same order and names as flt::AllLaws (tests/plugins/builtin_test.cpp checks that every
-# law of the registry has its plugin file).
-set(EBIKE_BUILTIN_LAWS nmt ct sppt dppt cgpt proportional power torque cadence emtb hybrid walk dob rc_time rc_angle lmi)
+# The fixed paths (reset_q / step_q of every plugin's fixed instance, no floating point: OBJECT
+# libraries ebike_builtin_fixed_<law> and ebike_builtin_fixed_cvt_cadence, checked by
+# codegen_checks/ for aarch64 -mgeneral-regs-only) and the list of laws, EBIKE_BUILTIN_LAWS.
+add_subdirectory(fixed)
 set(EBIKE_BUILTIN_PLUGIN_TARGETS "" CACHE INTERNAL "")
 
 add_library(ebike_builtin_law_adapter INTERFACE)
@@ -31,7 +33,8 @@ endfunction()
 foreach(law IN LISTS EBIKE_BUILTIN_LAWS)
   ebike_add_strategy_plugin(ebike_strategy_${law} ebike_strategy_${law} law_plugin.cpp)
   target_compile_definitions(ebike_strategy_${law} PRIVATE EBIKE_BUILTIN_LAW="${law}")
-  target_link_libraries(ebike_strategy_${law} PRIVATE ebike_builtin_law_adapter)
+  target_link_libraries(ebike_strategy_${law} PRIVATE ebike_builtin_law_adapter
+                        ebike_builtin_fixed_${law})
 endforeach()
 
 ebike_add_strategy_plugin(ebike_strategy_noassist ebike_strategy_noassist noassist.cpp)
@@ -39,7 +42,8 @@ target_link_libraries(ebike_strategy_noassist PRIVATE ebike::plugin_sdk)
 
 # The CVT-drivetrain strategy (plugin ABI 1.1): Heidbuchel's cadence / support law.
 ebike_add_strategy_plugin(ebike_strategy_cvt_cadence ebike_strategy_cvt_cadence cvt_cadence.cpp)
-target_link_libraries(ebike_strategy_cvt_cadence PRIVATE ebike_builtin_law_adapter)
+target_link_libraries(ebike_strategy_cvt_cadence PRIVATE ebike_builtin_law_adapter
+                      ebike_builtin_fixed_cvt_cadence)
 
 # One target that builds them all (the daemon and the tests depend on it).
 add_custom_target(ebike_builtin_plugins DEPENDS ${EBIKE_BUILTIN_PLUGIN_TARGETS})

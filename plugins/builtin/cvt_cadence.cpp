@@ -1,9 +1,12 @@
 // The built-in CVT strategy plugin "cvt_cadence": the cadence / support law of the power-split
 // CVT (seed 002 sec. 3.3), float and fixed, with the rider's assist level and brake applied to
-// the MG2 support (conventions: ebike/plugin/builtin/cvt_cadence.hpp).
+// the MG2 support (conventions: ebike/plugin/builtin/cvt_cadence.hpp). This is the host-side
+// half (descriptor, create with the double -> Q conversion, the f64 path); the fixed path is
+// cvt_cadence_fixed.cpp, linked into the same module.
 #include "ebike/plugin/builtin/cvt_cadence.hpp"
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <memory>
@@ -14,6 +17,7 @@
 #include "ebike/fixed/cvt/control.hpp"
 #include "ebike/fixed/host/cvt_control_convert.hpp"
 #include "ebike/plugin/abi.h"
+#include "ebike/plugin/builtin/cvt_cadence_fixed.hpp"
 #include "ebike/plugin/cxx.hpp"
 #include "ebike/pluginhost/abi_convert.hpp"
 
@@ -33,26 +37,32 @@ constexpr std::array<ebike_param_desc, cc::kParams.size()> kDescs = [] {
   return out;
 }();
 
-std::uint8_t bounded_level(std::uint8_t level) noexcept {
-  return level > cc::kMaxLevel ? cc::kMaxLevel : level;
+// True when dt is a tick period the law may be derived for (cvt_cadence.hpp, "Tick period").
+bool acceptable_tick(double dt_s, double torque_rate_tau_s) noexcept {
+  return std::isfinite(dt_s) && dt_s >= cc::kMinTickS && dt_s <= cc::kMaxTickS &&
+         dt_s <= torque_rate_tau_s;
 }
 
 class FloatInstance final : public ebike::plugin::Instance {
  public:
   FloatInstance(const cc::Params& law_params, double mg2_cap_nm) noexcept
-      : law_(law_params), mg2_cap_nm_(mg2_cap_nm) {
+      : params_(law_params), law_(law_params), mg2_cap_nm_(mg2_cap_nm) {
     for (std::uint8_t k = 0; k <= cc::kMaxLevel; ++k) scale_[k] = cc::level_scale(k);
   }
   int reset_cvt_f64(const ebike_cvt_seed_f64& seed) noexcept override {
-    law_.reset(abi::from_c(seed.last_input).estimate);
+    const ebike::pluginhost::CvtInputFloat last = abi::from_c(seed.last_input);
+    follow_tick(last.dt_s);
+    law_.reset(last.estimate);
     return ebike::plugin::kOk;
   }
   int step_cvt_f64(const ebike_cvt_input_f64& in, ebike_cvt_output_f64& out) noexcept override {
     const ebike::pluginhost::CvtInputFloat x = abi::from_c(in);
+    // A new tick period re-engages the law from this Estimate (bumpless, as a strategy swap).
+    if (follow_tick(x.dt_s)) law_.reset(x.estimate);
     ebike::cvt::Command c = law_.step(x.estimate);
     // The law's output is finite and within 3 x the cap; the scale is at most 5/3.
     double mg2 = 0.0;
-    if (!x.brake) mg2 = c.mg2_torque_target_nm * scale_[bounded_level(x.assist_level)];
+    if (!x.brake) mg2 = c.mg2_torque_target_nm * scale_[cc::bounded_level(x.assist_level)];
     if (mg2 > mg2_cap_nm_) mg2 = mg2_cap_nm_;
     if (mg2 < -mg2_cap_nm_) mg2 = -mg2_cap_nm_;
     c.mg2_torque_target_nm = mg2;
@@ -61,39 +71,22 @@ class FloatInstance final : public ebike::plugin::Instance {
   }
 
  private:
+  // Rebuilds the law for dt when it is acceptable and differs from the dt it was built for by
+  // more than 1/1024 (the fixed twin's rule); no allocation (the law is a value).
+  bool follow_tick(double dt_s) noexcept {
+    if (!acceptable_tick(dt_s, params_.torque_rate_tau_s)) return false;
+    const double derived = params_.dt_s;
+    if (!(std::fabs(dt_s - derived) * static_cast<double>(cc::kTickToleranceInverse) > derived))
+      return false;
+    params_.dt_s = dt_s;
+    law_ = ebike::cvt::CadenceController(params_);
+    return true;
+  }
+
+  cc::Params params_;  // dt_s: the tick period law_ is derived for
   ebike::cvt::CadenceController law_;
   double mg2_cap_nm_;
   std::array<double, cc::kMaxLevel + 1> scale_{};
-};
-
-class FixedInstance final : public ebike::plugin::Instance {
- public:
-  FixedInstance(const fc::CadenceControlParams& law_params, fc::Torque mg2_cap,
-                const std::array<ebike::fixed::Q1_30, cc::kMaxLevel + 1>& scale) noexcept
-      : law_(law_params), mg2_cap_(mg2_cap), scale_(scale) {}
-  int reset_cvt_q(const ebike_cvt_seed_q& seed) noexcept override {
-    law_.reset(abi::from_c(seed.last_input).estimate);
-    return ebike::plugin::kOk;
-  }
-  int step_cvt_q(const ebike_cvt_input_q& in, ebike_cvt_output_q& out) noexcept override {
-    const ebike::pluginhost::CvtInputFixed x = abi::from_c(in);
-    fc::Command c = law_.step(x.estimate);
-    fc::Torque mg2{};
-    if (!x.brake) {
-      // Q8_23 x Q1_30 into Q8_23: exact at level 3 (scale 2^30), saturating at ±256 N·m
-      // only where the cap below clamps anyway.
-      mg2 = ebike::fixed::mul<fc::Torque>(c.mg2_torque_target_nm,
-                                          scale_[bounded_level(x.assist_level)]);
-    }
-    c.mg2_torque_target_nm = ebike::fixed::clamp(mg2, -mg2_cap_, mg2_cap_);
-    out = abi::to_c(c);
-    return ebike::plugin::kOk;
-  }
-
- private:
-  fc::CadenceController law_;
-  fc::Torque mg2_cap_;
-  std::array<ebike::fixed::Q1_30, cc::kMaxLevel + 1> scale_;
 };
 
 std::string number(double v) {
@@ -123,10 +116,21 @@ std::unique_ptr<ebike::plugin::Instance> make(std::uint32_t numeric, const doubl
     // that level 3 gives the fixed law's raw words.
     const fc::Torque cap = ebike::fixed::q_cast<fc::Torque>(
         ebike::fixed::q_cast<fc::MotorSpeed>(ebike::fixed::from_double<fc::Torque>(cap_nm)));
-    std::array<ebike::fixed::Q1_30, cc::kMaxLevel + 1> scale{};
+    cc::FixedInstance::Scale scale{};
     for (std::uint8_t k = 0; k <= cc::kMaxLevel; ++k)
       scale[k] = ebike::fixed::from_double<ebike::fixed::Q1_30>(cc::level_scale(k));
-    return std::make_unique<FixedInstance>(ebike::fixed::host::to_fixed(p), cap, scale);
+    // The per-second rates behind the per-tick constants (the float law's constructor,
+    // core_float/src/cvt_control.cpp), for re-deriving them at another tick period.
+    cc::FixedRates rates{};
+    rates.rise_rad_s2 = ebike::fixed::from_double<fc::Q12_19>(
+        p.omega_opt_rad_s * ebike::cvt::detail::velocity_scaling(p, p.v_fix_mps) /
+        p.build_up_time_s);
+    rates.fall_rad_s2 = ebike::fixed::from_double<fc::Q12_19>(p.omega_opt_rad_s / p.stop_time_s);
+    rates.fallback_rad_s2 = ebike::fixed::from_double<fc::Q12_19>(p.step_through_fallback_rad_s2);
+    rates.inv_stop_tau = ebike::fixed::from_double<ebike::fixed::Q8_23>(1.0 / p.stop_filter_tau_s);
+    return std::make_unique<cc::FixedInstance>(ebike::fixed::host::to_fixed(p),
+                                               ebike::fixed::from_double<fc::Duration>(p.dt_s),
+                                               rates, cap, scale);
   }
   throw std::invalid_argument("unknown numeric " + std::to_string(numeric));
 }
@@ -138,5 +142,9 @@ constexpr ebike_plugin_descriptor kDescriptor = ebike::plugin::make_cvt_descript
     static_cast<std::uint32_t>(kDescs.size()));
 
 }  // namespace
+
+// The key function of the fixed instance (ebike/plugin/builtin/cvt_cadence_fixed.hpp): its
+// vtable and deleting destructor live in this object, not in the fixed path's.
+ebike::builtin::cvt_cadence::FixedInstance::~FixedInstance() = default;
 
 extern "C" const ebike_plugin_descriptor* ebike_plugin_entry(void) { return &kDescriptor; }

@@ -5,10 +5,11 @@ add_library(ebike_link STATIC
   src/frame.cpp src/transport.cpp src/stream_transport.cpp src/spidev_transport.cpp
   src/link_backend.cpp src/simulated_motor_controller.cpp)
 add_library(ebike::link ALIAS ebike_link)
-# backend.hpp is a header of the daemon; taken by path so the link does not depend on the
-# order in which service/ adds its folders.
+# backend.hpp is a header of the daemon, and its Drivetrain enum the plugin host's
+# (ebike/pluginhost/drivetrain.hpp, dependency-free); both taken by path so the link does not
+# depend on the order in which service/ adds its folders.
 target_include_directories(ebike_link PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
-  ${CMAKE_CURRENT_SOURCE_DIR}/../assistd/include)
+  ${CMAKE_CURRENT_SOURCE_DIR}/../assistd/include ${CMAKE_CURRENT_SOURCE_DIR}/../pluginhost/include)
 target_link_libraries(ebike_link PUBLIC ebike::core_float Threads::Threads)
 ebike_apply_warnings(ebike_link)
 

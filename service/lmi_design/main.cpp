@@ -2,13 +2,14 @@
 // (25), (29)) for a given bike with the CSDP SDP solver, and prints k, the synthesis variables,
 // the closed-loop poles and the largest eigenvalue of every LMI at the solution.
 #include <fmt/core.h>
-#include <fmt/os.h>
 #include <unistd.h>
 
 #include <toml++/toml.h>
 #include <CLI/CLI.hpp>
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <string>
 
@@ -172,20 +173,31 @@ int main(int argc, char** argv) {
   fmt::print("largest LMI eigenvalue at the solution: {:.3g} ({} solves)\n", d.max_lmi_eigenvalue,
              d.solves);
   if (!output.empty()) {
-    auto f = fmt::output_file(output);
-    f.print("# ebike-lmi-design result\n[input]\nradius_m = {:.17g}\ninertia_kg_m2 = {:.17g}\n",
-            in.radius_m, in.inertia_kg_m2);
-    f.print("rider_bound = {:.17g}\ntire_bound = {:.17g}\nslope_bound = {:.17g}\n", in.rider_bound,
-            in.tire_bound, in.slope_bound);
-    f.print("command_bound_mps = {:.17g}\ncontrol_bound = {:.17g}\ngamma2 = {:.17g}\n",
-            in.command_bound_mps, in.control_bound, in.gamma2);
-    f.print("[result]\nk1 = {:.17g}\nk2 = {:.17g}\ngamma1 = {:.17g}\neta = {:.17g}\n", d.k(0),
-            d.k(1), d.vars.gamma1, d.eta);
-    f.print("eta_d = {:.17g}\nq11 = {:.17g}\nq12 = {:.17g}\nq22 = {:.17g}\n", d.vars.eta_d,
-            d.vars.q(0, 0), d.vars.q(0, 1), d.vars.q(1, 1));
-    f.print("g1 = {:.17g}\ng2 = {:.17g}\n", d.vars.g(0), d.vars.g(1));
-    f.print("control_bound = {:.17g}\nstate_bounds = {}\n", in.control_bound,
-            in.state_bounds ? "true" : "false");
+    // stdio, not fmt::output_file: the cross builds use fmt header-only, which has no os.cc.
+    std::FILE* f = std::fopen(output.c_str(), "w");
+    if (f == nullptr) {
+      fmt::print(stderr, "ebike-lmi-design: cannot write {}: {}\n", output, std::strerror(errno));
+      return 1;
+    }
+    fmt::print(f,
+               "# ebike-lmi-design result\n[input]\nradius_m = {:.17g}\ninertia_kg_m2 = {:.17g}\n",
+               in.radius_m, in.inertia_kg_m2);
+    fmt::print(f, "rider_bound = {:.17g}\ntire_bound = {:.17g}\nslope_bound = {:.17g}\n",
+               in.rider_bound, in.tire_bound, in.slope_bound);
+    fmt::print(f, "command_bound_mps = {:.17g}\ncontrol_bound = {:.17g}\ngamma2 = {:.17g}\n",
+               in.command_bound_mps, in.control_bound, in.gamma2);
+    fmt::print(f, "[result]\nk1 = {:.17g}\nk2 = {:.17g}\ngamma1 = {:.17g}\neta = {:.17g}\n", d.k(0),
+               d.k(1), d.vars.gamma1, d.eta);
+    fmt::print(f, "eta_d = {:.17g}\nq11 = {:.17g}\nq12 = {:.17g}\nq22 = {:.17g}\n", d.vars.eta_d,
+               d.vars.q(0, 0), d.vars.q(0, 1), d.vars.q(1, 1));
+    fmt::print(f, "g1 = {:.17g}\ng2 = {:.17g}\n", d.vars.g(0), d.vars.g(1));
+    fmt::print(f, "control_bound = {:.17g}\nstate_bounds = {}\n", in.control_bound,
+               in.state_bounds ? "true" : "false");
+    const bool write_failed = std::ferror(f) != 0;
+    if (std::fclose(f) != 0 || write_failed) {
+      fmt::print(stderr, "ebike-lmi-design: writing {} failed\n", output);
+      return 1;
+    }
   }
   return 0;
 }

@@ -1,5 +1,5 @@
 // Must not compile: a Q literal outside the range of its format.
-// EXPECTED-ERROR: throw|not a constant expression
+// EXPECTED-ERROR: q_literal_out_of_range|not a constant expression
 // The control build (-DEBIKE_COMPILE_FAIL_CONTROL) replaces the bad line by a valid one and
 // must compile cleanly, so the failure above can only come from that line.
 #include "ebike/fixed/q.hpp"

@@ -15,16 +15,12 @@ if(NOT EBIKE_CROSS_TESTS)
   return()
 endif()
 
-# The folders run under emulation. qemu-user runs every double operation through its
-# soft-float helpers: the integer Q-format code runs at near native speed, the floating-point
-# simulations do not (docs/cross.md has the measurements: the fixed and laws folders take
-# seconds, the sim folder alone more than 2 CPU-minutes and the whole list far more than CI's
-# budget). CI runs the default subset, the fixed-point core and the laws (float and fixed) where
-# long is 32 bits; EBIKE_CROSS_TEST_FOLDERS=all runs every unit and equivalence folder:
-# fixed float sim laws equivalence scenario conditioning cvt observer. Never the daemon, link,
-# plugins and e2e folders: they need real-time loops and peers that emulation cannot time (the
-# package test runs the packaged daemon under qemu instead).
-set(EBIKE_CROSS_TEST_FOLDERS "fixed;laws"
+# The folders run under emulation: every unit and equivalence folder (issue 7). Never the
+# daemon, link, plugins and e2e folders: they time real-time loops and peers that emulation
+# cannot time (the package test runs the packaged daemon under qemu instead). Measured under
+# qemu-aarch64 (docs/cross.md): the simulator-driven folders take 1-50 s each, the whole list
+# about 2 minutes per architecture. EBIKE_CROSS_TEST_FOLDERS narrows it for a quick run by hand.
+set(EBIKE_CROSS_TEST_FOLDERS "all"
     CACHE STRING "test folders cross-built and run under qemu-user (all: every unit/equivalence folder)")
 if(EBIKE_CROSS_TEST_FOLDERS STREQUAL "all")
   set(_cross_wanted fixed float sim laws equivalence scenario conditioning cvt observer)

@@ -20,29 +20,12 @@
 #include "ebike/fixed/cvt/limiter.hpp"
 #include "ebike/fixed/host/cvt_control_convert.hpp"
 #include "ebike/fixed/host/cvt_limiter_convert.hpp"
+#include "truth_estimate.hpp"
 
 namespace ebike::cvt {
 namespace {
 
-// What a perfect estimator would report (signals.hpp), from the simulator's truth.
-Estimate estimate_from(const Truth& t) {
-  Estimate e{};
-  e.cyclist_torque_nm = t.cyclist_torque_nm;
-  e.cyclist_offset_nm = t.cyclist_equivalent.offset_nm;
-  e.cyclist_max_nm = t.cyclist_equivalent.max_nm;
-  e.cyclist_phase_rad = t.cyclist_equivalent.phase_rad;
-  e.crank_angle_rad = t.crank_angle_rad;
-  e.crank_speed_rad_s = t.crank_speed_rad_s;
-  e.wheel_speed_rad_s = t.wheel_speed_rad_s;
-  e.bike_speed_mps = t.bike_speed_mps;
-  e.mg1_speed_rad_s = t.mg1_speed_rad_s;
-  e.gradient_rad = t.gradient_rad;
-  e.mode = std::fabs(t.bike_speed_mps) < 0.05 && std::fabs(t.crank_speed_rad_s) < 0.05
-               ? EstimatorMode::kStandstill
-               : EstimatorMode::kSine;
-  e.valid = true;
-  return e;
-}
+using test_support::estimate_from;
 
 enum class Numeric { kFloat, kFixed };
 
@@ -71,6 +54,56 @@ struct Ride {
   std::vector<Truth> truth;
   std::vector<Command> command;
 };
+
+// The bike's speed over a coast, term by term, from the carrier's equation of motion
+// (docs/cvt-model.md; ebike/cvt/drivetrain.hpp mass_matrix / generalised_forces). The carrier's
+// generalised momentum is m12 w_sun + m22 w_carrier = J_car w_carrier + (1 + rho) J_crank
+// w_crank / K_rc (J_car = carrier_inertia_kgm2; the ring speed is K_rc w_crank), and its
+// generalised force is (1 + rho) / K_rc T_cyc + T_MG2 - T_load. MG1 does not appear: its torque
+// reaches the carrier only through the crank's motion (with a slack chain the ring is free and
+// carries nothing). Integrated over the window:
+//   J_car dv / r_w = int(T_MG2 - T_load) dt + (1 + rho) / K_rc (int T_cyc dt - J_crank dw_crank).
+// So a coasting bike whose motors and rider do not drive it loses at most what the road load
+// takes, and at least that minus the momentum the crank gives back as it comes to rest. The
+// road load is the plant's own over the window (Truth::load_torque_nm, end-of-tick samples);
+// a sampled integral of a function monotone within each tick is off by at most dt x its change
+// over that tick (`sampling_mps`). After a cut MG2's current loop (first order, tau =
+// Mg2Params::time_constant_s) still delivers T_MG2(0) tau: the only drive the coast allows.
+struct CoastBudget {
+  double loss_mps = 0.0;        // v(from) - v(to), measured
+  double road_mps = 0.0;        // what the road load takes
+  double crank_push_mps = 0.0;  // what the crank's momentum gives the wheel as it slows
+  double mg2_tail_mps = 0.0;    // MG2's current-loop tail after a cut
+  double sampling_mps = 0.0;    // bound on the sampling error of the load integral
+};
+
+CoastBudget coast_budget(const std::vector<Truth>& t, std::size_t from, std::size_t to,
+                         const Scenario& s) {
+  const DrivetrainParams& d = s.drivetrain;
+  const double per_nm_s = d.wheel_radius_m / carrier_inertia_kgm2(d);  // m/s per N·m·s
+  CoastBudget b;
+  double load_change = 0.0;
+  for (std::size_t i = from + 1; i <= to; ++i) {
+    const double dt = t[i].time_s - t[i - 1].time_s;
+    b.road_mps += per_nm_s * t[i].load_torque_nm * dt;
+    load_change += std::fabs(t[i].load_torque_nm - t[i - 1].load_torque_nm) * dt;
+  }
+  b.sampling_mps = per_nm_s * load_change;
+  b.crank_push_mps = per_nm_s * (1.0 + d.rho) / d.k_ring_crank * d.j_crank_kgm2 *
+                     (t[from].crank_speed_rad_s - t[to].crank_speed_rad_s);
+  b.mg2_tail_mps = per_nm_s * std::fmax(t[from].mg2_torque_nm, 0.0) * s.plant.mg2.time_constant_s;
+  b.loss_mps = t[from].bike_speed_mps - t[to].bike_speed_mps;
+  return b;
+}
+
+// The coast: no more lost than the road load takes (a freewheeling bike's loss), no less than
+// that minus the crank's returned momentum and MG2's tail: the law's MG2 and the rider may
+// brake the bike (the law regenerates on a negative rider torque, the resting legs drag) but
+// neither drives it.
+void expect_coasts(const CoastBudget& b, const char* what) {
+  EXPECT_LE(b.loss_mps, b.road_mps + b.sampling_mps) << what;
+  EXPECT_GE(b.loss_mps, b.road_mps - b.crank_push_mps - b.mg2_tail_mps - b.sampling_mps) << what;
+}
 
 Ride ride(const Scenario& s, Numeric n, const CadenceControlParams& p = {}) {
   Simulator sim(s);
@@ -168,14 +201,15 @@ TEST_P(CvtClosedLoopTest, StopPedallingAtSpeedFreewheels) {
   }
   const double stop_time_s = r.truth[last_moving].time_s - r.truth[stop].time_s + 1e-3;
   EXPECT_LE(stop_time_s, 0.5);
-  // Bike speed: coasting 0.5 s against the road load (drivetrain.hpp load_torque_nm) loses
-  // about load / (m_eq) * 0.5 s; allow 50 % more for the crank's deceleration transient.
+  // Bike speed over the 0.5 s after the stop: between the road load's take and that minus the
+  // crank's returned momentum (coast_budget). coast_loss, the load at v_stop over 0.5 s, is for
+  // the printout.
   const DrivetrainParams& d = s.drivetrain;
   const double v_stop = r.truth[stop].bike_speed_mps;
   const double m_eq = carrier_inertia_kgm2(d) / (d.wheel_radius_m * d.wheel_radius_m);
   const double coast_loss = load_torque_nm(d, v_stop, 0.0) / d.wheel_radius_m / m_eq * 0.5;
   const double v_after = r.truth[stop + tick_at(0.5)].bike_speed_mps;
-  EXPECT_LE(std::fabs(v_stop - v_after), 1.5 * coast_loss + 0.01);
+  expect_coasts(coast_budget(r.truth, stop, stop + tick_at(0.5), s), "truth-fed stop");
   std::printf(
       "stop: crank < 5 rpm for good after %.0f ms; speed %.3f -> %.3f m/s in 0.5 s "
       "(road load alone: -%.3f)\n",
@@ -272,9 +306,10 @@ Ride ride_limited(const Scenario& s, Numeric n, const CadenceControlParams& p,
 // tick the rider stops pedalling, and held THEN MG2 is 0 from that tick, the crank is at rest
 // (< 5 rpm for good) within safe_stop_time_s = 200 ms, and the bike rolls on losing no more than
 // the road load takes in 1 s (plus 50 % for the transient), as a freewheeling bike would.
-// AND GIVEN safe mode forced at 1 s while the rider keeps pushing THEN the crank stops within
-// 500 ms and the bike keeps rolling (it does not brake: MG1 reacts the rider's torque at the
-// freewheel speed, docs/cvt-control.md)
+// AND GIVEN safe mode forced at 1 s while the rider keeps pushing THEN the bike keeps rolling
+// (it does not brake). His crank is not held: MG1's torque cap lets the pedals spin rather than
+// react his push onto the wheel (docs/cvt-control.md "MG1 torque cap"); the motors' work in that
+// case is bounded in cvt_safe_mode_test.cpp.
 TEST_P(CvtClosedLoopTest, ForcedSafeModeStopsCrankBikeRollsOn) {
   const CvtLimiterParams lp{};
   const double rest = 5.0 * 2.0 * 3.14159265358979323846 / 60.0;
@@ -292,11 +327,10 @@ TEST_P(CvtClosedLoopTest, ForcedSafeModeStopsCrankBikeRollsOn) {
       if (std::fabs(r.truth[i].crank_speed_rad_s) >= rest) last_moving = i;
     }
     const double stop_s = r.truth[last_moving].time_s - r.truth[from].time_s + 1e-3;
-    // A rider who stops: within safe_stop_time_s. A rider who keeps pushing is a disturbance that
-    // MG1's speed loop (about 20 Hz, plant.hpp) rejects only through its integral, and his push
-    // varies 1-7 N·m twice a turn: the crank wiggles longer; asserted against the 500 ms
-    // freewheel acceptance of issue 5 instead.
-    EXPECT_LE(stop_s, safe_at == 2.0 ? lp.safe_stop_time_s : 0.5) << safe_at;
+    // A rider who stops: at rest within safe_stop_time_s.
+    if (safe_at == 2.0) {
+      EXPECT_LE(stop_s, lp.safe_stop_time_s);
+    }
     const DrivetrainParams& d = s.drivetrain;
     const double v0 = r.truth[from].bike_speed_mps;
     const double v1 = r.truth.back().bike_speed_mps;
@@ -304,7 +338,7 @@ TEST_P(CvtClosedLoopTest, ForcedSafeModeStopsCrankBikeRollsOn) {
     const double coast_loss = load_torque_nm(d, v0, 0.0) / d.wheel_radius_m / m_eq * 1.0;
     EXPECT_GT(v1, 0.8 * v0) << safe_at;
     if (safe_at == 2.0) {
-      EXPECT_LE(std::fabs(v0 - v1), 1.5 * coast_loss + 0.01);
+      expect_coasts(coast_budget(r.truth, from, r.truth.size() - 1, s), "safe mode, rider stops");
     }
     std::printf(
         "safe mode at %.1f s (%s): crank < 5 rpm for good after %.0f ms; v %.3f -> %.3f "
@@ -442,7 +476,7 @@ TEST_P(CvtClosedLoopEkfTest, StopPedallingAtSpeedFreewheels) {
   const double m_eq = carrier_inertia_kgm2(d) / (d.wheel_radius_m * d.wheel_radius_m);
   const double coast_loss = load_torque_nm(d, v_stop, 0.0) / d.wheel_radius_m / m_eq * 0.5;
   const double v_after = r.ride.truth[stop + tick_at(0.5)].bike_speed_mps;
-  EXPECT_LE(std::fabs(v_stop - v_after), 1.5 * coast_loss + 0.01);
+  expect_coasts(coast_budget(r.ride.truth, stop, stop + tick_at(0.5), s), s.name);
   // The estimate the law acts on: the bike speed within 2 % of the truth around the stop.
   for (std::size_t i = stop - tick_at(0.5); i < stop + tick_at(1.0); ++i) {
     ASSERT_NEAR(r.estimate[i].bike_speed_mps, r.ride.truth[i].bike_speed_mps,
@@ -545,7 +579,7 @@ TEST_P(CvtClosedLoopEkfTest, StopPedallingWilbertsRiderFreewheels) {
   const double m_eq = carrier_inertia_kgm2(d) / (d.wheel_radius_m * d.wheel_radius_m);
   const double coast_loss = load_torque_nm(d, v_stop, 0.0) / d.wheel_radius_m / m_eq * 0.5;
   const double v_after = r.ride.truth[stop + tick_at(0.5)].bike_speed_mps;
-  EXPECT_LE(std::fabs(v_stop - v_after), 1.5 * coast_loss + 0.01);
+  expect_coasts(coast_budget(r.ride.truth, stop, stop + tick_at(0.5), s), s.name);
   std::printf(
       "ekf wilberts stop: crank %.2f..%.2f rad/s over the last turn; < 5 rpm for good after "
       "%.0f ms; speed %.3f -> %.3f m/s in 0.5 s (road load alone: -%.3f)\n",

@@ -107,6 +107,8 @@ TEST_F(CvtLimiterFixedTest, NonFiniteInEveryEstimateFieldLikeFloat) {
         ASSERT_EQ(x.status().estimate_ok, f.status().estimate_ok);
         ASSERT_EQ(x.output().mg2_torque_target_nm == Torque{},
                   f.output().mg2_torque_target_nm == 0.0);
+        // Normal mode: the cap is the (exact) 12 N·m word in both.
+        ASSERT_EQ(x.output().mg1_torque_limit_nm.to_double(), f.output().mg1_torque_limit_nm);
       }
     }
   }
@@ -134,6 +136,8 @@ TEST_F(CvtLimiterFixedTest, RandomRawWordsBounded) {
     const Command c = x.step(i);
     ASSERT_LE(abs(c.mg1_speed_target_rad_s), q.mg1_max_speed_rad_s) << k;
     ASSERT_LE(abs(c.mg2_torque_target_nm), q.mg2_max_torque_nm) << k;
+    ASSERT_GE(c.mg1_torque_limit_nm, Torque{}) << k;
+    ASSERT_LE(c.mg1_torque_limit_nm, q.mg1_max_torque_nm) << k;
     if (k % 1000 == 0) x.reset();
   }
 }
@@ -159,6 +163,7 @@ TEST_F(CvtLimiterFixedTest, BadConfigRefusedLikeFloat) {
   const Command c = x.step(in(2.0, 100.0, 10.0));
   EXPECT_EQ(c.mg1_speed_target_rad_s, MotorSpeed{});
   EXPECT_EQ(c.mg2_torque_target_nm, Torque{});
+  EXPECT_EQ(c.mg1_torque_limit_nm, Torque{});  // MG1 free
 }
 
 // --- Equivalence -------------------------------------------------------------------------------
@@ -176,16 +181,30 @@ TEST_F(CvtLimiterFixedTest, BadConfigRefusedLikeFloat) {
 //   inv_fade (1.8, Q5_26) x (v_cut rounding 2^-24 + v_wheel product rounding 2^-24 + |w| x radius
 //   rounding 2^-32) + |v_cut - v| x 2^-27 + Q1_30 rounding 2^-31; times 40, plus the product's
 //   rounding 2^-24. e2 <- max(dB, e2 + 0) with dB that, or 2^-24 for the power division.
-// - Decisions at a threshold (fade 1 / 0, driving sign, power check) can differ by one rounding,
-//   but every rule is continuous there, so the output difference stays within the same bound.
+// - MG1 torque cap: min(target, previous + step) is non-expansive, so with the previous tick's
+//   actual difference c: |dcap| <= max(dC, c + |d step| + 2^-50), 2^-50 the float core's own
+//   rounding of previous + step (half an ulp of a double below 16). The target is T_max (normal), 0 (no
+//   estimate), or max(T_stop, min(T_max, P / |w_fw|)) in safe mode, both cores computing
+//   P / |w_fw| as P' / |w_wheel| with P' = P (rho K_ms) / (1 + rho) = 1.71 W (Q16_15) and the same
+//   wheel word. It is used only where it is <= T_max, i.e. |w_wheel| >= P' / T_max, so its error
+//   is <= (T_max / P') |d P'| + 2^-24 (the division, correctly rounded). The parameters' own
+//   conversion errors (|d T_max|, |d T_stop|, |d P'|, |d step|) are those of their from_double
+//   words. The stop window counts whole ticks in
+//   both cores (the same count), and safe mode agrees on every tick, so it ends on the same tick.
+// - Decisions at a threshold (fade 1 / 0, driving sign, power check, the cap's T_max |w| > P)
+//   can differ by one rounding, but every rule is continuous there, so the output difference
+//   stays within the same bound.
 struct Bounds {
   double mg1 = 0.0;
   double mg2 = 0.0;
+  double cap = 0.0;
 };
 
 struct Worst {
   double mg1 = 0.0;
   double mg2 = 0.0;
+  double cap = 0.0;
+  std::size_t capped_ticks = 0;
   double ratio = 0.0;
   std::size_t ticks = 0;
   std::size_t safe_ticks = 0;
@@ -196,9 +215,20 @@ struct Worst {
 void compare(const std::vector<fc::CvtLimiterInput>& inputs, const fc::CvtLimiterParams& p,
              Worst& w) {
   fc::CvtLimiter f(p);
-  CvtLimiter x(host::to_fixed(p));
+  const CvtLimiterParams q = host::to_fixed(p);
+  CvtLimiter x(q);
   Bounds e{};
   const double inv_fade = 1.0 / p.cutoff_fade_mps;
+  // Conversion errors of the cap's parameters (their from_double words).
+  const double d_tmax = std::fabs(q.mg1_max_torque_nm.to_double() - p.mg1_max_torque_nm);
+  const double d_tstop =
+      std::fabs(q.mg1_safe_stop_torque_nm.to_double() - p.mg1_safe_stop_torque_nm);
+  const double pw = p.safe_drive_power_w / fc::freewheel_mg1_per_wheel(p.drivetrain);
+  const double d_p = std::fabs(q.safe_cap_wheel_w.to_double() - pw);
+  const double d_step =
+      std::fabs(q.mg1_cap_step_nm.to_double() - p.mg1_max_torque_nm * p.dt_s / p.safe_stop_time_s);
+  const double tmax = p.mg1_max_torque_nm;
+  double cap_diff = 0.0;
   for (const fc::CvtLimiterInput& raw : inputs) {
     const CvtLimiterInput qi = host::to_fixed(raw);
     // The float limiter sees the exact doubles of the Q words.
@@ -216,14 +246,28 @@ void compare(const std::vector<fc::CvtLimiterInput>& inputs, const fc::CvtLimite
                          std::fabs(p.assist_cutoff_speed_mps - v) * 0x1p-27 + 0x1p-31;
     const double db = p.mg2_max_torque_nm * dfade + 0x1p-24 + 0x1p-24;
     e.mg2 = std::max(db, e.mg2);
+    const double d_power = tmax / pw * d_p + 0x1p-24;
+    const double dc = std::max({d_tmax, d_tstop, d_power});
+    // + the float core's own rounding of previous + step: half an ulp of a double below 16.
+    e.cap = std::max(dc, cap_diff + d_step + 0x1p-50);
     ASSERT_EQ(f.status().safe_mode, x.status().safe_mode) << w.ticks;
     ASSERT_EQ(f.latched(), x.latched()) << w.ticks;
     const double d1 = std::fabs(a.mg1_speed_target_rad_s - b.mg1_speed_target_rad_s);
     const double d2 = std::fabs(a.mg2_torque_target_nm - b.mg2_torque_target_nm);
     ASSERT_LE(d1, e.mg1) << w.ticks;
     ASSERT_LE(d2, e.mg2) << w.ticks;
+    const double a_cap = f.output().mg1_torque_limit_nm;
+    const double b_cap = x.output().mg1_torque_limit_nm.to_double();
+    cap_diff = std::fabs(a_cap - b_cap);
+    ASSERT_LE(cap_diff, e.cap) << w.ticks;
+    ASSERT_EQ(f.status().mg1_torque_cap_nm, a_cap);
+    ASSERT_EQ(x.status().mg1_torque_cap_nm, x.output().mg1_torque_limit_nm);
     w.mg1 = std::max(w.mg1, d1);
     w.mg2 = std::max(w.mg2, d2);
+    w.cap = std::max(w.cap, cap_diff);
+    if (a_cap < tmax) ++w.capped_ticks;
+    // (The cap's ratio is not in it: while the cap rises its bound is the previous difference plus
+    // the step word's error, which that difference then meets exactly.)
     w.ratio = std::max({w.ratio, d1 / e.mg1, d2 / e.mg2});
     ++w.ticks;
     if (f.status().safe_mode) ++w.safe_ticks;
@@ -279,8 +323,11 @@ TEST_F(CvtLimiterFixedTest, MatchesFloatOnRandomInputs) {
   EXPECT_GT(w.safe_ticks, 1000u);
   EXPECT_GT(w.fade_ticks, 1000u);
   EXPECT_GT(w.power_ticks, 200u);
-  std::printf("random: %zu ticks, worst |dMG1| %.2e rad/s, |dMG2| %.2e N m, error/bound %.2f\n",
-              w.ticks, w.mg1, w.mg2, w.ratio);
+  EXPECT_GT(w.capped_ticks, 1000u);
+  std::printf(
+      "random: %zu ticks, worst |dMG1| %.2e rad/s, |dMG2| %.2e N m, |dcap| %.2e N m, "
+      "error/bound %.2f\n",
+      w.ticks, w.mg1, w.mg2, w.cap, w.ratio);
 }
 
 // GIVEN the float law's commands and truth Estimates recorded from closed-loop rides (start from
@@ -323,8 +370,11 @@ TEST_F(CvtLimiterFixedTest, MatchesFloatOnScenarioInputs) {
   EXPECT_GT(w.safe_ticks, 400u);
   EXPECT_GT(w.fade_ticks, 100u);
   EXPECT_GT(w.power_ticks, 100u);
-  std::printf("scenario: %zu ticks, worst |dMG1| %.2e rad/s, |dMG2| %.2e N m, error/bound %.2f\n",
-              w.ticks, w.mg1, w.mg2, w.ratio);
+  EXPECT_GT(w.capped_ticks, 400u);
+  std::printf(
+      "scenario: %zu ticks, worst |dMG1| %.2e rad/s, |dMG2| %.2e N m, |dcap| %.2e N m, "
+      "error/bound %.2f\n",
+      w.ticks, w.mg1, w.mg2, w.cap, w.ratio);
 }
 
 }  // namespace

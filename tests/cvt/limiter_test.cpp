@@ -52,9 +52,23 @@ class CvtLimiterTest : public ::testing::Test {
   static void expect_bounded(const Command& c, const CvtLimiterParams& p) {
     ASSERT_TRUE(std::isfinite(c.mg1_speed_target_rad_s));
     ASSERT_TRUE(std::isfinite(c.mg2_torque_target_nm));
+    ASSERT_TRUE(std::isfinite(c.mg1_torque_limit_nm));
     ASSERT_LE(std::fabs(c.mg1_speed_target_rad_s), p.mg1_max_speed_rad_s);
     ASSERT_LE(std::fabs(c.mg2_torque_target_nm), p.mg2_max_torque_nm);
+    ASSERT_GE(c.mg1_torque_limit_nm, 0.0);
+    ASSERT_LE(c.mg1_torque_limit_nm, p.mg1_max_torque_nm);
   }
+  // The safe-mode MG1 torque cap from its derivation (docs/cvt-control.md): the gear set puts
+  // (1 + rho) / (rho K_ms) T_mg1 on the wheel, so the drive power is T |w_fw|; P_safe / |w_fw|
+  // bounds it, within [0, max], raised to the stop torque during the stop window.
+  double safe_cap(double wheel_rad_s, bool stop_window) const {
+    const double w_fw = std::fabs(freewheel(wheel_rad_s));
+    double cap = w_fw > 0.0 ? std::min(p.mg1_max_torque_nm, p.safe_drive_power_w / w_fw)
+                            : p.mg1_max_torque_nm;
+    if (stop_window) cap = std::max(cap, p.mg1_safe_stop_torque_nm);
+    return std::min(cap, p.mg1_max_torque_nm);
+  }
+  int stop_ticks() const { return static_cast<int>(std::llround(p.safe_stop_time_s / p.dt_s)); }
 };
 
 // GIVEN the defaults WHEN the limiter is built THEN the slews are the documented rates: MG2 40 N·m
@@ -109,13 +123,13 @@ TEST_F(CvtLimiterTest, LevelZeroAndBrakeCutAtOnce) {
 // (both signs of torque)
 TEST_F(CvtLimiterTest, SpeedFadeAndCutOff) {
   p.mg2_max_power_w = 1e5;
+  p.mg2_max_rate_nm_s = 1e6;  // one tick reaches any request: only the envelope acts
   const double vc = 25.0 / 3.6;
   const double band = 2.0 / 3.6;
   for (const double v : {vc - 2.0 * band, vc - band, vc - 0.75 * band, vc - 0.5 * band,
                          vc - 0.1 * band, vc, vc + 0.01, 12.0}) {
     for (const double req : {40.0, -40.0}) {
       CvtLimiter l(p);
-      l.reset(Command{0.0, req});  // start at the request: only the envelope acts
       const Command c = l.step(in(v, 0.0, req));
       const double fade = std::clamp((vc - v) / band, 0.0, 1.0);
       EXPECT_NEAR(c.mg2_torque_target_nm, req * fade, 1e-9) << v;
@@ -130,9 +144,11 @@ TEST_F(CvtLimiterTest, SpeedFadeAndCutOff) {
 // GIVEN an Estimate whose bike speed lags the wheel (bike 3 m/s, wheel at 7.5 m/s) WHEN a full
 // request comes THEN the cut-off acts on the faster of the two: MG2 = 0
 TEST_F(CvtLimiterTest, CutOffUsesTheFasterSpeed) {
+  p.mg2_max_rate_nm_s = 1e6;  // 40 N·m in one tick: without the cut-off MG2 would be 40 at once
+  p.mg2_max_power_w = 1e5;
   CvtLimiter l(p);
-  l.reset(Command{0.0, 40.0});
   CvtLimiterInput i = in(3.0, 0.0, 40.0);
+  EXPECT_EQ(CvtLimiter(p).step(i).mg2_torque_target_nm, 40.0);
   i.estimate.wheel_speed_rad_s = 7.5 / d.wheel_radius_m;
   EXPECT_EQ(l.step(i).mg2_torque_target_nm, 0.0);
 }
@@ -226,10 +242,11 @@ TEST_F(CvtLimiterTest, SafeModeReachesFreewheelWithinStopTime) {
   const double w = p.mg1_max_speed_rad_s * d.rho * d.k_mg1_sun / (1.0 + d.rho);
   const double v = w * d.wheel_radius_m;
   CvtLimiter l(p);
-  l.reset(Command{-p.mg1_max_speed_rad_s, 30.0});
+  const int ticks = stop_ticks();
   CvtLimiterInput i = in(v, -p.mg1_max_speed_rad_s, 30.0);
+  run(l, i, ticks);  // the normal slew takes MG1 from 0 to -max in ticks / 2
+  ASSERT_EQ(l.output().mg1_speed_target_rad_s, -p.mg1_max_speed_rad_s);
   i.force_safe = true;
-  const int ticks = static_cast<int>(std::llround(p.safe_stop_time_s / p.dt_s));
   Command c = l.step(i);
   EXPECT_EQ(c.mg2_torque_target_nm, 0.0);
   EXPECT_TRUE(l.status().safe_mode);
@@ -336,38 +353,131 @@ TEST_F(CvtLimiterTest, RandomInputsBounded) {
   }
 }
 
-// GIVEN the motors at MG1 = 250 rad/s and MG2 = 25 N·m WHEN the limiter is seeded with that and
-// the law asks the same THEN the first output equals it (no slew from 0); a non-finite seed is 0
-TEST_F(CvtLimiterTest, BumplessSeed) {
-  CvtLimiter l(p);
-  l.reset(Command{250.0, 25.0});
-  const Command c = l.step(in(2.0, 250.0, 25.0));
-  EXPECT_DOUBLE_EQ(c.mg1_speed_target_rad_s, 250.0);
-  EXPECT_DOUBLE_EQ(c.mg2_torque_target_nm, 25.0);
-  CvtLimiter n(p);
-  n.reset(Command{std::numeric_limits<double>::quiet_NaN(), 1e300});
-  EXPECT_EQ(n.output().mg1_speed_target_rad_s, 0.0);
-  EXPECT_EQ(n.output().mg2_torque_target_nm, p.mg2_max_torque_nm);
-}
-
 // GIVEN invalid parameters (NaN, zero or negative limits, fade band >= cut-off) WHEN the limiter is
 // built THEN it is in permanent safe mode: zero output, kCvtLimBadConfig, not cleared by reset()
 TEST_F(CvtLimiterTest, BadConfigIsPermanentZero) {
-  for (int which = 0; which < 4; ++which) {
+  for (int which = 0; which < 7; ++which) {
     CvtLimiterParams q{};
+    if (which == 4) q.mg1_max_torque_nm = 0.0;
+    if (which == 5) q.safe_drive_power_w = std::numeric_limits<double>::infinity();
+    if (which == 6) q.mg1_safe_stop_torque_nm = -1.0;
     if (which == 0) q.mg2_max_power_w = std::numeric_limits<double>::quiet_NaN();
     if (which == 1) q.mg1_max_speed_rad_s = 0.0;
     if (which == 2) q.cutoff_fade_mps = q.assist_cutoff_speed_mps;
     if (which == 3) q.safe_stop_time_s = -1.0;
     CvtLimiter l(q);
     EXPECT_TRUE(l.latched());
+    EXPECT_EQ(l.output().mg1_torque_limit_nm, 0.0);
     l.reset();
-    l.reset(Command{100.0, 10.0});
     const Command c = run(l, in(2.0, 100.0, 10.0), 10);
     EXPECT_EQ(c.mg1_speed_target_rad_s, 0.0);
     EXPECT_EQ(c.mg2_torque_target_nm, 0.0);
+    EXPECT_EQ(c.mg1_torque_limit_nm, 0.0);  // MG1 free: no drive at all
     EXPECT_TRUE(l.status().fault_bits & kCvtLimBadConfig);
   }
+}
+
+// --- The MG1 torque cap (Command::mg1_torque_limit_nm) -----------------------------------------
+
+// GIVEN normal mode at several speeds WHEN a law writes its own cap (0.5, 0, NaN, 1e300) THEN the
+// limiter ignores it, sends mg1_max_torque_nm (the plant's stall torque: no cap), and nothing latches
+TEST_F(CvtLimiterTest, NormalModeCapIsTheMotorsMaximum) {
+  EXPECT_EQ(p.mg1_max_torque_nm, 12.0);
+  for (const double law_cap : {0.5, 0.0, std::numeric_limits<double>::quiet_NaN(), 1e300}) {
+    for (const double v : {0.0, 2.0, 5.56, 9.0}) {
+      CvtLimiter l(p);
+      CvtLimiterInput i = in(v, 150.0, 10.0);
+      i.command.mg1_torque_limit_nm = law_cap;
+      for (int k = 0; k < 5; ++k) {
+        const Command c = l.step(i);
+        EXPECT_EQ(c.mg1_torque_limit_nm, p.mg1_max_torque_nm) << v;
+        EXPECT_EQ(l.status().mg1_torque_cap_nm, p.mg1_max_torque_nm);
+        EXPECT_FALSE(l.status().fault_bits & kCvtLimMg1TorqueCap);
+      }
+      EXPECT_FALSE(l.latched());
+    }
+  }
+}
+
+// GIVEN safe mode forced at wheel speeds from 0 to beyond 34 km/h WHEN it runs THEN the cap drops on
+// the first safe tick to the stop window's min(max, max(T_stop, P / |w_fw|)) for exactly
+// safe_stop_time_s, then to min(max, P / |w_fw|): cap x |w_fw| = 25 W wherever P / |w_fw| < max,
+// the full torque at standstill (no wheel speed: no drive power)
+TEST_F(CvtLimiterTest, SafeModeCapStopWindowThenDrivePowerBound) {
+  const int window = stop_ticks();
+  ASSERT_EQ(window, 200);
+  for (const double v : {0.0, 0.05, 0.1, 1.0, 3.0, 20.0 / 3.6, 34.0 / 3.6, 12.0, -5.0}) {
+    const double w = v / d.wheel_radius_m;
+    CvtLimiter l(p);
+    CvtLimiterInput i = in(v, 100.0, 0.0);
+    run(l, i, 10);
+    i.force_safe = true;
+    for (int k = 0; k < window + 50; ++k) {
+      const Command c = l.step(i);
+      const double expected = safe_cap(w, k < window);
+      ASSERT_NEAR(c.mg1_torque_limit_nm, expected, 1e-12) << v << " " << k;
+      ASSERT_EQ(l.status().mg1_torque_cap_nm, c.mg1_torque_limit_nm);
+    }
+    const double w_fw = std::fabs(freewheel(w));
+    if (w_fw * p.mg1_max_torque_nm > p.safe_drive_power_w) {
+      EXPECT_NEAR(l.output().mg1_torque_limit_nm * w_fw, p.safe_drive_power_w, 1e-9) << v;
+      EXPECT_TRUE(l.status().fault_bits & kCvtLimMg1TorqueCap);
+    } else {
+      EXPECT_EQ(l.output().mg1_torque_limit_nm, p.mg1_max_torque_nm) << v;
+    }
+  }
+  // 20 km/h: 25 W / (14.6 x 15.87 rad/s) = 0.108 N·m.
+  CvtLimiter l(p);
+  CvtLimiterInput i = in(20.0 / 3.6, 0.0, 0.0);
+  i.force_safe = true;
+  const Command c = run(l, i, window + 1);
+  EXPECT_NEAR(c.mg1_torque_limit_nm, 0.1078, 1e-4);
+}
+
+// GIVEN safe mode with an invalid, NaN, +-inf or huge wheel speed WHEN it runs THEN the cap is
+// finite: the stop torque during the window (MG1 holds its target), then 0 (MG1 free: without a
+// wheel speed no drive power can be bounded)
+TEST_F(CvtLimiterTest, SafeModeCapWithoutPlausibleEstimateFreesMg1) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  for (const double bad : {nan, inf, -inf, 1e300, 101.0}) {
+    for (const bool invalid_flag : {false, true}) {
+      CvtLimiter l(p);
+      CvtLimiterInput i = in(3.0, 100.0, 0.0);
+      i.force_safe = true;
+      i.estimate.wheel_speed_rad_s = bad;
+      i.estimate.valid = !invalid_flag;
+      for (int k = 0; k < stop_ticks() + 10; ++k) {
+        const Command c = l.step(i);
+        expect_bounded(c, p);
+        const double expected = k < stop_ticks() ? p.mg1_safe_stop_torque_nm : 0.0;
+        ASSERT_EQ(c.mg1_torque_limit_nm, expected) << bad << " " << k;
+      }
+    }
+  }
+}
+
+// GIVEN safe mode at 20 km/h long enough for the cap to reach 25 W / |w_fw| WHEN safe mode ends THEN
+// the cap rises by exactly max x dt / safe_stop_time_s per tick (no step to the full torque) and
+// reaches max; WHEN safe mode starts again THEN the stop window is granted again
+TEST_F(CvtLimiterTest, CapRisesAtItsSlewAndTheWindowRearms) {
+  const double v = 20.0 / 3.6;
+  const double w = v / d.wheel_radius_m;
+  CvtLimiter l(p);
+  CvtLimiterInput i = in(v, 200.0, 0.0);
+  i.force_safe = true;
+  run(l, i, stop_ticks() + 5);
+  const double low = safe_cap(w, false);
+  ASSERT_NEAR(l.output().mg1_torque_limit_nm, low, 1e-12);
+  i.force_safe = false;
+  const double step = p.mg1_max_torque_nm * p.dt_s / p.safe_stop_time_s;
+  const int rise = static_cast<int>(std::ceil((p.mg1_max_torque_nm - low) / step));
+  for (int k = 1; k <= rise + 2; ++k) {
+    const Command c = l.step(i);
+    ASSERT_NEAR(c.mg1_torque_limit_nm, std::min(p.mg1_max_torque_nm, low + k * step), 1e-9) << k;
+  }
+  i.force_safe = true;
+  EXPECT_EQ(l.step(i).mg1_torque_limit_nm, safe_cap(w, true));
 }
 
 }  // namespace

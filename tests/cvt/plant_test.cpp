@@ -224,6 +224,79 @@ TEST_F(PlantTest, Mg1PiRespectsLimits) {
   EXPECT_LT(peak_speed, plant.params().mg1.no_load_speed_rad_s);
 }
 
+// GIVEN a braked bike and MG1 asked for an absurd speed WHEN the command caps MG1's torque at 2 N·m,
+// then 0.5 N·m THEN the PI loop's torque and its integrator never exceed the cap, and the cap is
+// what binds (the torque sits on it: the speed error is far beyond what 2 N·m closes)
+TEST_F(PlantTest, Mg1PiClampsToTheCommandsCap) {
+  for (const double cap : {2.0, 0.5}) {
+    Plant plant(DrivetrainParams{}, PlantParams{});
+    plant.reset(PlantInitial{});
+    PlantInput in;
+    in.brake_force_n = 1000.0;
+    in.mg1_speed_target_rad_s = 1.0e9;
+    in.mg1_torque_limit_nm = cap;
+    for (int i = 0; i < 500; ++i) {
+      plant.step(in, kDt);
+      ASSERT_LE(std::fabs(plant.state().mg1_torque_nm), cap) << i;
+      ASSERT_LE(std::fabs(plant.state().mg1_integrator_nm), cap) << i;
+    }
+    EXPECT_EQ(plant.state().mg1_torque_nm, cap);
+  }
+}
+
+// GIVEN a braked bike, MG1 asked for 100 rad/s WHEN the cap is 0 for 0.5 s THEN MG1 gives exactly
+// no torque, nothing moves, and the integrator stays at 0 (without the anti-windup it would hold
+// Ki e t = 28 x 100 x 0.5 = 1400 N·m); WHEN the cap then rises by 0.06 N·m per tick (the limiter's
+// 12 N·m per 200 ms) THEN the torque never exceeds the cap of its tick: no kick beyond the slew
+TEST_F(PlantTest, Mg1CapZeroFreesMg1WithoutWindUp) {
+  PlantParams params;
+  params.chain_freeplay_rad = 0.0;
+  Plant plant(DrivetrainParams{}, params);
+  plant.reset(PlantInitial{});
+  PlantInput in;
+  in.brake_force_n = 1000.0;
+  in.mg1_speed_target_rad_s = 100.0;
+  in.mg1_torque_limit_nm = 0.0;
+  for (int i = 0; i < 500; ++i) {
+    plant.step(in, kDt);
+    ASSERT_EQ(plant.state().mg1_torque_nm, 0.0) << i;
+    ASSERT_EQ(plant.state().mg1_integrator_nm, 0.0) << i;
+  }
+  EXPECT_EQ(plant.mg1_speed_rad_s(), 0.0);
+  EXPECT_EQ(plant.state().crank_rad_s, 0.0);
+  EXPECT_EQ(plant.state().mg1_work_j, 0.0);
+  for (int i = 1; i <= 200; ++i) {
+    in.mg1_torque_limit_nm = 0.06 * i;
+    plant.step(in, kDt);
+    ASSERT_LE(std::fabs(plant.state().mg1_torque_nm), in.mg1_torque_limit_nm) << i;
+    ASSERT_LE(std::fabs(plant.state().mg1_integrator_nm), in.mg1_torque_limit_nm) << i;
+    if (i == 1) {
+      // Kp e = 90 N·m asked: the first tick gives the cap, and the integrator has not moved.
+      EXPECT_EQ(plant.state().mg1_torque_nm, 0.06);
+      EXPECT_EQ(plant.state().mg1_integrator_nm, 0.0);
+    }
+  }
+}
+
+// GIVEN MG1 torque caps that are NaN, +-inf, negative, 0, 5 and 1e300 WHEN sanitised THEN a cap that
+// is not a finite non-negative number leaves MG1 free (0), 5 stays 5 and 1e300 is "no cap"
+TEST_F(PlantTest, Mg1CapSanitisedTowardsNoTorque) {
+  const PlantParams p;
+  auto cap = [&p](double c) {
+    PlantInput in;
+    in.mg1_torque_limit_nm = c;
+    return sanitised(p, in).mg1_torque_limit_nm;
+  };
+  EXPECT_EQ(cap(std::numeric_limits<double>::quiet_NaN()), 0.0);
+  EXPECT_EQ(cap(std::numeric_limits<double>::infinity()), 0.0);
+  EXPECT_EQ(cap(-std::numeric_limits<double>::infinity()), 0.0);
+  EXPECT_EQ(cap(-1.0), 0.0);
+  EXPECT_EQ(cap(0.0), 0.0);
+  EXPECT_EQ(cap(5.0), 5.0);
+  EXPECT_EQ(cap(1e300), kMg1TorqueNoCapNm);
+  EXPECT_EQ(PlantInput{}.mg1_torque_limit_nm, kMg1TorqueNoCapNm);  // default: no cap
+}
+
 // GIVEN MG2 fitted WHEN a torque step is commanded at rest THEN it follows the first-order lag and saturates at its limit; GIVEN MG2 absent THEN it never produces torque
 TEST_F(PlantTest, Mg2LagLimitAndAbsentVariant) {
   DrivetrainParams d;
@@ -303,6 +376,7 @@ TEST_F(PlantTest, NoNanOnExtremeInputs) {
     in.gradient_rad = vals[k++ % 7];
     in.headwind_mps = vals[k++ % 7];
     in.brake_force_n = vals[k++ % 7];
+    in.mg1_torque_limit_nm = vals[(k + 3) % 7];  // not k++: seven fields would freeze the rotation
     plant.step(in, (i % 50 == 0) ? vals[k % 7] : kDt);
     const PlantState& s = plant.state();
     for (double v :

@@ -1,9 +1,18 @@
 // Configuration: TOML parsing, strict keys, errors naming the key and position.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
+#include <memory>
 #include <string>
+#include <vector>
 
+#include "cvt_test_support.hpp"
+#include "daemon_test_support.hpp"
+#include "ebike/assistd/backends.hpp"
 #include "ebike/assistd/config.hpp"
+#include "ebike/assistd/control_loop.hpp"
+#include "ebike/assistd/cvt_safe_strategy.hpp"
 
 namespace ebike::assistd {
 namespace {
@@ -116,6 +125,23 @@ TEST_F(ConfigTest, ShippedConfigurationParsesAndSelectsFixed) {
   EXPECT_EQ(c.loop.period_us, 1000u);
   EXPECT_EQ(c.fallback, "noassist");
   EXPECT_EQ(validate(c), "");
+  // Its [cvt.limiter] lists the limiter's defaults, written to round-trip exactly.
+  const cvt::CvtLimiterParams d{};
+  const cvt::CvtLimiterParams& p = c.loop.cvt_limiter;
+  EXPECT_EQ(p.assist_cutoff_speed_mps, d.assist_cutoff_speed_mps);
+  EXPECT_EQ(p.cutoff_fade_mps, d.cutoff_fade_mps);
+  EXPECT_EQ(p.mg2_max_torque_nm, d.mg2_max_torque_nm);
+  EXPECT_EQ(p.mg2_max_power_w, d.mg2_max_power_w);
+  EXPECT_EQ(p.mg2_max_rate_nm_s, d.mg2_max_rate_nm_s);
+  EXPECT_EQ(p.mg1_max_speed_rad_s, d.mg1_max_speed_rad_s);
+  EXPECT_EQ(p.mg1_max_accel_rad_s2, d.mg1_max_accel_rad_s2);
+  EXPECT_EQ(p.safe_stop_time_s, d.safe_stop_time_s);
+  EXPECT_EQ(p.mg1_max_torque_nm, d.mg1_max_torque_nm);
+  EXPECT_EQ(p.safe_drive_power_w, d.safe_drive_power_w);
+  EXPECT_EQ(p.mg1_safe_stop_torque_nm, d.mg1_safe_stop_torque_nm);
+  EXPECT_EQ(p.fault_range_factor, d.fault_range_factor);
+  EXPECT_EQ(p.max_bike_speed_mps, d.max_bike_speed_mps);
+  EXPECT_EQ(p.max_wheel_speed_rad_s, d.max_wheel_speed_rad_s);
 }
 
 TEST_F(ConfigTest, ConditioningKeysReachTheStageParameters) {
@@ -305,6 +331,209 @@ TEST_F(ConfigTest, CvtErrorsNameTheKeyPositionAndWhy) {
     const DaemonConfig fixed_ok = parsed(
         std::string("[strategy]\nnumeric = \"fixed\"\n[cvt.estimator]\nscheme = \"") + ok + "\"\n");
     EXPECT_EQ(validate(fixed_ok), "") << ok;
+  }
+}
+
+TEST_F(ConfigTest, CvtLimiterKeysReachTheirFields) {
+  // GIVEN every [cvt.limiter] key set away from its default (an integer among them) under the 20 mph profile WHEN parsed and validated THEN each cvt::CvtLimiterParams field holds its value and the set is accepted; a file setting one key leaves the others at their defaults
+  const DaemonConfig c = parsed(R"(
+[limiter]
+speed_profile = "us_class1_20mph"
+[cvt.limiter]
+assist_cutoff_speed_mps = 8.5
+cutoff_fade_mps = 1.0
+mg2_max_torque_nm = 30.0
+mg2_max_power_w = 500
+mg2_max_rate_nm_s = 1500.0
+mg1_max_speed_rad_s = 350.0
+mg1_max_accel_rad_s2 = 3000.0
+safe_stop_time_s = 0.25
+mg1_max_torque_nm = 10.0
+safe_drive_power_w = 40.0
+mg1_safe_stop_torque_nm = 4.5
+fault_range_factor = 3.0
+max_bike_speed_mps = 25.0
+max_wheel_speed_rad_s = 80.0
+)");
+  const cvt::CvtLimiterParams& p = c.loop.cvt_limiter;
+  EXPECT_EQ(p.assist_cutoff_speed_mps, 8.5);
+  EXPECT_EQ(p.cutoff_fade_mps, 1.0);
+  EXPECT_EQ(p.mg2_max_torque_nm, 30.0);
+  EXPECT_EQ(p.mg2_max_power_w, 500.0);
+  EXPECT_EQ(p.mg2_max_rate_nm_s, 1500.0);
+  EXPECT_EQ(p.mg1_max_speed_rad_s, 350.0);
+  EXPECT_EQ(p.mg1_max_accel_rad_s2, 3000.0);
+  EXPECT_EQ(p.safe_stop_time_s, 0.25);
+  EXPECT_EQ(p.mg1_max_torque_nm, 10.0);
+  EXPECT_EQ(p.safe_drive_power_w, 40.0);
+  EXPECT_EQ(p.mg1_safe_stop_torque_nm, 4.5);
+  EXPECT_EQ(p.fault_range_factor, 3.0);
+  EXPECT_EQ(p.max_bike_speed_mps, 25.0);
+  EXPECT_EQ(p.max_wheel_speed_rad_s, 80.0);
+  EXPECT_EQ(validate(c), "");
+
+  const DaemonConfig one = parsed("[cvt.limiter]\nmg2_max_power_w = 100.0\n");
+  const cvt::CvtLimiterParams defaults{};
+  EXPECT_EQ(one.loop.cvt_limiter.mg2_max_power_w, 100.0);
+  EXPECT_EQ(one.loop.cvt_limiter.assist_cutoff_speed_mps, defaults.assist_cutoff_speed_mps);
+  EXPECT_EQ(one.loop.cvt_limiter.mg2_max_rate_nm_s, defaults.mg2_max_rate_nm_s);
+  EXPECT_EQ(one.loop.cvt_limiter.safe_stop_time_s, defaults.safe_stop_time_s);
+  EXPECT_EQ(validate(one), "");
+  // The limiter's defaults pass the file's own rules (the shipped file lists them).
+  EXPECT_EQ(validate(DaemonConfig{}), "");
+}
+
+TEST_F(ConfigTest, CvtLimiterRangeErrorsNameTheKeyPositionAndRange) {
+  // GIVEN each [cvt.limiter] key just below and just above its documented range (docs/daemon.md "[cvt.limiter] keys") WHEN parsed THEN the error names cvt.limiter.<key> at line 2, column 5 + the key's length (the value), with "must be in [lo, hi], found v"
+  struct Case {
+    const char* key;
+    const char* below;
+    const char* above;
+    const char* range;
+  };
+  const std::vector<Case> cases = {
+      {"assist_cutoff_speed_mps", "0.4", "12.6", "[0.5, 12.5171]"},
+      {"cutoff_fade_mps", "0.04", "12.6", "[0.05, 12.5171]"},
+      {"mg2_max_torque_nm", "0.05", "101", "[0.1, 100]"},
+      {"mg2_max_power_w", "0.5", "751", "[1, 750]"},
+      {"mg2_max_rate_nm_s", "0", "100001", "[1, 100000]"},
+      {"mg1_max_speed_rad_s", "0.5", "419", "[1, 418.879]"},
+      {"mg1_max_accel_rad_s2", "-1", "2e+06", "[1, 1e+06]"},
+      {"safe_stop_time_s", "0.005", "0.6", "[0.01, 0.5]"},
+      {"mg1_max_torque_nm", "0.05", "12.5", "[0.1, 12]"},
+      {"safe_drive_power_w", "0.5", "251", "[1, 250]"},
+      {"mg1_safe_stop_torque_nm", "-0.1", "12.5", "[0, 12]"},
+      {"fault_range_factor", "0.9", "11", "[1, 10]"},
+      {"max_bike_speed_mps", "0.5", "101", "[1, 100]"},
+      {"max_wheel_speed_rad_s", "0.5", "201", "[1, 200]"},
+  };
+  ASSERT_EQ(cases.size(), 14u) << "one case per key";
+  for (const Case& k : cases) {
+    for (const char* value : {k.below, k.above}) {
+      const ConfigError e = error_of(std::string("[cvt.limiter]\n") + k.key + " = " + value + "\n");
+      EXPECT_EQ(e.key, std::string("cvt.limiter.") + k.key);
+      EXPECT_EQ(e.line, 2u) << k.key;
+      EXPECT_EQ(e.column, static_cast<unsigned>(std::string(k.key).size() + 4)) << k.key;
+      EXPECT_EQ(e.message, std::string("must be in ") + k.range + ", found " + value) << k.key;
+    }
+  }
+  // Wrong type, unknown key, not a table.
+  ConfigError e = error_of("[cvt.limiter]\nmg2_max_power_w = \"250 W\"\n");
+  EXPECT_EQ(e.key, "cvt.limiter.mg2_max_power_w");
+  EXPECT_EQ(e.message, "must be a number");
+  e = error_of("[cvt.limiter]\nmg2_max_power_kw = 0.25\n");
+  EXPECT_EQ(e.key, "cvt.limiter.mg2_max_power_kw");
+  EXPECT_EQ(e.message, "unknown key");
+  EXPECT_EQ(e.to_string(), "test.toml:2:1: cvt.limiter.mg2_max_power_kw: unknown key");
+  e = error_of("[cvt]\nlimiter = 1\n");
+  EXPECT_EQ(e.key, "cvt.limiter");
+  EXPECT_EQ(e.message, "must be a table");
+}
+
+TEST_F(ConfigTest, CvtLimiterCrossKeyRulesAreCheckedByValidate) {
+  // GIVEN [cvt.limiter] sets that pass each key's range but break a rule between keys WHEN validated THEN each is refused with its own message: the cut-off above the [limiter] speed profile's (and accepted once the profile allows it), the fade band not below the cut-off, the estimate bound not above it, a safe stop shorter than a tick, fault ranges beyond the fixed core's Q8_23 / Q12_19 words, and a set only the limiter itself can refuse
+  DaemonConfig c = parsed("[cvt.limiter]\nassist_cutoff_speed_mps = 8.5\n");
+  EXPECT_EQ(validate(c),
+            "cvt.limiter.assist_cutoff_speed_mps: 8.5 m/s is above the limiter.speed_profile "
+            "cut-off (6.94444 m/s)");
+  c = parsed(
+      "[limiter]\nspeed_profile = \"us_class1_20mph\"\n[cvt.limiter]\n"
+      "assist_cutoff_speed_mps = 9.0\n");
+  EXPECT_EQ(validate(c),
+            "cvt.limiter.assist_cutoff_speed_mps: 9 m/s is above the limiter.speed_profile "
+            "cut-off (8.9408 m/s)");
+  c = parsed(
+      "[limiter]\nspeed_profile = \"us_class3_28mph\"\n[cvt.limiter]\n"
+      "assist_cutoff_speed_mps = 9.0\n");
+  EXPECT_EQ(validate(c), "");
+  c = parsed("[cvt.limiter]\nassist_cutoff_speed_mps = 2.0\ncutoff_fade_mps = 2.0\n");
+  EXPECT_EQ(validate(c),
+            "cvt.limiter.cutoff_fade_mps: must be below cvt.limiter.assist_cutoff_speed_mps");
+  c = parsed("[cvt.limiter]\nmg1_max_torque_nm = 4.0\nmg1_safe_stop_torque_nm = 4.5\n");
+  EXPECT_EQ(validate(c),
+            "cvt.limiter.mg1_safe_stop_torque_nm: must not exceed cvt.limiter.mg1_max_torque_nm "
+            "(the cap the stop torque is clipped to)");
+  c = parsed("[cvt.limiter]\nmax_bike_speed_mps = 6.9\n");
+  EXPECT_EQ(validate(c),
+            "cvt.limiter.max_bike_speed_mps: must be above cvt.limiter.assist_cutoff_speed_mps (a "
+            "legal speed would read as an implausible estimate)");
+  c = parsed("[loop]\nperiod_us = 20000\n[cvt.limiter]\nsafe_stop_time_s = 0.015\n");
+  EXPECT_EQ(validate(c),
+            "cvt.limiter.safe_stop_time_s: shorter than one loop period (loop.period_us)");
+  c = parsed("[cvt.limiter]\nfault_range_factor = 3.0\nmg2_max_torque_nm = 90.0\n");  // 270 N·m
+  EXPECT_EQ(validate(c),
+            "cvt.limiter.fault_range_factor: fault_range_factor x mg2_max_torque_nm must be below "
+            "256 N·m (the fixed core's Q8_23 range)");
+  c = parsed("[cvt.limiter]\nfault_range_factor = 3.0\nmg2_max_torque_nm = 85.0\n");  // 255 N·m
+  EXPECT_EQ(validate(c), "");
+  c = parsed(
+      "[cvt.limiter]\nfault_range_factor = 10.0\nmg2_max_torque_nm = 20.0\n"
+      "mg1_max_speed_rad_s = 410.0\n");  // 4100 rad/s
+  EXPECT_EQ(validate(c),
+            "cvt.limiter.fault_range_factor: fault_range_factor x mg1_max_speed_rad_s must be "
+            "below 4096 rad/s (the fixed core's Q12_19 range)");
+  // The file cannot express a set the limiter refuses after the rules above (every key is
+  // positive and finite by its range); a program setting the fields can, and validate() asks
+  // the limiter itself.
+  c = DaemonConfig{};
+  c.loop.cvt_limiter.mg2_max_rate_nm_s = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(validate(c),
+            "cvt.limiter: the parameter set is rejected by the CVT limiter (docs/cvt-control.md "
+            "\"CVT safety limiter\")");
+}
+
+TEST_F(ConfigTest, ALoweredCvtPowerBoundLimitsMg2OnTheCvtSimLoop) {
+  // GIVEN mg2_max_power_w = 100 read from [cvt.limiter] and a strategy asking 40 N·m of MG2 on the 5 % climb at 12 km/h (40 x 9.5 rad/s = 380 W) WHEN the CVT loop runs 1 s in each numeric THEN on every tick |T_MG2 w_wheel| <= 100 W plus the rounding derived below, with w_wheel the estimate the limiter saw, and the bound is what held MG2 (power-limited ticks, power within 1 W of 100)
+  const DaemonConfig c = parsed("[cvt.limiter]\nmg2_max_power_w = 100\n");
+  ASSERT_EQ(validate(c), "");
+  constexpr std::uint32_t kPeriodUs = 1000;
+  for (const Numeric numeric : {Numeric::kFloat, Numeric::kFixed}) {
+    cvt::Scenario s = cvt::scenarios::uphill_constant();
+    s.dt_s = static_cast<double>(kPeriodUs) * 1e-6;
+    CvtSimBackend backend(s, false);
+    const double r_w = backend.cvt_drivetrain().wheel_radius_m;
+    LoopConfig config = test::test_loop_config(kPeriodUs, numeric);
+    config.cvt_limiter = c.loop.cvt_limiter;
+    ControlLoop loop(config, backend,
+                     std::make_unique<test::ScriptedCvtStrategy>("mg2_40", 0.0, 40.0, numeric),
+                     std::make_unique<CvtSafeStrategy>(numeric));
+    loop.start();
+    std::vector<TelemetryRecord> records;
+    ASSERT_TRUE(test::wait_for(
+        [&] {
+          test::drain(loop.telemetry(), records);
+          return loop.cycles() >= 1000;
+        },
+        std::chrono::seconds(30)));
+    loop.stop();
+    test::drain(loop.telemetry(), records);
+    // The limiter clips |T| to P / |w| with w its Estimate's wheel speed; the record carries the
+    // bike speed v = w r_w, so w is recovered as v / r_w. Slack:
+    // - float: P / |w| and the clamp round once (u = 2^-53 relative), v = w r_w and v / r_w
+    //   twice more: |T w| <= P (1 + 4u), 4 x 100 x 2^-53 = 4.4e-14 W.
+    // - fixed: the Q8_23 quotient P / |w| and the product |T w| round to 2^-24 each (docs/cvt-
+    //   control.md, "Fixed point"): <= 2 x 2^-24 x (w <= 100 rad/s) = 1.2e-5 W; the bike speed is
+    //   a separate Q8_23 word, mul(w_x, r_q), so v / r_w differs from the limiter's w by
+    //   2^-24 / r_w (its rounding) + 2^-24 (w's own) + w 2^-32 / r_w (r_q's): <= 2.4e-7 rad/s,
+    //   x |T| <= 40 N·m = 9.6e-6 W.
+    const double slack_w =
+        numeric == Numeric::kFloat
+            ? 4.0 * 100.0 * 0x1p-53
+            : 2.0 * 0x1p-24 * 100.0 + 40.0 * (0x1p-24 / r_w + 0x1p-24 + 100.0 * 0x1p-32 / r_w);
+    double worst_w = 0.0;
+    std::size_t limited = 0;
+    for (const TelemetryRecord& r : records) {
+      ASSERT_TRUE(r.cvt);
+      const double power_w = std::fabs(r.cvt_mg2_torque_nm * r.est_bike_speed_mps / r_w);
+      EXPECT_LE(power_w, 100.0 + slack_w) << to_string(numeric) << " cycle " << r.cycle;
+      worst_w = std::max(worst_w, power_w);
+      if ((r.cvt_limiter_faults & cvt::kCvtLimPowerLimited) != 0u) ++limited;
+    }
+    // Not vacuous: the strategy's 380 W was cut to the bound on most ticks, and the bound was
+    // reached (to 1 W: the MG2 slew of 2 N·m per tick approaches it within one step).
+    EXPECT_GT(limited, 500u) << to_string(numeric);
+    EXPECT_GT(worst_w, 99.0) << to_string(numeric);
+    EXPECT_EQ(loop.status().strategy_faults, 0u);
   }
 }
 

@@ -60,12 +60,27 @@ class CvtLoopTest : public ::testing::TestWithParam<Numeric> {
     test::drain(loop.telemetry(), records);
     return records;
   }
-  // Slew of the MG2 command per tick (ebike/cvt/limiter.hpp) plus the fixed core's rounding:
-  // the per-tick step is rounded to one Q8_23 LSB (1.2e-7 N·m) and the difference of two Q8_23
-  // words is exact in double, so 1e-6 N·m covers the fixed numeric; float is exact to 1e-12.
-  static double mg2_step_bound_nm() {
-    const cvt::CvtLimiterParams p{};
-    return p.mg2_max_rate_nm_s * static_cast<double>(kPeriodUs) * 1e-6 + 1e-6;
+  // The limiter's per-tick steps as the loop's limiter computes them (ebike/cvt/limiter.hpp:
+  // rate x dt_s, dt_s = period_us x 1e-6 as in ControlLoop), in the numeric's own arithmetic:
+  // float the double product; fixed the host converter's word (from_double, nearest), which is
+  // what the fixed slew adds. MG2: 2000 x 0.001 = 2 N·m (exact in Q8_23); MG1 3.979 rad/s.
+  static double mg2_step_nm(Numeric numeric) {
+    const double step = cvt::CvtLimiterParams{}.mg2_max_rate_nm_s * loop_dt_s();
+    return numeric == Numeric::kFloat ? step
+                                      : fixed::from_double<fixed::cvt::Torque>(step).to_double();
+  }
+  static double mg1_step_rad_s(Numeric numeric) {
+    const double step = cvt::CvtLimiterParams{}.mg1_max_accel_rad_s2 * loop_dt_s();
+    return numeric == Numeric::kFloat
+               ? step
+               : fixed::from_double<fixed::cvt::MotorSpeed>(step).to_double();
+  }
+  static double loop_dt_s() { return static_cast<double>(kPeriodUs) * 1e-6; }
+  // One slew step as both limiters take it: state + clamp(target - state, -step, step). In float
+  // the same double operations give the same bits; in fixed the Q words (multiples of 2^-23 or
+  // 2^-19, below 2^12) add and subtract exactly in double, so this is the fixed result too.
+  static double slew(double state, double target, double step) {
+    return state + std::clamp(target - state, -step, step);
   }
 };
 
@@ -104,15 +119,21 @@ TEST_P(CvtLoopTest, RidingFromStandstillRaisesTheBikeSpeedAndTheEstimateFollows)
 }
 
 TEST_P(CvtLoopTest, SwapLandsOnOneCycleBoundaryAndTheMg2StepStaysWithinTheSlew) {
-  // GIVEN the cadence law climbing WHEN a constant 12 N·m strategy is swapped in THEN cycle k ran only the old one, k+1 only the new one (seeded with the command written at k), and MG2 moves across the boundary by at most the limiter's slew step
+  // GIVEN the cadence law climbing WHEN a constant strategy asking MG1 0 and 10 N·m of regeneration is swapped in THEN cycle k ran only the old one, k+1 only the new one (seeded with the command written at k), and from k+1 on every tick's MG2 and MG1 are exactly one slew step of the limiter from the last (MG2 at most mg2_max_rate_nm_s x dt from tick to tick)
+  const Numeric numeric = GetParam();
   CvtSimBackend backend(scenario(cvt::scenarios::uphill_constant()), false);
   cvt::CadenceControlParams law;
   law.drivetrain = backend.cvt_drivetrain();
-  auto loop = make(backend, std::make_unique<CadenceCvtStrategy>(law, GetParam()));
+  auto loop = make(backend, std::make_unique<CadenceCvtStrategy>(law, numeric));
   loop->start();
   ASSERT_TRUE(test::wait_for([&] { return loop->cycles() > 300; }, std::chrono::seconds(10)));
-  constexpr double kNewMg2Nm = 12.0;
-  auto incoming = std::make_unique<ScriptedCvtStrategy>("b", 0.0, kNewMg2Nm, GetParam());
+  // A regeneration request: the cadence law's support on a forward climb is f_s T_cyc >= 0, so
+  // the request is at least 10 N·m = 5 slew steps from what flowed and the slew must act. A
+  // torque against the motion is bounded by the torque limit alone (no power bound), and the
+  // climb (12 km/h at the start, at most 250 W of MG2 on 5 %) stays below the 23 km/h where the
+  // speed fade begins: no envelope clips, so the slew alone decides every tick (asserted).
+  constexpr double kNewMg2Nm = -10.0;
+  auto incoming = std::make_unique<ScriptedCvtStrategy>("b", 0.0, kNewMg2Nm, numeric);
   ScriptedCvtStrategy* b = incoming.get();  // owned by the loop until it is retired at stop
   ASSERT_EQ(loop->offer(std::move(incoming)), nullptr);
   ASSERT_TRUE(test::wait_for([&] { return !loop->swap_pending(); }));
@@ -126,30 +147,41 @@ TEST_P(CvtLoopTest, SwapLandsOnOneCycleBoundaryAndTheMg2StepStaysWithinTheSlew) 
     }
   }
   ASSERT_GT(boundary, 0u);
+  ASSERT_GE(records.size() - boundary, 40u);
   const TelemetryRecord& k = records[boundary - 1];
   const TelemetryRecord& k1 = records[boundary];
   EXPECT_EQ(k1.strategy_generation, k.strategy_generation + 1);
   EXPECT_EQ(loop->status().last_swap_cycle, k1.cycle);
-  EXPECT_NE(k.cvt_mg2_torque_requested_nm, kNewMg2Nm) << "cycle k: the cadence law only";
+  EXPECT_GE(k.cvt_mg2_torque_requested_nm, 0.0) << "cycle k: the cadence law only";
   EXPECT_DOUBLE_EQ(k1.cvt_mg2_torque_requested_nm, kNewMg2Nm) << "cycle k+1: the new one only";
   // Bumpless: the seed is the command that reached the motors at cycle k.
   EXPECT_DOUBLE_EQ(b->seed_mg2_nm.load(), k.cvt_mg2_torque_nm);
   EXPECT_DOUBLE_EQ(b->seed_mg1_rad_s.load(), k.cvt_mg1_speed_target_rad_s);
-  const double step = mg2_step_bound_nm();
-  EXPECT_LE(std::fabs(k1.cvt_mg2_torque_nm - k.cvt_mg2_torque_nm), step);
+  ASSERT_GE(k.cvt_mg2_torque_nm, 0.0) << "the support law's MG2 on a forward climb";
+  const double mg2_step = mg2_step_nm(numeric);
+  const double mg1_step = mg1_step_rad_s(numeric);
+  // The step between two records is the slew's one add: in float it rounds to half an ulp of
+  // |MG2| < 64 N·m (2^-48), and the test's own subtraction to half an ulp of |d| < 4 (2^-51);
+  // in fixed both are exact (Q8_23 words in double).
+  constexpr double kAddRoundingNm = 0x1p-48 + 0x1p-51;
+  constexpr std::uint32_t kEnvelope =
+      cvt::kCvtLimPowerLimited | cvt::kCvtLimSpeedFade | cvt::kCvtLimOverSpeed | cvt::kCvtLimBrake |
+      cvt::kCvtLimAssistOff | cvt::kCvtLimEstimateInvalid | cvt::kCvtLimMg1Clamped;
   for (std::size_t i = boundary; i < records.size(); ++i) {
     const TelemetryRecord& r = records[i];
-    const double d = r.cvt_mg2_torque_nm - records[i - 1].cvt_mg2_torque_nm;
-    const bool envelope = (r.cvt_limiter_faults & (cvt::kCvtLimPowerLimited |
-                                                   cvt::kCvtLimSpeedFade | cvt::kCvtLimBrake)) != 0;
-    if (!envelope) {
-      EXPECT_LE(std::fabs(d), step) << "cycle " << r.cycle;
-    }
+    const TelemetryRecord& prev = records[i - 1];
+    ASSERT_EQ(r.cvt_limiter_faults & kEnvelope, 0u) << "cycle " << r.cycle;
+    ASSERT_EQ(r.limiter_state, 0u) << "cycle " << r.cycle;
+    EXPECT_EQ(r.cvt_mg2_torque_nm, slew(prev.cvt_mg2_torque_nm, kNewMg2Nm, mg2_step))
+        << "cycle " << r.cycle;
+    EXPECT_LE(std::fabs(r.cvt_mg2_torque_nm - prev.cvt_mg2_torque_nm), mg2_step + kAddRoundingNm)
+        << "cycle " << r.cycle;
+    EXPECT_EQ(r.cvt_mg1_speed_target_rad_s, slew(prev.cvt_mg1_speed_target_rad_s, 0.0, mg1_step))
+        << "cycle " << r.cycle;
   }
-  // The request is more than one slew step away from what flowed: the limiter bounded it.
-  if (std::fabs(kNewMg2Nm - k.cvt_mg2_torque_nm) > 2.0 * step) {
-    EXPECT_NE(k1.cvt_mg2_torque_nm, kNewMg2Nm);
-  }
+  // The slew acted across the boundary (the request was >= 5 steps away) and then arrived.
+  EXPECT_EQ(k1.cvt_mg2_torque_nm, k.cvt_mg2_torque_nm - mg2_step);
+  EXPECT_EQ(records.back().cvt_mg2_torque_nm, kNewMg2Nm);
   // The plugin-facing crank angle is one turn, [0, 2π) (cvt_io.hpp).
   const double angle = b->last_crank_angle_rad.load();
   EXPECT_GE(angle, 0.0);
@@ -173,7 +205,7 @@ TEST_P(CvtContainmentTest, FaultingStrategyGivesTheSafeCommandAndTheFallback) {
   ASSERT_TRUE(test::wait_for(
       [&] {
         test::drain(loop.telemetry(), records);
-        return loop.status().fallback_active && loop.cycles() > 450;
+        return loop.status().fallback_active && loop.cycles() > 600;
       },
       std::chrono::seconds(10)));
   const LoopStatus s = loop.status();
@@ -204,10 +236,34 @@ TEST_P(CvtContainmentTest, FaultingStrategyGivesTheSafeCommandAndTheFallback) {
     EXPECT_DOUBLE_EQ(r.cvt_mg2_torque_nm, 0.0);
     ASSERT_TRUE(std::isfinite(r.cvt_mg1_speed_target_rad_s));
   }
-  // MG1 slews toward the freewheel speed (the safe mode's target): closer after 100 ticks.
-  const double freewheel = s.cvt.freewheel_mg1_rad_s;
-  EXPECT_LT(std::fabs(records[fault + 100].cvt_mg1_speed_target_rad_s - freewheel),
-            std::fabs(records[fault].cvt_mg1_speed_target_rad_s - freewheel) + 1e-9);
+  // MG1 in safe mode ramps to the freewheel speed at the safe step, max(1.25 x 2 max / T_safe,
+  // mg1_max_accel_rad_s2) x dt = 4.97 rad/s per tick (ebike/cvt/limiter.hpp), so it covers the largest gap (2 max) within
+  // T_safe = 200 ms = 200 ticks (0.8 T_safe; the 25 % is for the target moving). From then on it
+  // sits on the target every tick: the target is 14.6 w_wheel, and to outrun the ramp the wheel
+  // would have to change by 4.97 / 14.6 = 0.34 rad/s in 1 ms (119 m/s^2 at the bike; braking at
+  // 1 g is 9.8). So: every tick after the fault is the slew's step (MG1 moves by at most the safe
+  // step: half an ulp of |MG1| < 512 rad/s, 2^-44, for the float add), and from fault + 200 on
+  // the limiter reports no MG1 slew (kCvtLimMg1Slew clear: the target reached, exactly).
+  const cvt::CvtLimiterParams lp{};
+  const double safe_step =
+      std::max(1.25 * 2.0 * lp.mg1_max_speed_rad_s / lp.safe_stop_time_s, lp.mg1_max_accel_rad_s2) *
+      (static_cast<double>(kPeriodUs) * 1e-6);
+  const double safe_step_bound =
+      numeric == Numeric::kFloat
+          ? safe_step + 0x1p-44
+          : fixed::from_double<fixed::cvt::MotorSpeed>(safe_step).to_double();
+  const auto settled = static_cast<std::size_t>(
+      std::lround(lp.safe_stop_time_s * 1e6 / static_cast<double>(kPeriodUs)));  // 200 ticks
+  ASSERT_LT(fault + settled + 1, records.size());
+  for (std::size_t i = fault + 1; i < records.size(); ++i) {
+    const double d =
+        records[i].cvt_mg1_speed_target_rad_s - records[i - 1].cvt_mg1_speed_target_rad_s;
+    EXPECT_LE(std::fabs(d), safe_step_bound) << "cycle " << records[i].cycle;
+    if (i >= fault + settled) {
+      EXPECT_EQ(records[i].cvt_limiter_faults & cvt::kCvtLimMg1Slew, 0u)
+          << "cycle " << records[i].cycle << ": MG1 on the freewheel target";
+    }
+  }
 
   // Recovery: reset the latches, swap in a good strategy.
   const std::uint64_t ticket = loop.request_fault_reset();

@@ -42,7 +42,10 @@ std::map<std::string, double> read_result(const std::filesystem::path& file) {
 }
 
 int run_tool(const std::string& args) {
-  const std::string cmd = std::string("\"") + kTool + "\" " + args + " > /dev/null 2>&1";
+  // In a cross tree the tool is a target binary: the shell that std::system starts is the
+  // host's, so it runs the tool through the same emulator ctest runs this test with.
+  const std::string cmd =
+      std::string(EBIKE_TOOL_LAUNCHER) + "\"" + kTool + "\" " + args + " > /dev/null 2>&1";
   const int rc = std::system(cmd.c_str());
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }

@@ -201,7 +201,8 @@ void CvtSimBackend::read_cvt(CvtFrame& frame) noexcept {
 
 void CvtSimBackend::write_cvt(const cvt::Command& command) noexcept {
   if (finished_.load(std::memory_order_relaxed)) return;
-  // The simulator sanitises the command itself (no NaN or unbounded value comes out).
+  // The simulator sanitises the command itself (no NaN or unbounded value comes out); the MG1
+  // torque cap (mg1_torque_limit_nm) goes through to the plant's MG1 speed loop.
   next_ = sim_.step(command).measurement;
   steps_.store(steps_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
   publish_truth();

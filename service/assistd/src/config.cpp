@@ -52,6 +52,53 @@ const std::vector<std::pair<std::string_view, double LimiterParams::*>>& limiter
   return fields;
 }
 
+// [cvt.limiter]: the CVT limiter's keys (the field names of cvt::CvtLimiterParams) with the range
+// each is checked against when parsed. Why these ranges (docs/daemon.md "[cvt.limiter] keys"):
+// physical bounds of the seed 002 bike (MG1's 4000 rpm no-load speed, MG2's 750 W rating), the
+// 28 mph of the fastest speed profile (the profile in force is checked by validate()), and the
+// fixed core's Q formats, which the parameters must fit so that a saturated word still reads as
+// out of range (the products of the fault range are checked by validate()).
+struct CvtLimiterField {
+  std::string_view key;
+  double cvt::CvtLimiterParams::*member;
+  double min_value;
+  double max_value;
+};
+
+// The fastest speed profile's cut-off, 28 mph (law::SpeedProfile::kUsClass3_28mph).
+constexpr double kFastestProfileMps = 28.0 * 0.44704;
+// MG1's no-load speed, 4000 rpm, and stall torque (ebike/cvt/plant.hpp Mg1Params): it cannot
+// turn faster nor push harder.
+constexpr double kMg1NoLoadRadS = 418.87902047863906;
+constexpr double kMg1StallNm = 12.0;
+
+const std::vector<CvtLimiterField>& cvt_limiter_fields() {
+  using P = cvt::CvtLimiterParams;
+  static const std::vector<CvtLimiterField> fields = {
+      {"assist_cutoff_speed_mps", &P::assist_cutoff_speed_mps, 0.5, kFastestProfileMps},
+      // 1 / band is a Q5_26 word in the fixed limiter (< 32 per m/s): band > 0.031 m/s.
+      {"cutoff_fade_mps", &P::cutoff_fade_mps, 0.05, kFastestProfileMps},
+      {"mg2_max_torque_nm", &P::mg2_max_torque_nm, 0.1, 100.0},
+      {"mg2_max_power_w", &P::mg2_max_power_w, 1.0, 750.0},
+      {"mg2_max_rate_nm_s", &P::mg2_max_rate_nm_s, 1.0, 1e5},
+      {"mg1_max_speed_rad_s", &P::mg1_max_speed_rad_s, 1.0, kMg1NoLoadRadS},
+      {"mg1_max_accel_rad_s2", &P::mg1_max_accel_rad_s2, 1.0, 1e6},
+      // Up to the acceptance bound for the crank to stop (500 ms, Deruyter).
+      {"safe_stop_time_s", &P::safe_stop_time_s, 0.01, 0.5},
+      // MG1 torque caps: up to MG1's stall torque (a cap above it changes nothing). The safe
+      // mode's drive power: up to EN 15194's rated 250 W (safe mode must not drive more than
+      // assist may).
+      {"mg1_max_torque_nm", &P::mg1_max_torque_nm, 0.1, kMg1StallNm},
+      {"safe_drive_power_w", &P::safe_drive_power_w, 1.0, 250.0},
+      {"mg1_safe_stop_torque_nm", &P::mg1_safe_stop_torque_nm, 0.0, kMg1StallNm},
+      {"fault_range_factor", &P::fault_range_factor, 1.0, 10.0},
+      // Q8_23 speeds (< 256) with room for a saturated word to stay implausible.
+      {"max_bike_speed_mps", &P::max_bike_speed_mps, 1.0, 100.0},
+      {"max_wheel_speed_rad_s", &P::max_wheel_speed_rad_s, 1.0, 200.0},
+  };
+  return fields;
+}
+
 class Reader {
  public:
   explicit Reader(std::string file) : file_(std::move(file)) {}
@@ -273,9 +320,22 @@ void read_backend(Reader& r, const toml::table& t, DaemonConfig& c) {
   });
 }
 
-// [cvt]: the CVT drivetrain's loop stages. [cvt.estimator] scheme = the EKF's discretisation.
+// [cvt]: the CVT drivetrain's loop stages. [cvt.estimator] scheme = the EKF's discretisation;
+// [cvt.limiter] = the CVT limiter's parameters (cross-key rules: validate()).
 void read_cvt(Reader& r, const toml::table& t, DaemonConfig& c) {
   r.keys(t, "cvt", [&](const std::string& key, const std::string& path, const toml::node& v) {
+    if (key == "limiter") {
+      if (const auto* l = r.table(v, path)) {
+        r.keys(*l, path, [&](const std::string& k, const std::string& p, const toml::node& n) {
+          for (const CvtLimiterField& f : cvt_limiter_fields()) {
+            if (k == f.key)
+              return r.number(n, p, c.loop.cvt_limiter.*(f.member), f.min_value, f.max_value), true;
+          }
+          return false;
+        });
+      }
+      return true;
+    }
     if (key != "estimator") return false;
     if (const auto* e = r.table(v, path)) {
       r.keys(*e, path, [&](const std::string& k, const std::string& p, const toml::node& n) {
@@ -478,6 +538,48 @@ void read_conditioning(Reader& r, const toml::table& t, DaemonConfig& c) {
          });
 }
 
+// [cvt.limiter]'s cross-key rules, then the limiter's own verdict on the set as the loop builds
+// it (the backend's drivetrain is known only at start-up: the default seed 002 bike's here).
+std::string validate_cvt_limiter(const DaemonConfig& c) {
+  const cvt::CvtLimiterParams& p = c.loop.cvt_limiter;
+  // The torque limiter's profile is the market's rule; the CVT cut-off must not exceed it.
+  const double profile_mps =
+      law::profile_speed_limit_mps<flt::Numerics>(c.loop.limiter.speed_profile);
+  std::ostringstream os;
+  if (p.assist_cutoff_speed_mps > profile_mps) {
+    os << "cvt.limiter.assist_cutoff_speed_mps: " << p.assist_cutoff_speed_mps
+       << " m/s is above the limiter.speed_profile cut-off (" << profile_mps << " m/s)";
+    return os.str();
+  }
+  if (p.cutoff_fade_mps >= p.assist_cutoff_speed_mps)
+    return "cvt.limiter.cutoff_fade_mps: must be below cvt.limiter.assist_cutoff_speed_mps";
+  if (p.mg1_safe_stop_torque_nm > p.mg1_max_torque_nm)
+    return "cvt.limiter.mg1_safe_stop_torque_nm: must not exceed cvt.limiter.mg1_max_torque_nm "
+           "(the cap the stop torque is clipped to)";
+  if (p.max_bike_speed_mps <= p.assist_cutoff_speed_mps)
+    return "cvt.limiter.max_bike_speed_mps: must be above cvt.limiter.assist_cutoff_speed_mps "
+           "(a legal speed would read as an implausible estimate)";
+  const double period_s = static_cast<double>(c.loop.period_us) * 1e-6;
+  if (p.safe_stop_time_s < period_s)
+    return "cvt.limiter.safe_stop_time_s: shorter than one loop period (loop.period_us)";
+  // The fixed limiter compares commands against fault_range_factor x bound in the command's Q
+  // format; a NaN arrives as the saturated word (+max), which must lie beyond that fault range:
+  // MG2 Q8_23 (< 256 N·m), MG1 Q12_19 (< 4096 rad/s).
+  if (p.fault_range_factor * p.mg2_max_torque_nm >= 256.0)
+    return "cvt.limiter.fault_range_factor: fault_range_factor x mg2_max_torque_nm must be below "
+           "256 N·m (the fixed core's Q8_23 range)";
+  if (p.fault_range_factor * p.mg1_max_speed_rad_s >= 4096.0)
+    return "cvt.limiter.fault_range_factor: fault_range_factor x mg1_max_speed_rad_s must be "
+           "below 4096 rad/s (the fixed core's Q12_19 range)";
+  cvt::CvtLimiterParams as_built = p;
+  as_built.drivetrain = cvt::DrivetrainParams{};
+  as_built.dt_s = period_s;
+  if (cvt::CvtLimiter(as_built).latched())
+    return "cvt.limiter: the parameter set is rejected by the CVT limiter (docs/cvt-control.md "
+           "\"CVT safety limiter\")";
+  return {};
+}
+
 }  // namespace
 
 ConfigResult parse_config(std::string_view toml_text, std::string_view source_name) {
@@ -553,6 +655,7 @@ std::string validate(const DaemonConfig& c) {
            "explicit_euler / implicit_euler";
   if (c.backend.kind == "replay" && c.backend.replay.file.empty())
     return "backend.replay.file: required for the replay backend";
+  if (std::string error = validate_cvt_limiter(c); !error.empty()) return error;
   // The conditioning parameters as the stage will see them (the backend's own sensor is only
   // known once it exists: Daemon::start resolves again with it).
   law::ConditioningParams<flt::Numerics> conditioning;

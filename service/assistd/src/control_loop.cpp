@@ -717,7 +717,10 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
 // ControlLoop: the CVT drivetrain's tick
 
 void ControlLoop::write_cvt_hold() noexcept {
+  // Drive-free: MG2 off and MG1 free (torque cap 0), so neither motor can drive the wheel
+  // whatever the rider does; the MG1 target is kept for when the cap is raised again.
   cvt_written_.mg2_torque_target_nm = 0.0;
+  cvt_written_.mg1_torque_limit_nm = 0.0;
   backend_.write_cvt(cvt_written_);
 }
 
@@ -789,7 +792,7 @@ ControlLoop::CvtOut ControlLoop::run_cvt_fixed(const CvtFrame& frame, std::uint8
   const fixed::cvt::Command limited = fixed_cvt_limiter_.step(li);
   const fixed::cvt::CvtLimiterStatus& st = fixed_cvt_limiter_.status();
   if (st.bad_command) out.strategy_fault = true;
-  out.written = fixed::host::to_double(limited);
+  out.written = fixed::host::to_double(limited);  // with the MG1 torque cap
   out.estimate = fixed::host::to_double(est_fixed_);
   out.limiter_faults = st.fault_bits;
   out.safe_mode = st.safe_mode;
@@ -854,6 +857,7 @@ void ControlLoop::tick_cvt(std::int64_t latency_ns, std::int64_t wake_ns) noexce
   if (!std::isfinite(written.mg1_speed_target_rad_s))
     written.mg1_speed_target_rad_s = cvt_written_.mg1_speed_target_rad_s;
   if (!std::isfinite(written.mg2_torque_target_nm)) written.mg2_torque_target_nm = 0.0;
+  if (!std::isfinite(written.mg1_torque_limit_nm)) written.mg1_torque_limit_nm = 0.0;
   backend_.write_cvt(written);
   cvt_written_ = written;
   motor_torque_nm_.store(written.mg2_torque_target_nm, std::memory_order_relaxed);

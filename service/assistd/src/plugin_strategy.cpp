@@ -2,9 +2,6 @@
 
 namespace ebike::assistd {
 
-static_assert(static_cast<std::uint32_t>(Drivetrain::kTorque) == EBIKE_DRIVETRAIN_TORQUE);
-static_assert(static_cast<std::uint32_t>(Drivetrain::kCvt) == EBIKE_DRIVETRAIN_CVT);
-
 namespace {
 constexpr StrategyStatus from_host(pluginhost::StepStatus s) noexcept {
   return s == pluginhost::StepStatus::kOk ? StrategyStatus::kOk : StrategyStatus::kFault;
@@ -16,9 +13,7 @@ PluginStrategy::PluginStrategy(std::unique_ptr<pluginhost::StrategyInstance> ins
       name_(instance_->info().name),
       numeric_(instance_->numeric() == pluginhost::Numeric::kFixed ? Numeric::kFixed
                                                                    : Numeric::kFloat),
-      drivetrain_(instance_->info().drivetrain == pluginhost::Drivetrain::kCvt
-                      ? Drivetrain::kCvt
-                      : Drivetrain::kTorque) {
+      drivetrain_(instance_->info().drivetrain) {
   const auto& infos = instance_->info().params;
   const auto& values = instance_->param_values();
   for (std::size_t i = 0; i < infos.size() && i < values.size(); ++i)

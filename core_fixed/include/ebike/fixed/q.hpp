@@ -194,13 +194,16 @@ class Q {
   struct RawTag {};
   constexpr Q(rep raw, RawTag) noexcept : raw_(raw) {}
 
+  static void q_literal_out_of_range() noexcept {}
   static consteval rep literal_raw(long double value) {
     long double scaled = value;
     for (int i = 0; i < FracBits; ++i) scaled *= 2.0L;
     const bool negative = scaled < 0.0L;
     const long double magnitude = negative ? -scaled : scaled;
     if (magnitude > static_cast<long double>(detail::kRawMax) + 0.5L) {
-      throw "Q literal out of range";  // a compile error: consteval cannot throw
+      // A compile error: a consteval function cannot call a non-constexpr one. Not a throw,
+      // so that the header builds with -fno-exceptions (the Cortex-M firmware builds).
+      q_literal_out_of_range();
     }
     auto whole = static_cast<std::int64_t>(magnitude + 0.5L);
     if (whole > detail::kRawMax) whole = detail::kRawMax;

@@ -64,6 +64,15 @@ constexpr double crank_to_wheel_ratio(const DrivetrainParams& p, double mg1_rad_
   return (ring + p.rho * sun) / ((1.0 + p.rho) * crank_rad_s);
 }
 
+// The "electronic freewheel" (crank still): Willis with w_ring = 0 gives rho w_sun =
+// (1 + rho) w_carrier, so w_mg1 = (1 + rho) / (rho K_ms) w_wheel. The same factor refers an MG1
+// torque to the wheel: with massless gears T_carrier = -(1 + rho) T_ring and T_sun = rho T_ring
+// (seed 002 sec. 2.1.2), so the gear set puts (1 + rho) / rho T_sun = (1 + rho) / (rho K_ms)
+// T_mg1 on the wheel. 14.6 for the prototype.
+constexpr double freewheel_mg1_per_wheel(const DrivetrainParams& p) noexcept {
+  return (1.0 + p.rho) / (p.rho * p.k_mg1_sun);
+}
+
 // Derived speeds from the generalised speeds (w_sun, w_carrier).
 constexpr double ring_speed(const DrivetrainParams& p, double sun, double carrier) noexcept {
   return (1.0 + p.rho) * carrier - p.rho * sun;

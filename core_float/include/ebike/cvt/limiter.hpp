@@ -2,8 +2,9 @@
 // passes it before the two motors. It enforces the EN 15194 rules on MG2 (the support motor in
 // the front hub) whatever the law asks, bounds and slews the MG1 speed target, and owns the
 // safe mode: MG2 off and MG1 driven to the "electronic freewheel" speed at which the crank
-// stands still while the bike rolls on. Rules, defaults and their derivation: docs/cvt-control.md
-// ("CVT safety limiter"); the hub-drive limiter it mirrors: docs/safety.md.
+// stands still while the bike rolls on, with MG1's torque capped so that the gear set cannot
+// drive the wheel (Command::mg1_torque_limit_nm). Rules, defaults and their derivation:
+// docs/cvt-control.md ("CVT safety limiter"); the hub-drive limiter it mirrors: docs/safety.md.
 //
 // Conventions
 // - Signs as in ebike/cvt/drivetrain.hpp: positive speeds and torques drive the bike forward;
@@ -20,8 +21,15 @@
 //   5 MG2 slew toward the request clamped to +-mg2_max_torque_nm;
 //   6 MG2 envelope (clips at once, after the slew so it is never exceeded): speed fade to 0 at
 //     the cut-off, drive power |T w_wheel| <= P;
-//   7 MG1: clamp to +-mg1_max_speed_rad_s, slew at mg1_max_accel_rad_s2.
-// - Output always finite and bounded: |MG1| <= mg1_max_speed_rad_s, |MG2| <= mg2_max_torque_nm.
+//   7 MG1: clamp to +-mg1_max_speed_rad_s, slew at mg1_max_accel_rad_s2;
+//   and every tick (after 2) the MG1 torque cap: mg1_max_torque_nm in normal mode; in safe mode
+//   min(max, max(P_safe / |w_fw|, stop torque during the first safe_stop_time_s)), where w_fw =
+//   (1 + rho) / (rho K_ms) w_wheel, so that the drive power the gear set can put into the wheel,
+//   cap x |w_fw|, is <= safe_drive_power_w after the stop; 0 without a plausible Estimate
+//   after the stop. The cap falls at once and rises at most mg1_max_torque_nm per
+//   safe_stop_time_s.
+// - Output always finite and bounded: |MG1| <= mg1_max_speed_rad_s, |MG2| <= mg2_max_torque_nm,
+//   0 <= MG1 torque cap <= mg1_max_torque_nm.
 // - No heap, no exceptions, no I/O; step() is O(1).
 #pragma once
 
@@ -46,6 +54,7 @@ enum CvtLimiterFault : std::uint32_t {
   kCvtLimMg1Clamped = 1u << 7,       // MG1 target clamped to +-max
   kCvtLimMg1Slew = 1u << 8,          // MG1 target lags the request (slew)
   kCvtLimForcedSafe = 1u << 9,       // safe mode requested by the caller
+  kCvtLimMg1TorqueCap = 1u << 10,    // MG1 torque cap below mg1_max_torque_nm (safe mode, rise)
   kCvtLimBadMg1Command = 1u << 16,   // non-finite or out-of-range MG1 target (latched)
   kCvtLimBadMg2Command = 1u << 17,   // non-finite or out-of-range MG2 torque (latched)
   kCvtLimBadConfig = 1u << 24,       // invalid parameters: permanent safe mode
@@ -72,6 +81,18 @@ struct CvtLimiterParams {
   // safe stop nor the law's own ramps (its steepest, the step-through fallback, is 419 rad/s^2).
   double mg1_max_accel_rad_s2 = 2.0 * 0.95 * 418.87902047863906 / 0.2;
   double safe_stop_time_s = 0.2;  // safe mode: the crank stops within this
+  // MG1 torque cap (Command::mg1_torque_limit_nm). Normal mode: MG1's stall torque, the plant's
+  // Mg1Params::stall_torque_nm, i.e. no cap beyond the motor's own limit.
+  double mg1_max_torque_nm = 12.0;
+  // Safe mode, after the stop: the drive power the gear set may put into the wheel, cap x
+  // (1 + rho) / (rho K_ms) |w_wheel|. 10 % of EN 15194's 250 W; at 20 km/h a quarter of the
+  // 94 W road load, so a bike in safe mode slows down as a freewheeling one does.
+  double safe_drive_power_w = 25.0;
+  // Safe mode, its first safe_stop_time_s: the cap that lets MG1 stop a crank turning at up to
+  // 130 rpm (1.9 omega_opt) within safe_stop_time_s: J_eff K_rc w_crank / (rho K_ms) = 0.49 N·m s
+  // in the 153 ms left after the safe target's ramp (3.2 undamped; the legs' damping makes 3.0
+  // enough: 196 ms measured); derivation in docs/cvt-control.md.
+  double mg1_safe_stop_torque_nm = 3.0;
   // Command plausibility: beyond this multiple of its bound a command is a corrupted word, not
   // a law asking slightly too much (that is clamped): fault, latched.
   double fault_range_factor = 2.0;
@@ -98,6 +119,7 @@ struct CvtLimiterStatus {
   bool estimate_ok = false;          // the Estimate passed the plausibility checks
   double freewheel_mg1_rad_s = 0.0;  // MG1 speed holding the crank still (safe-mode target)
   double mg2_bound_nm = 0.0;         // |MG2| allowed this tick after fade and power
+  double mg1_torque_cap_nm = 0.0;    // the MG1 torque cap sent this tick
 };
 
 class CvtLimiter {
@@ -105,12 +127,9 @@ class CvtLimiter {
   explicit CvtLimiter(const CvtLimiterParams& params = {}) noexcept;
 
   Command step(const CvtLimiterInput& in) noexcept;
-  // Rider reset: clears latched faults (not kCvtLimBadConfig); both targets continue from where
-  // they are (MG2 is already 0 after a latch; MG1 is spinning: no jump).
+  // Rider reset: clears latched faults (not kCvtLimBadConfig); both targets and the MG1 torque
+  // cap continue from where they are (MG2 is already 0 after a latch; MG1 is spinning: no jump).
   void reset() noexcept;
-  // Bumpless start from what the motors got: the slews continue from `last` (clamped to the
-  // bounds; a non-finite field seeds 0). Does not clear latched faults.
-  void reset(const Command& last) noexcept;
 
   [[nodiscard]] const CvtLimiterStatus& status() const noexcept { return status_; }
   [[nodiscard]] const CvtLimiterParams& params() const noexcept { return p_; }
@@ -124,6 +143,10 @@ class CvtLimiter {
   double mg1_step_rad_s_ = 0.0;
   double safe_step_rad_s_ = 0.0;
   double inv_fade_ = 0.0;
+  double cap_step_nm_ = 0.0;       // rise of the MG1 torque cap per tick
+  double safe_cap_wheel_w_ = 0.0;  // P_safe / ((1 + rho) / (rho K_ms)): safe cap x |w_wheel|
+  std::uint32_t stop_ticks_ = 0;   // safe_stop_time_s in ticks
+  std::uint32_t safe_ticks_ = 0;   // ticks since safe mode began, counted up to stop_ticks_
   std::uint32_t latched_bits_ = 0;
   Command out_{};
   CvtLimiterStatus status_{};

@@ -23,6 +23,7 @@
 #pragma once
 
 #include "ebike/cvt/drivetrain.hpp"
+#include "ebike/cvt/signals.hpp"
 
 #include <cstdint>
 
@@ -30,7 +31,10 @@ namespace ebike::cvt {
 
 // MG1's speed loop (seed 002 sec. 3.3.4 / 4.7: MG1 speed-controlled by its MCU). The torque
 // limit declines linearly with speed from the stall torque (the seed's ideal DC motor) and is
-// further capped by the rated power: T_lim(w) = min(T_stall (1 - |w| / w_0), P / |w|).
+// further capped by the rated power: T_lim(w) = min(T_stall (1 - |w| / w_0), P / |w|). The
+// command's torque cap (PlantInput::mg1_torque_limit_nm, from cvt::Command) lowers it further:
+// the loop clamps to min(T_lim(w), cap), output and integrator (anti-windup), so a cap of 0
+// leaves MG1 free and a later, larger cap starts from an integrator within the old cap.
 struct Mg1Params {
   double stall_torque_nm = 12.0;         // estimate, docs/cvt-model.md
   double no_load_speed_rad_s = 418.879;  // 4000 rpm, estimate
@@ -58,6 +62,7 @@ struct PlantInput {
   double cyclist_torque_nm = 0.0;  // at the crank
   double mg1_speed_target_rad_s = 0.0;
   double mg2_torque_target_nm = 0.0;
+  double mg1_torque_limit_nm = kMg1TorqueNoCapNm;  // cap of the MG1 loop (signals.hpp Command)
   double gradient_rad = 0.0;
   double headwind_mps = 0.0;
   double brake_force_n = 0.0;  // friction force at the tyre, >= 0
@@ -131,7 +136,7 @@ class Plant {
     double friction_max_nm = 0.0;  // static rolling + brake, Coulomb bound
   };
   void substep(const PlantInput& in, const TickConstants& k) noexcept;
-  double mg1_pi(double target_rad_s, double h) noexcept;
+  double mg1_pi(double target_rad_s, double cap_nm, double h) noexcept;
 
   DrivetrainParams drivetrain_;
   PlantParams params_;
@@ -147,8 +152,9 @@ class Plant {
 
 // The input as the plant uses it: non-finite fields -> 0, everything clamped to the bounds
 // documented in docs/cvt-model.md (speed target to +-max_speed_rad_s, MG2 target to
-// +-max_torque_nm, gradient to +-0.6 rad, |headwind| <= 50 m/s, |rider| <= 500 N m,
-// brake to [0, max_brake_force_n]).
+// +-max_torque_nm, MG1 torque cap to [0, kMg1TorqueNoCapNm] (NaN, inf or negative -> 0: free),
+// gradient to +-0.6 rad, |headwind| <= 50 m/s, |rider| <= 500 N m, brake to
+// [0, max_brake_force_n]).
 PlantInput sanitised(const PlantParams& p, const PlantInput& in) noexcept;
 
 }  // namespace ebike::cvt

@@ -47,11 +47,22 @@ struct Estimate {
   std::uint32_t fault_bits = 0;  // the estimator's own fault word (ebike/cvt/ekf.hpp)
 };
 
+// MG1 torque cap meaning "no cap beyond MG1's own limit": above any MG1 torque limit (the
+// plant's stall torque is 12 N·m) and equal to the 250 N·m torque bound of these signals.
+inline constexpr double kMg1TorqueNoCapNm = 250.0;
+
 // What the control law commands (seed 002 sec. 3.3 / 4: MG1 speed-controlled, MG2
-// torque-controlled).
+// torque-controlled) and what the CVT limiter (ebike/cvt/limiter.hpp) sends to the motors.
 struct Command {
   double mg1_speed_target_rad_s = 0.0;
   double mg2_torque_target_nm = 0.0;
+  // Torque cap of MG1's PI speed loop, magnitude at the MG1 shaft: the motor MCU clamps its
+  // torque to min(its own limit, this cap), with anti-windup on the clamp; <= 0 (or NaN) = no
+  // torque at all (MG1 free). Laws do not set it and the limiter ignores what a law writes
+  // there: CvtLimiter::step() always sets it (docs/cvt-control.md "CVT safety limiter").
+  // The default, no cap, keeps a Command that never passed a limiter (tests driving the
+  // simulator directly with a law) as it was before the cap existed.
+  double mg1_torque_limit_nm = kMg1TorqueNoCapNm;
 };
 
 }  // namespace ebike::cvt

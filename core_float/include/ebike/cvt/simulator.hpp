@@ -104,7 +104,8 @@ struct Truth {
   double mg2_torque_nm = 0.0;
   double mg1_speed_target_rad_s = 0.0;  // command after sanitising and the speed limit
   double mg2_torque_target_nm = 0.0;
-  double load_torque_nm = 0.0;  // smooth road load at the wheel (load_torque_nm())
+  double mg1_torque_limit_nm = 0.0;  // the command's MG1 torque cap after sanitising
+  double load_torque_nm = 0.0;       // smooth road load at the wheel (load_torque_nm())
   double chain_gap_rad = 0.0;
   int chain_side = 0;
   double rider_work_j = 0.0;

@@ -18,6 +18,8 @@
 #include <cstdint>
 #include <limits>
 
+#include "ebike/math/angle.hpp"
+
 namespace ebike::sim {
 
 enum class RiderModel {
@@ -77,7 +79,7 @@ inline constexpr double kTwoPi = 2.0 * kPi;
   // Wilberts (in Heidbuchel sec. 2.1): peaks at 90° and 270°, 26 % of the mean at the dead centres.
   return mean_torque_nm * (1.0 + 0.74 * std::sin(2.0 * crank_angle_rad - 0.5 * rider_detail::kPi));
 }
-[[nodiscard]] double wrap_angle_rad(double angle_rad) noexcept;  // to [0, 2π)
+using math::wrap_angle_rad;  // to [0, 2π) (ebike/math/angle.hpp)
 
 class Rider {
  public:

@@ -14,8 +14,9 @@
 //   (kCovScale below), c_i chosen so that variance_max_i 2^(2 c_i) <= 2^60: by Cauchy-Schwarz
 //   every entry of a clamped P fits with 8x headroom. Covariance products take a 32-bit
 //   mantissa for the derived factor (hA, h, gains) and are exact 64 x 32-bit products; the
-//   model's are exact 64 x 64 -> 128-bit (ebike/fixed/wide.hpp, no __int128). All rounded to
-//   nearest and saturated.
+//   model's are exact 64 x 64 -> 128-bit (ebike/fixed/wide.hpp: native where the compiler has
+//   a 128-bit integer, 32-bit limbs elsewhere, bit-identical). All rounded to nearest and
+//   saturated.
 // - Measurement channel y has its own scale c_y (kChannelScale): s~ = s 2^(2 c_y).
 // - Signs and frames as ebike/cvt/drivetrain.hpp; sample rate one step per control tick
 //   (dt from the Measurement, 1 kHz nominal).
@@ -120,7 +121,7 @@ struct EkfConstants {
 
 namespace detail {
 // round(a b / 2^shift), saturated to +-(2^63 - 1); shift < 0 shifts left. Exact 128-bit
-// product from 32-bit limbs.
+// product (wide.hpp mul_shift_mag).
 Wide mul_shift(Wide a, Wide b, int shift) noexcept;
 // Unwrapped binary-angle counts (2^32 per turn) to Q31.32 radians, and radians to a wrapped
 // BinaryAngle.
@@ -308,6 +309,9 @@ class Ekf {
   bool torque_cached_ = false;
   std::uint32_t rebases_ = 0;
   bool initialised_ = false;
+  // Rows 0, 1 of the implicit schemes' F~ - I: beta 2^(c_r - c_(r+2)) times row r + 2 (m = 0:
+  // not used; explicit Euler and the ZOH).
+  std::array<detail::FEntry, 2> fb_{};  // last: Thumb-1 load offsets of the others
 };
 
 }  // namespace ebike::fixed::cvt

@@ -1,14 +1,16 @@
 // Fixed-point twin of the CVT safety limiter (ebike/cvt/limiter.hpp): the same rules in the
 // same order, in Q formats. Parameters arrive precomputed (host side,
-// ebike/fixed/host/cvt_limiter_convert.hpp), so step() multiplies, adds, compares and, only
-// while the power bound is active, divides once (P / |w_wheel|); no floating point (cross-built
-// with -mgeneral-regs-only), no heap, no exceptions, no I/O.
+// ebike/fixed/host/cvt_limiter_convert.hpp), so step() multiplies, adds, compares and divides
+// only while a power bound is active (MG2: P / |w_wheel|; safe mode's MG1 torque cap:
+// P_safe / |w_fw| = (P_safe / 14.6) / |w_wheel|); no floating point (cross-built with -mgeneral-regs-only), no heap, no
+// exceptions, no I/O.
 //
 // Conventions
 // - Signs and units as in ebike/cvt/limiter.hpp; signals in the formats of
 //   ebike/fixed/cvt/signals.hpp: MG1 target MotorSpeed = Q12_19, MG2 torque Q8_23, speeds Q8_23.
 // - Internal formats: fade factor Fraction = Q1_30; 1 / fade band Q5_26 (per m/s); power Q16_15;
-//   the freewheel factor (1 + rho) / (rho K_ms) = 14.6 Q5_26; wheel radius Q0_31.
+//   the freewheel factor (1 + rho) / (rho K_ms) = 14.6 Q5_26; wheel radius Q0_31; the MG1 torque
+//   cap, its bounds and its per-tick rise Q8_23 (Torque); the stop window in ticks.
 // - Plausibility: fixed values cannot be NaN. The host converts a NaN / inf command to a
 //   saturated word (from_measurement), and the fault ranges (fault_range_factor x bound) sit
 //   well inside the Q ranges, so a saturated command latches the same fault as a NaN does in
@@ -36,6 +38,7 @@ enum CvtLimiterFault : std::uint32_t {
   kCvtLimMg1Clamped = 1u << 7,
   kCvtLimMg1Slew = 1u << 8,
   kCvtLimForcedSafe = 1u << 9,
+  kCvtLimMg1TorqueCap = 1u << 10,
   kCvtLimBadMg1Command = 1u << 16,
   kCvtLimBadMg2Command = 1u << 17,
   kCvtLimBadConfig = 1u << 24,
@@ -62,7 +65,12 @@ struct CvtLimiterParams {
   Torque mg2_fault_nm{};         // fault_range_factor x mg2_max_torque_nm
   BikeSpeed max_bike_speed_mps{};
   ShaftSpeed max_wheel_speed_rad_s{};
-  bool config_ok = true;  // the host converter's verdict on the float parameters
+  Torque mg1_max_torque_nm{};        // normal-mode MG1 torque cap
+  Torque mg1_safe_stop_torque_nm{};  // safe-mode cap during the stop window
+  Q16_15 safe_cap_wheel_w{};         // safe_drive_power_w rho K_ms / (1 + rho): cap x |w_wheel|
+  Torque mg1_cap_step_nm{};          // rise of the cap per tick
+  std::uint32_t stop_ticks = 0;      // safe_stop_time_s in ticks
+  bool config_ok = true;             // the host converter's verdict on the float parameters
 };
 
 // Mirror of ebike::cvt::CvtLimiterStatus.
@@ -76,6 +84,7 @@ struct CvtLimiterStatus {
   bool estimate_ok = false;
   MotorSpeed freewheel_mg1_rad_s{};
   Torque mg2_bound_nm{};
+  Torque mg1_torque_cap_nm{};
 };
 
 struct CvtLimiterInput {
@@ -92,7 +101,6 @@ class CvtLimiter {
 
   Command step(const CvtLimiterInput& in) noexcept;
   void reset() noexcept;
-  void reset(const Command& last) noexcept;
 
   [[nodiscard]] const CvtLimiterStatus& status() const noexcept { return status_; }
   [[nodiscard]] const CvtLimiterParams& params() const noexcept { return p_; }
@@ -101,6 +109,7 @@ class CvtLimiter {
 
  private:
   CvtLimiterParams p_;
+  std::uint32_t safe_ticks_ = 0;  // ticks since safe mode began, counted up to stop_ticks
   std::uint32_t latched_bits_ = 0;
   Command out_{};
   CvtLimiterStatus status_{};

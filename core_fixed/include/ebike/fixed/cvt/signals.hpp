@@ -12,6 +12,7 @@
 //   - MG1 speed MotorSpeed = Q12_19: +-4096 rad/s [1.9e-6 rad/s] (MG1 runs up to ~4000 rpm =
 //     419 rad/s, which Q8_23 cannot hold);
 //   - torque rate TorqueRate = Q12_19: +-4096 N·m/s (seed 002 sec. 5.2: <= 500 N·m/s);
+//   - MG1 torque cap (Command) Torque = Q8_23: the limiter's caps are <= 12 N·m, "no cap" 250;
 //   - gradient Q2_29: +-4 rad; phase Q3_28: +-8 rad (the estimator keeps phi within +-pi);
 //   - angles BinaryAngle (one turn = 2^32): the wrapped sensor angles, and the estimator's
 //     crank angle wrapped to one turn (the control law needs no turn count; a fixed estimator
@@ -72,10 +73,15 @@ struct Estimate {
   std::uint32_t fault_bits = 0;
 };
 
-// Mirror of ebike::cvt::Command.
+// Mirror of ebike::cvt::kMg1TorqueNoCapNm: 250 N·m, exact in Q8_23.
+inline constexpr Torque kMg1TorqueNoCap = Torque::from_raw(std::int64_t{250} << 23);
+
+// Mirror of ebike::cvt::Command. mg1_torque_limit_nm: MG1's torque cap, Q8_23 (the torque
+// format; the caps the limiter sets are <= 12 N·m, LSB 1.2e-7 N·m); <= 0 = MG1 free.
 struct Command {
   MotorSpeed mg1_speed_target_rad_s{};
   Torque mg2_torque_target_nm{};
+  Torque mg1_torque_limit_nm = kMg1TorqueNoCap;
 };
 
 }  // namespace ebike::fixed::cvt

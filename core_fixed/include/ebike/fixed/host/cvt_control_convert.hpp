@@ -52,7 +52,7 @@ inline fixed::cvt::CadenceControlParams to_fixed(
   o.step_through_trip = from_double<fc::Fraction>(p.step_through_trip);
   o.inv_target_fraction = from_double<fc::Fraction>(1.0 / p.step_through_target);
   o.fallback_step = from_double<fc::MotorSpeed>(p.step_through_fallback_rad_s2 * p.dt_s);
-  o.willis_wheel = from_double<fc::Q5_26>((1.0 + d.rho) / (d.rho * d.k_mg1_sun));
+  o.willis_wheel = from_double<fc::Q5_26>(ebike::cvt::freewheel_mg1_per_wheel(d));
   o.willis_crank = from_double<fc::Q5_26>(d.k_ring_crank / (d.rho * d.k_mg1_sun));
   o.crank_wheel = from_double<fc::Q5_26>((1.0 + d.rho) / d.k_ring_crank);
   o.crank_mg1 = from_double<Q0_31>(d.rho * d.k_mg1_sun / d.k_ring_crank);
@@ -117,9 +117,11 @@ inline ebike::cvt::Estimate to_double(const fixed::cvt::Estimate& e) noexcept {
   return o;
 }
 
+// The MG1 torque cap included: a law leaves it at kMg1TorqueNoCap (250 N·m, exact in both
+// cores), the limiter sets it, and what reaches the motors must carry it.
 inline ebike::cvt::Command to_double(const fixed::cvt::Command& c) noexcept {
   return ebike::cvt::Command{c.mg1_speed_target_rad_s.to_double(),
-                             c.mg2_torque_target_nm.to_double()};
+                             c.mg2_torque_target_nm.to_double(), c.mg1_torque_limit_nm.to_double()};
 }
 
 }  // namespace ebike::fixed::host

@@ -31,6 +31,9 @@ static_assert(static_cast<std::uint32_t>(fixed::cvt::kCvtLimBadConfig) ==
               static_cast<std::uint32_t>(ebike::cvt::kCvtLimBadConfig));
 static_assert(static_cast<std::uint32_t>(fixed::cvt::kCvtLimMg1Slew) ==
               static_cast<std::uint32_t>(ebike::cvt::kCvtLimMg1Slew));
+static_assert(static_cast<std::uint32_t>(fixed::cvt::kCvtLimMg1TorqueCap) ==
+              static_cast<std::uint32_t>(ebike::cvt::kCvtLimMg1TorqueCap));
+static_assert(fixed::cvt::kMg1TorqueNoCap.to_double() == ebike::cvt::kMg1TorqueNoCapNm);
 
 inline fixed::cvt::CvtLimiterParams to_fixed(const ebike::cvt::CvtLimiterParams& p) noexcept {
   namespace fc = fixed::cvt;
@@ -48,18 +51,30 @@ inline fixed::cvt::CvtLimiterParams to_fixed(const ebike::cvt::CvtLimiterParams&
   o.safe_step_rad_s = from_double<fc::MotorSpeed>(
       std::max(1.25 * 2.0 * p.mg1_max_speed_rad_s / p.safe_stop_time_s, p.mg1_max_accel_rad_s2) *
       p.dt_s);
-  o.willis_wheel = from_double<fc::Q5_26>((1.0 + d.rho) / (d.rho * d.k_mg1_sun));
+  o.willis_wheel = from_double<fc::Q5_26>(ebike::cvt::freewheel_mg1_per_wheel(d));
   o.wheel_radius_m = from_double<Q0_31>(d.wheel_radius_m);
   o.mg1_fault_rad_s = from_double<fc::MotorSpeed>(p.fault_range_factor * p.mg1_max_speed_rad_s);
   o.mg2_fault_nm = from_double<fc::Torque>(p.fault_range_factor * p.mg2_max_torque_nm);
   o.max_bike_speed_mps = from_double<fc::BikeSpeed>(p.max_bike_speed_mps);
   o.max_wheel_speed_rad_s = from_double<fc::ShaftSpeed>(p.max_wheel_speed_rad_s);
+  o.mg1_max_torque_nm = from_double<fc::Torque>(p.mg1_max_torque_nm);
+  o.mg1_safe_stop_torque_nm = from_double<fc::Torque>(p.mg1_safe_stop_torque_nm);
+  o.safe_cap_wheel_w =
+      from_double<Q16_15>(p.safe_drive_power_w / ebike::cvt::freewheel_mg1_per_wheel(d));
+  o.mg1_cap_step_nm = from_double<fc::Torque>(p.mg1_max_torque_nm * p.dt_s / p.safe_stop_time_s);
+  // As the float constructor (whole ticks, the same rounding).
+  o.stop_ticks =
+      o.config_ok
+          ? static_cast<std::uint32_t>(std::llround(std::fmin(p.safe_stop_time_s / p.dt_s, 4.0e9)))
+          : 0u;
   return o;
 }
 
 inline fixed::cvt::Command to_fixed(const ebike::cvt::Command& c) noexcept {
+  // The cap too (NaN -> +max = no cap), for completeness: the limiter ignores a law's cap.
   return fixed::cvt::Command{from_measurement<fixed::cvt::MotorSpeed>(c.mg1_speed_target_rad_s),
-                             from_measurement<fixed::cvt::Torque>(c.mg2_torque_target_nm)};
+                             from_measurement<fixed::cvt::Torque>(c.mg2_torque_target_nm),
+                             from_measurement<fixed::cvt::Torque>(c.mg1_torque_limit_nm)};
 }
 
 inline fixed::cvt::CvtLimiterInput to_fixed(const ebike::cvt::CvtLimiterInput& in) noexcept {
@@ -82,6 +97,7 @@ inline ebike::cvt::CvtLimiterStatus to_double(const fixed::cvt::CvtLimiterStatus
   o.estimate_ok = s.estimate_ok;
   o.freewheel_mg1_rad_s = s.freewheel_mg1_rad_s.to_double();
   o.mg2_bound_nm = s.mg2_bound_nm.to_double();
+  o.mg1_torque_cap_nm = s.mg1_torque_cap_nm.to_double();
   return o;
 }
 

@@ -10,7 +10,9 @@
 // - Drivetrain: a backend drives one drivetrain, fixed for its life (drivetrain()). Torque
 //   backends use read()/write(); a CVT backend (the power-split CVT of seed 002, e.g. cvt_sim)
 //   uses read_cvt()/write_cvt() instead: measurements as ebike/cvt/signals.hpp (wrapped sensor
-//   angles, SI), command = MG1 target speed + MG2 target torque. The loop calls only the pair
+//   angles, SI), command = MG1 target speed + MG2 target torque + the torque cap of MG1's speed
+//   loop (set by the CVT limiter; <= 0 = MG1 free, which is what a stop or a fault writes:
+//   docs/cvt-control.md "MG1 torque cap"). The loop calls only the pair
 //   of its backend's drivetrain; the other pair keeps its safe default (no data / ignored).
 #pragma once
 

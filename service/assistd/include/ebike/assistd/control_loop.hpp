@@ -281,8 +281,8 @@ class ControlLoop {
                        bool force_safe) noexcept;
   CvtOut run_cvt_fixed(const CvtFrame& frame, std::uint8_t level, bool step_strategy,
                        bool force_safe) noexcept;
-  // Writes MG2 0 with the MG1 target held (the deadline fault's and stop's immediate command;
-  // the following ticks' safe mode ramps MG1).
+  // Writes the drive-free command: MG2 0 and MG1 free (torque cap 0), the MG1 target held (the
+  // deadline fault's and stop's immediate command; the following ticks' safe mode ramps MG1).
   void write_cvt_hold() noexcept;
 
   LoopConfig config_;

@@ -14,14 +14,13 @@
 #include "ebike/cvt/signals.hpp"
 #include "ebike/fixed/cvt/signals.hpp"
 #include "ebike/plugin/abi.h"
+#include "ebike/pluginhost/drivetrain.hpp"
 
 namespace ebike::pluginhost {
 
-// Which drivetrain a plugin drives (abi.h EBIKE_DRIVETRAIN_*).
-enum class Drivetrain : std::uint32_t {
-  kTorque = EBIKE_DRIVETRAIN_TORQUE,
-  kCvt = EBIKE_DRIVETRAIN_CVT
-};
+// Which drivetrain a plugin drives: Drivetrain (drivetrain.hpp) carries the ABI's values.
+static_assert(static_cast<std::uint32_t>(Drivetrain::kTorque) == EBIKE_DRIVETRAIN_TORQUE);
+static_assert(static_cast<std::uint32_t>(Drivetrain::kCvt) == EBIKE_DRIVETRAIN_CVT);
 
 struct CvtInputFloat {
   cvt::Estimate estimate{};  // crank_angle_rad: wrapped to [0, 2π) before it reaches a plugin

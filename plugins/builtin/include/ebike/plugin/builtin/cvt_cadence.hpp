@@ -13,10 +13,15 @@
 //   capped by mg2_max_torque_nm; level 0 or brake: MG2 = 0. The law itself runs with its MG2
 //   clamp at 3 x mg2_max_torque_nm, so that the cap after the scaling is the only one that
 //   binds: clamp(k/3 · u, ±m) for every level k >= 1, and at level 3 exactly the law's output.
-// - Signs, units, Q formats: those of ebike/cvt/signals.hpp and ebike/fixed/cvt/signals.hpp;
-//   one step per 1 kHz tick (the law's per-tick steps are precomputed for dt = 1 ms; the
-//   input's dt_s is not used).
-// - Host-only (doubles in create()); the fixed step itself multiplies and compares raw words.
+// - Signs, units, Q formats: those of ebike/cvt/signals.hpp and ebike/fixed/cvt/signals.hpp.
+// - Tick period: one step per tick of the input's dt_s. The law's per-tick constants are
+//   derived for 1 ms in create() and re-derived on the control thread, without allocation, when
+//   an acceptable dt_s (kMinTickS .. kMaxTickS and at most torque_rate_tau_s) differs from the
+//   one they were derived for by more than 1/1024; the law then re-engages from the current
+//   Estimate (bumpless reset). A non-finite, non-positive or absurd dt_s keeps the last good
+//   one. The same rule in both numerics (the fixed one: ebike/plugin/builtin/cvt_cadence_fixed.hpp).
+// - This header and cvt_cadence.cpp are the host-side half (doubles in create(), the f64
+//   path); the fixed path is cvt_cadence_fixed.cpp, without floating point (docs/codegen.md).
 #pragma once
 
 #include <array>
@@ -24,6 +29,7 @@
 #include <cstdint>
 
 #include "ebike/cvt/control.hpp"
+#include "ebike/plugin/builtin/cvt_cadence_fixed.hpp"
 
 namespace ebike::builtin::cvt_cadence {
 
@@ -80,8 +86,11 @@ inline constexpr std::array<ParamSpec, 17> kParams{{
 
 // The law's MG2 clamp is this many times the user's cap (see Conventions).
 inline constexpr double kInternalMg2Headroom = 3.0;
-inline constexpr std::uint8_t kMaxLevel = 5;
-inline constexpr std::uint8_t kNominalLevel = 3;  // scale 1: the seed's f_s
+// Accepted tick periods (kMinTickQ0_31 / kMaxTickQ0_31 in the fixed half: the same values).
+inline constexpr double kMinTickS = 1.0e-4;
+inline constexpr double kMaxTickS = 1.0e-2;
+static_assert(kMinTickQ0_31 == static_cast<std::int32_t>(kMinTickS * 2147483648.0 + 0.5));
+static_assert(kMaxTickQ0_31 == static_cast<std::int32_t>(kMaxTickS * 2147483648.0 + 0.5));
 
 // MG2 scale at an assist level (levels above kMaxLevel read as kMaxLevel).
 [[nodiscard]] constexpr double level_scale(std::uint8_t level) noexcept {

@@ -6,9 +6,12 @@
 //   with the unit, per-level tables as <table>_level1..5), defaults from
 //   flt::default_assist_params(); fields a law does not read keep their defaults. Ranges keep
 //   every value inside its Q format (numerics.hpp) and away from divisions by zero.
-// - The float instance runs the float law on the doubles exactly; the fixed instance converts
-//   them once with fixed::host::to_fixed in create() (management thread: doubles are fine
-//   there) and then runs the fixed law on raw Q words only.
+// - The float instance runs the float law on the doubles exactly; the fixed instance
+//   (ebike/plugin/builtin/fixed_instance.hpp) gets them converted once with
+//   fixed::host::to_fixed in create() (management thread: doubles are fine there) and then runs
+//   the fixed law on raw Q words only. Its reset_q / step_q live in law_plugin_fixed.cpp, a
+//   translation unit without floating point (checked: docs/codegen.md); this header is the
+//   host-side half (descriptor, parameters, create, the float instance).
 // - reset/step never allocate or throw (the laws are noexcept; the conversions are copies).
 #pragma once
 
@@ -23,6 +26,7 @@
 #include "ebike/fixed/host/law_convert.hpp"
 #include "ebike/float/laws/defaults.hpp"
 #include "ebike/plugin/abi.h"
+#include "ebike/plugin/builtin/fixed_instance.hpp"
 #include "ebike/plugin/cxx.hpp"
 #include "ebike/pluginhost/abi_convert.hpp"
 
@@ -355,23 +359,6 @@ class FloatInstance final : public plugin::Instance {
 
  private:
   FloatLaw law_;
-};
-
-template <class FixedLaw>
-class FixedInstance final : public plugin::Instance {
- public:
-  explicit FixedInstance(const law::AssistParams<fixed::Numerics>& p) noexcept : law_(p) {}
-  int reset_q(const ebike_seed_q& seed) noexcept override {
-    law_.reset(pluginhost::abi::from_c(seed));
-    return plugin::kOk;
-  }
-  int step_q(const ebike_input_q& in, ebike_output_q& out) noexcept override {
-    out = pluginhost::abi::to_c(law_.step(pluginhost::abi::from_c(in)));
-    return plugin::kOk;
-  }
-
- private:
-  FixedLaw law_;
 };
 
 template <class Pair>
