@@ -88,7 +88,8 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   st.estimate_ok = e.valid && within(e.bike_speed_mps, p_.max_bike_speed_mps) &&
                    within(e.wheel_speed_rad_s, p_.max_wheel_speed_rad_s);
   if (!st.estimate_ok) bits |= kCvtLimEstimateInvalid;
-  // |w| <= 100 rad/s times 14.6 = 1460 rad/s: inside Q12_19 before the clamp.
+  // |w| <= max_wheel_speed_rad_s (<= 200 rad/s, assistd.toml's range) times 14.6 = 2920 rad/s:
+  // inside Q12_19 (4096) before the clamp.
   const MotorSpeed w_fw =
       st.estimate_ok ? mul<MotorSpeed>(p_.willis_wheel, e.wheel_speed_rad_s) : MotorSpeed{};
   st.freewheel_mg1_rad_s = clamp(w_fw, -p_.mg1_max_speed_rad_s, p_.mg1_max_speed_rad_s);
@@ -101,7 +102,7 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
     Torque safe_cap{};
     if (st.estimate_ok) {
       // P_safe / |w_fw| as (P_safe / 14.6) / |w_wheel|: the MG2 bound's product and quotient
-      // formats (code shared). 12 N·m x 100 rad/s = 1200: inside Q16_15.
+      // formats (code shared). 12 N·m x 200 rad/s = 2400: inside Q16_15.
       const ShaftSpeed w = abs(e.wheel_speed_rad_s);
       safe_cap = mul<Q16_15>(p_.mg1_max_torque_nm, w) > p_.safe_cap_wheel_w
                      ? power_quotient(p_.safe_cap_wheel_w, w)
@@ -154,7 +155,7 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
     const ShaftSpeed w = e.wheel_speed_rad_s;
     const bool driving =
         (mg2 > Torque{} && w > ShaftSpeed{}) || (mg2 < Torque{} && w < ShaftSpeed{});
-    // |T w| <= 40 x 100 = 4000 W: inside Q16_15.
+    // |T w| <= 100 N·m x 200 rad/s = 20000 W (assistd.toml's ranges): inside Q16_15 (65536).
     if (driving && mul<Q16_15>(abs(mg2), abs(w)) > p_.mg2_max_power_w) {
       const Torque power_bound = power_quotient(p_.mg2_max_power_w, abs(w));
       if (power_bound < bound) {

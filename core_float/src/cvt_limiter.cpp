@@ -108,7 +108,8 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   st.estimate_ok = e.valid && within(e.bike_speed_mps, p_.max_bike_speed_mps) &&
                    within(e.wheel_speed_rad_s, p_.max_wheel_speed_rad_s);
   if (!st.estimate_ok) bits |= kCvtLimEstimateInvalid;
-  // |w| <= 100 rad/s when estimate_ok: |w_fw| <= 1460 rad/s.
+  // |w| <= max_wheel_speed_rad_s when estimate_ok (<= 200 rad/s, assistd.toml's range): |w_fw| <=
+  // 2920 rad/s.
   const double w_fw = st.estimate_ok ? willis_wheel_ * e.wheel_speed_rad_s : 0.0;
   st.freewheel_mg1_rad_s = clampd(w_fw, -p_.mg1_max_speed_rad_s, p_.mg1_max_speed_rad_s);
 

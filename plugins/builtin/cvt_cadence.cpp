@@ -51,12 +51,17 @@ class FloatInstance final : public ebike::plugin::Instance {
   }
   int reset_cvt_f64(const ebike_cvt_seed_f64& seed) noexcept override {
     const ebike::pluginhost::CvtInputFloat last = abi::from_c(seed.last_input);
+    if (!acceptable_tick(last.dt_s, params_.torque_rate_tau_s)) return cc::kUnsupportedTick;
     follow_tick(last.dt_s);
     law_.reset(last.estimate);
     return ebike::plugin::kOk;
   }
   int step_cvt_f64(const ebike_cvt_input_f64& in, ebike_cvt_output_f64& out) noexcept override {
     const ebike::pluginhost::CvtInputFloat x = abi::from_c(in);
+    if (!acceptable_tick(x.dt_s, params_.torque_rate_tau_s)) {
+      out = abi::to_c(ebike::cvt::Command{});
+      return cc::kUnsupportedTick;
+    }
     // A new tick period re-engages the law from this Estimate (bumpless, as a strategy swap).
     if (follow_tick(x.dt_s)) law_.reset(x.estimate);
     ebike::cvt::Command c = law_.step(x.estimate);

@@ -453,6 +453,12 @@ TEST_F(ConfigTest, CvtLimiterCrossKeyRulesAreCheckedByValidate) {
   EXPECT_EQ(validate(c),
             "cvt.limiter.mg1_safe_stop_torque_nm: must not exceed cvt.limiter.mg1_max_torque_nm "
             "(the cap the stop torque is clipped to)");
+  c = parsed("[cvt.limiter]\nmg2_max_power_w = 20.0\nsafe_drive_power_w = 25.0\n");
+  EXPECT_EQ(validate(c),
+            "cvt.limiter.safe_drive_power_w: must not exceed cvt.limiter.mg2_max_power_w (safe "
+            "mode may not drive harder than assist)");
+  c = parsed("[cvt.limiter]\nmg2_max_power_w = 25.0\nsafe_drive_power_w = 25.0\n");
+  EXPECT_EQ(validate(c), "");
   c = parsed("[cvt.limiter]\nmax_bike_speed_mps = 6.9\n");
   EXPECT_EQ(validate(c),
             "cvt.limiter.max_bike_speed_mps: must be above cvt.limiter.assist_cutoff_speed_mps (a "

@@ -43,7 +43,12 @@ class SimulatedMotorControllerTest : public ::testing::Test {
 TEST_F(SimulatedMotorControllerTest, NothingIsAppliedBeforeTheMasterEnables) {
   // GIVEN a fresh peer WHEN no frame or only frames without enable arrive THEN it reports awaiting master / applies 0, and after write() enables it applies the command
   auto [a, b] = test::make_socketpair();
-  SimulatedMotorController peer(b, PeerConfig{});
+  // The enable rule only: a deadline of 1 s (15,000 interrupts) keeps a loaded machine's gap
+  // between two frames from cutting the torque (a cut needs 5 good frames to resume, and then
+  // 0 N·m would be applied for a reason this test is not about; the deadline has its own tests).
+  PeerConfig config;
+  config.deadline_interrupts = 15'000;
+  SimulatedMotorController peer(b, config);
   EXPECT_TRUE(peer.snapshot().awaiting_master);
   auto backend = backend_on(a);
   assistd::BackendFrame f;

@@ -64,8 +64,9 @@ expected=(./usr/sbin/assistd ./usr/bin/assistctl ./etc/assistd/assistd.toml
   ./usr/lib/systemd/system/assistd.service ./usr/lib/sysusers.d/assistd.conf
   ./usr/lib/tmpfiles.d/assistd.conf ./usr/lib/udev/rules.d/60-assistd-devices.rules
   ./usr/share/doc/ebike/daemon.md)
-laws=$(sed -n 's/^set(EBIKE_BUILTIN_LAWS \(.*\))$/\1/p' "$src/plugins/builtin/CMakeLists.txt")
-[ -n "$laws" ] || fail "the law list of plugins/builtin/CMakeLists.txt was found"
+# The list lives beside the plugins' fixed halves (plugins/builtin/fixed/CMakeLists.txt).
+laws=$(sed -n 's/^set(EBIKE_BUILTIN_LAWS \([^$].*\))$/\1/p' "$src/plugins/builtin/fixed/CMakeLists.txt")
+[ -n "$laws" ] || fail "no law list (set(EBIKE_BUILTIN_LAWS ...)) in plugins/builtin/fixed/CMakeLists.txt"
 for law in $laws noassist; do expected+=("./usr/lib/ebike/plugins/libebike_strategy_$law.so"); done
 for path in "${expected[@]}"; do
   check "contains $path" test -f "$work/root/${path#./}"

@@ -1,7 +1,7 @@
 // The built-in CVT strategy cvt_cadence follows the tick period of its input
 // (ebike/plugin/builtin/cvt_cadence.hpp and cvt_cadence_fixed.hpp, "Tick period"): its rate
-// limits hold in per-second terms at 500 Hz as at 1 kHz, in both numerics; a bad dt keeps the
-// last good one; jitter below 1/1024 keeps the constants (and so the core law, bit for bit).
+// limits hold in per-second terms at 500 Hz as at 1 kHz, in both numerics; a dt it cannot run at
+// is a fault; jitter below 1/1024 keeps the constants (and so the core law, bit for bit).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -74,12 +74,12 @@ class CvtCadenceRateTest : public ::testing::Test {
   }
 
   // MG1 target after one tick and after `seconds` more at dt, the float instance engaged from
-  // the ride; bad_dt_s (when finite or not: anything but 0) replaces dt on every 10th tick.
+  // the ride.
   struct Ramp {
     double first = 0.0;
     double last = 0.0;
   };
-  Ramp ramp_float(double dt_s, double seconds, double bad_dt_s = 0.0) {
+  Ramp ramp_float(double dt_s, double seconds) {
     auto f = make(Numeric::kFloat);
     if (!f) return {};
     const cvt::Estimate e = crank_at_rest();
@@ -87,7 +87,7 @@ class CvtCadenceRateTest : public ::testing::Test {
     const auto ticks = static_cast<int>(std::lround(seconds / dt_s));
     Ramp r{};
     for (int i = 0; i <= ticks; ++i) {
-      const double dt = bad_dt_s != 0.0 && i % 10 == 5 ? bad_dt_s : dt_s;
+      const double dt = dt_s;
       cvt::Command c{};
       EXPECT_EQ(f->step_cvt(CvtInputFloat{e, dt, 3, false}, c), StepStatus::kOk);
       EXPECT_TRUE(std::isfinite(c.mg1_speed_target_rad_s) && std::isfinite(c.mg2_torque_target_nm));
@@ -96,8 +96,7 @@ class CvtCadenceRateTest : public ::testing::Test {
     }
     return r;
   }
-  Ramp ramp_fixed(fc::Duration dt, double seconds, std::int32_t bad_dt_raw = 0,
-                  bool use_bad = false) {
+  Ramp ramp_fixed(fc::Duration dt, double seconds) {
     auto q = make(Numeric::kFixed);
     if (!q) return {};
     const fc::Estimate e = fixed::host::to_fixed(crank_at_rest());
@@ -105,7 +104,7 @@ class CvtCadenceRateTest : public ::testing::Test {
     const auto ticks = static_cast<int>(std::lround(seconds / dt.to_double()));
     Ramp r{};
     for (int i = 0; i <= ticks; ++i) {
-      const fc::Duration d = use_bad && i % 10 == 5 ? fc::Duration::from_raw(bad_dt_raw) : dt;
+      const fc::Duration d = dt;
       fc::Command c{};
       EXPECT_EQ(q->step_cvt(CvtInputFixed{e, d, 3, false}, c), StepStatus::kOk);
       if (i == 0) r.first = c.mg1_speed_target_rad_s.to_double();
@@ -139,24 +138,39 @@ TEST_F(CvtCadenceRateTest, CrankRampHoldsItsPerSecondRateAt500Hz) {
   }
 }
 
-TEST_F(CvtCadenceRateTest, BadTickPeriodKeepsTheLastGoodOne) {
-  // GIVEN the 500 Hz ramp WHEN every 10th tick carries a NaN, infinite, zero, negative, 1 s or 10 us dt THEN those ticks still count 2 ms (no re-engagement, no other rate) and every output is finite
-  const double want = -willis_crank() * rise_rate_rad_s2() * 1.0;
-  for (const double bad : {std::numeric_limits<double>::quiet_NaN(),
-                           std::numeric_limits<double>::infinity(), -2e-3, 1.0, 1e-5, 1e-300}) {
+TEST_F(CvtCadenceRateTest, BadTickPeriodIsAFault) {
+  // GIVEN instances engaged at 2 ms WHEN a tick, or a reset, carries a NaN, infinite, zero, negative, 1 s or 10 us dt THEN the callback reports a fault (the host's containment takes over) instead of running the law at a rate it was not derived for, and the next good tick steps normally
+  const cvt::Estimate e = crank_at_rest();
+  for (const double bad :
+       {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(), 0.0,
+        -2e-3, 1.0, 1e-5, 1e-300}) {
     SCOPED_TRACE(testing::Message() << "bad dt " << bad);
-    const Ramp f = ramp_float(2e-3, 1.0, bad);
-    EXPECT_NEAR(f.last - f.first, want, 1e-9);
+    auto f = make(Numeric::kFloat);
+    ASSERT_TRUE(f);
+    ASSERT_EQ(f->reset_cvt(CvtSeedFloat{{}, CvtInputFloat{e, 2e-3, 3, false}}), StepStatus::kOk);
+    cvt::Command c{};
+    EXPECT_EQ(f->step_cvt(CvtInputFloat{e, bad, 3, false}, c), StepStatus::kFault);
+    EXPECT_EQ(f->step_cvt(CvtInputFloat{e, 2e-3, 3, false}, c), StepStatus::kOk);
+    EXPECT_TRUE(std::isfinite(c.mg1_speed_target_rad_s) && std::isfinite(c.mg2_torque_target_nm));
+    EXPECT_EQ(f->reset_cvt(CvtSeedFloat{{}, CvtInputFloat{e, bad, 3, false}}), StepStatus::kFault);
   }
+  const fc::Estimate eq = fixed::host::to_fixed(e);
   for (const std::int32_t bad : {0, -1, -2147483647, 2147483647, 1, 42949673 /* 20 ms */}) {
     SCOPED_TRACE(testing::Message() << "bad dt word " << bad);
-    const Ramp q = ramp_fixed(q_dt(2e-3), 1.0, bad, true);
-    EXPECT_NEAR(q.last - q.first, want, kFixedRampBoundRadS);
+    auto q = make(Numeric::kFixed);
+    ASSERT_TRUE(q);
+    const fc::Duration d = fc::Duration::from_raw(bad);
+    ASSERT_EQ(q->reset_cvt(CvtSeedFixed{{}, CvtInputFixed{eq, q_dt(2e-3), 3, false}}),
+              StepStatus::kOk);
+    fc::Command c{};
+    EXPECT_EQ(q->step_cvt(CvtInputFixed{eq, d, 3, false}, c), StepStatus::kFault);
+    EXPECT_EQ(q->step_cvt(CvtInputFixed{eq, q_dt(2e-3), 3, false}, c), StepStatus::kOk);
+    EXPECT_EQ(q->reset_cvt(CvtSeedFixed{{}, CvtInputFixed{eq, d, 3, false}}), StepStatus::kFault);
   }
 }
 
 TEST_F(CvtCadenceRateTest, TickPeriodAboveTheTorqueFilterTauIsRefused) {
-  // GIVEN torque_rate_tau_s = 5 ms WHEN stepped with dt = 8 ms (a filter gain dt/tau of 1.6) THEN the 1 ms constants stay: the ramp per tick is that of 1 ms, in both numerics
+  // GIVEN torque_rate_tau_s = 5 ms WHEN reset or stepped with dt = 8 ms (a filter gain dt/tau of 1.6) THEN both numerics report a fault, and at 4 ms (gain 0.8) they run
   auto r = host_.create("cvt_cadence", Numeric::kFloat, {{"torque_rate_tau_s", 0.005}});
   auto rq = host_.create("cvt_cadence", Numeric::kFixed, {{"torque_rate_tau_s", 0.005}});
   ASSERT_TRUE(std::holds_alternative<std::unique_ptr<StrategyInstance>>(r));
@@ -165,25 +179,18 @@ TEST_F(CvtCadenceRateTest, TickPeriodAboveTheTorqueFilterTauIsRefused) {
   auto& q = std::get<std::unique_ptr<StrategyInstance>>(rq);
   const cvt::Estimate e = crank_at_rest();
   const fc::Estimate eq = fixed::host::to_fixed(e);
-  ASSERT_EQ(f->reset_cvt(CvtSeedFloat{{}, CvtInputFloat{e, 8e-3, 3, false}}), StepStatus::kOk);
-  ASSERT_EQ(q->reset_cvt(CvtSeedFixed{{}, CvtInputFixed{eq, q_dt(8e-3), 3, false}}),
+  EXPECT_EQ(f->reset_cvt(CvtSeedFloat{{}, CvtInputFloat{e, 8e-3, 3, false}}), StepStatus::kFault);
+  EXPECT_EQ(q->reset_cvt(CvtSeedFixed{{}, CvtInputFixed{eq, q_dt(8e-3), 3, false}}),
+            StepStatus::kFault);
+  cvt::Command c{};
+  fc::Command cq{};
+  EXPECT_EQ(f->step_cvt(CvtInputFloat{e, 8e-3, 3, false}, c), StepStatus::kFault);
+  EXPECT_EQ(q->step_cvt(CvtInputFixed{eq, q_dt(8e-3), 3, false}, cq), StepStatus::kFault);
+  EXPECT_EQ(f->reset_cvt(CvtSeedFloat{{}, CvtInputFloat{e, 4e-3, 3, false}}), StepStatus::kOk);
+  EXPECT_EQ(q->reset_cvt(CvtSeedFixed{{}, CvtInputFixed{eq, q_dt(4e-3), 3, false}}),
             StepStatus::kOk);
-  cvt::Command first{};
-  cvt::Command last{};
-  fc::Command first_q{};
-  fc::Command last_q{};
-  for (int i = 0; i <= 100; ++i) {
-    ASSERT_EQ(f->step_cvt(CvtInputFloat{e, 8e-3, 3, false}, i == 0 ? first : last),
-              StepStatus::kOk);
-    ASSERT_EQ(q->step_cvt(CvtInputFixed{eq, q_dt(8e-3), 3, false}, i == 0 ? first_q : last_q),
-              StepStatus::kOk);
-  }
-  // 100 ticks of the 1 ms step: 0.1 s worth of ramp (8 ms steps would be 0.8 s worth).
-  const double want = -willis_crank() * rise_rate_rad_s2() * 0.1;
-  EXPECT_NEAR(last.mg1_speed_target_rad_s - first.mg1_speed_target_rad_s, want, 1e-9);
-  EXPECT_NEAR(
-      last_q.mg1_speed_target_rad_s.to_double() - first_q.mg1_speed_target_rad_s.to_double(), want,
-      kFixedRampBoundRadS);
+  EXPECT_EQ(f->step_cvt(CvtInputFloat{e, 4e-3, 3, false}, c), StepStatus::kOk);
+  EXPECT_EQ(q->step_cvt(CvtInputFixed{eq, q_dt(4e-3), 3, false}, cq), StepStatus::kOk);
 }
 
 TEST_F(CvtCadenceRateTest, JitterBelowTheToleranceKeepsTheCoreLawBitForBit) {

@@ -308,7 +308,7 @@ TEST_F(CvtCadencePluginTest, LevelZeroKeepsTheCadenceLawRunning) {
 }
 
 TEST_F(CvtCadencePluginTest, NonFiniteAndHugeEstimatesGiveBoundedOutput) {
-  // GIVEN NaN, ±inf and ±1e300 in each field (and random raw words in fixed) WHEN stepped at level 5 THEN every output is finite, |MG1| <= 95 % of 4000 rpm, |MG2| <= 40 N·m
+  // GIVEN NaN, ±inf and ±1e300 in each field (and random raw words in fixed) WHEN stepped at level 5 THEN every output is finite, |MG1| <= 95 % of 4000 rpm, |MG2| <= 40 N·m, and the same values as the tick period are a fault
   const Params d{};
   const double mg1_max = d.mg1_speed_saturation * d.mg1_max_speed_rad_s + 1e-5;
   const double mg2_max = d.mg2_max_torque_nm + 1e-6;
@@ -337,9 +337,12 @@ TEST_F(CvtCadencePluginTest, NonFiniteAndHugeEstimatesGiveBoundedOutput) {
       for (int i = 0; i < 20; ++i) {
         cvt::Command a{};
         fc::Command b{};
-        CvtInputFloat in = input(e, 5);
-        in.dt_s = bad;
-        ASSERT_EQ(f->step_cvt(in, a), StepStatus::kOk);
+        // The same bad value as the tick period: refused (a fault), with a bounded command.
+        CvtInputFloat bad_tick = input(e, 5);
+        bad_tick.dt_s = bad;
+        ASSERT_EQ(f->step_cvt(bad_tick, a), StepStatus::kFault);
+        check(a, b);
+        ASSERT_EQ(f->step_cvt(input(e, 5), a), StepStatus::kOk);
         ASSERT_EQ(q->step_cvt(input_q(fixed::host::to_fixed(e), 5), b), StepStatus::kOk);
         check(a, b);
         // Back to a sane estimate in between, so that held targets are the ones at speed.
@@ -369,6 +372,7 @@ TEST_F(CvtCadencePluginTest, NonFiniteAndHugeEstimatesGiveBoundedOutput) {
     c.estimator_mode = static_cast<std::uint8_t>(i % 4);
     c.estimate_valid = 1;
     c.assist_level = static_cast<std::uint8_t>(i % 256);
+    c.dt_s_q0_31 = input_q(fc::Estimate{}).dt_s.raw();  // a tick the law runs at (1 ms)
     cvt::Command a{};
     fc::Command b{};
     const CvtInputFixed in = abi::from_c(c);

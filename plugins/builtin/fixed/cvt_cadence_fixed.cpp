@@ -57,6 +57,7 @@ bool FixedInstance::follow_tick(fc::Duration dt) noexcept {
 
 int FixedInstance::reset_cvt_q(const ebike_cvt_seed_q& seed) noexcept {
   const abi_q::CvtInput last = abi_q::from_c(seed.last_input);
+  if (!acceptable(last.dt_s, nominal_.inv_tau)) return kUnsupportedTick;
   follow_tick(last.dt_s);
   law_.reset(last.estimate);
   return plugin::kOk;
@@ -64,6 +65,10 @@ int FixedInstance::reset_cvt_q(const ebike_cvt_seed_q& seed) noexcept {
 
 int FixedInstance::step_cvt_q(const ebike_cvt_input_q& in, ebike_cvt_output_q& out) noexcept {
   const abi_q::CvtInput x = abi_q::from_c(in);
+  if (!acceptable(x.dt_s, nominal_.inv_tau)) {
+    out = abi_q::to_c(fc::Command{});
+    return kUnsupportedTick;
+  }
   // A new tick period re-engages the law from this Estimate (bumpless, as a strategy swap).
   if (follow_tick(x.dt_s)) law_.reset(x.estimate);
   fc::Command c = law_.step(x.estimate);

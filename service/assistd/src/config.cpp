@@ -556,6 +556,10 @@ std::string validate_cvt_limiter(const DaemonConfig& c) {
   if (p.mg1_safe_stop_torque_nm > p.mg1_max_torque_nm)
     return "cvt.limiter.mg1_safe_stop_torque_nm: must not exceed cvt.limiter.mg1_max_torque_nm "
            "(the cap the stop torque is clipped to)";
+  // Safe mode must not drive more than assist may (docs/cvt-control.md "MG1 torque cap").
+  if (p.safe_drive_power_w > p.mg2_max_power_w)
+    return "cvt.limiter.safe_drive_power_w: must not exceed cvt.limiter.mg2_max_power_w (safe "
+           "mode may not drive harder than assist)";
   if (p.max_bike_speed_mps <= p.assist_cutoff_speed_mps)
     return "cvt.limiter.max_bike_speed_mps: must be above cvt.limiter.assist_cutoff_speed_mps "
            "(a legal speed would read as an implausible estimate)";

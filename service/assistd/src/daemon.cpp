@@ -83,6 +83,7 @@ std::vector<std::string> cvt_limiter_fault_names(std::uint32_t bits) {
       {cvt::kCvtLimMg1Clamped, "mg1_clamped"},
       {cvt::kCvtLimMg1Slew, "mg1_slew"},
       {cvt::kCvtLimForcedSafe, "forced_safe"},
+      {cvt::kCvtLimMg1TorqueCap, "mg1_torque_cap"},
       {cvt::kCvtLimBadMg1Command, "bad_mg1_command"},
       {cvt::kCvtLimBadMg2Command, "bad_mg2_command"},
       {cvt::kCvtLimBadConfig, "bad_config"},

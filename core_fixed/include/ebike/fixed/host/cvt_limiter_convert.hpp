@@ -71,10 +71,12 @@ inline fixed::cvt::CvtLimiterParams to_fixed(const ebike::cvt::CvtLimiterParams&
 }
 
 inline fixed::cvt::Command to_fixed(const ebike::cvt::Command& c) noexcept {
-  // The cap too (NaN -> +max = no cap), for completeness: the limiter ignores a law's cap.
+  // The cap too, failing closed as the plant does (NaN -> 0 = MG1 free), although the limiter
+  // ignores a law's cap.
+  const double cap = std::isnan(c.mg1_torque_limit_nm) ? 0.0 : c.mg1_torque_limit_nm;
   return fixed::cvt::Command{from_measurement<fixed::cvt::MotorSpeed>(c.mg1_speed_target_rad_s),
                              from_measurement<fixed::cvt::Torque>(c.mg2_torque_target_nm),
-                             from_measurement<fixed::cvt::Torque>(c.mg1_torque_limit_nm)};
+                             from_measurement<fixed::cvt::Torque>(cap)};
 }
 
 inline fixed::cvt::CvtLimiterInput to_fixed(const ebike::cvt::CvtLimiterInput& in) noexcept {

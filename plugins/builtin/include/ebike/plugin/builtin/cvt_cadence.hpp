@@ -18,8 +18,8 @@
 //   derived for 1 ms in create() and re-derived on the control thread, without allocation, when
 //   an acceptable dt_s (kMinTickS .. kMaxTickS and at most torque_rate_tau_s) differs from the
 //   one they were derived for by more than 1/1024; the law then re-engages from the current
-//   Estimate (bumpless reset). A non-finite, non-positive or absurd dt_s keeps the last good
-//   one. The same rule in both numerics (the fixed one: ebike/plugin/builtin/cvt_cadence_fixed.hpp).
+//   Estimate (bumpless reset). A non-finite, non-positive or absurd dt_s is refused (reset and
+//   step return kUnsupportedTick: a fault, the host's containment takes over). The same rule in both numerics (the fixed one: ebike/plugin/builtin/cvt_cadence_fixed.hpp).
 // - This header and cvt_cadence.cpp are the host-side half (doubles in create(), the f64
 //   path); the fixed path is cvt_cadence_fixed.cpp, without floating point (docs/codegen.md).
 #pragma once

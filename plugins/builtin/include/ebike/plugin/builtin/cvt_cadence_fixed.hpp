@@ -16,8 +16,10 @@
 //   dt <= the rider-torque filter's tau, so that its gain dt / tau stays <= 1) and differs from
 //   the one they were derived for by more than 1/kTickToleranceInverse re-derives them from the
 //   per-second rates and re-engages the law bumplessly from the current Estimate (reset); any
-//   other dt (0, negative, saturated, absurd) keeps the last good one. No allocation: the law is
-//   a value, rebuilt in place. At the nominal dt the host-converted constants are used as they
+//   other dt (0, negative, saturated, absurd) is refused: reset and step return
+//   kUnsupportedTick, a fault for the host (its containment takes over), because the host
+//   passes its nominal period and a refused one would otherwise run the law at the wrong rate
+//   for good. No allocation: the law is a value, rebuilt in place. At the nominal dt the host-converted constants are used as they
 //   are, bit for bit.
 // - Q formats: rates in rad/s^2 Q12_19 (|rate| <= 2000 rad/s^2 within the parameter ranges),
 //   1 / tau Q8_23 (<= 200 per s); the derived steps in the law's formats (CrankState Q6_25,
@@ -44,6 +46,9 @@ inline constexpr std::int32_t kMaxTickQ0_31 = 21474836;
 // A dt within 1/1024 of the one the constants were derived for keeps them (jitter of a
 // measured period must not re-engage the law every tick; the rates are then off by < 0.1 %).
 inline constexpr std::int64_t kTickToleranceInverse = 1024;
+// The callbacks' return code for a tick period the law cannot run at (non-zero = a fault for
+// the host; 1 and 2 are the SDK's, ebike/plugin/cxx.hpp).
+inline constexpr int kUnsupportedTick = 3;
 
 [[nodiscard]] constexpr std::uint8_t bounded_level(std::uint8_t level) noexcept {
   return level > kMaxLevel ? kMaxLevel : level;
