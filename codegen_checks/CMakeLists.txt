@@ -73,7 +73,7 @@ if(TARGET ebike_assistd_core)
     --open --must-define "^_ZN5ebike" --forbid ${heap_re} --budget-of host-tick ${budgets}
     --entry "ebike::assistd::ControlLoop::tick\\("
     -- "/service/assistd/src/control_loop\\.cpp$"
-       "/core_(float|fixed)/src/(safety_limiter|conditioning_[a-z_]+|numerics|cvt_limiter|cvt_ekf)\\.cpp$")
+       "/core_(float|fixed)/src/(safety_limiter|conditioning_[a-z_]+|numerics|cvt_limiter|cvt_ekf|cvt_ekf_simd)\\.cpp$")
   set_tests_properties(codegen.assistd_tick_callgraph PROPERTIES TIMEOUT 600)
 endif()
 # Companion: a step that allocates is rejected even in --open mode.

@@ -4,6 +4,8 @@
 
 #include <bit>
 
+#include "ebike/fixed/cvt/ekf_simd.hpp"
+
 #include "ebike/fixed/sqrt.hpp"
 #include "ebike/fixed/trig.hpp"
 #include "ebike/fixed/wide.hpp"
@@ -293,6 +295,9 @@ Wide wrap_pi(Wide rad) noexcept {
 // Filter
 
 Ekf::Ekf(const EkfConstants& constants) noexcept : k_(constants) {
+#if EBIKE_FIXED_EKF_SIMD
+  simd_ = detail::simd_supported();  // once: the CPU's feature bits (ekf_simd.hpp)
+#endif
   build_rows();
   reset();
 }
@@ -385,6 +390,14 @@ void Ekf::pin(std::size_t i, Wide value) noexcept {
   n_live_ = 0;
   for (std::size_t i = 0; i < kEkfStates; ++i)
     if (!pinned_[i]) live_[n_live_++] = static_cast<std::uint8_t>(i);
+#if EBIKE_FIXED_EKF_SIMD
+  live_mask_ = 0;
+  active_mask_ = 0;
+  for (std::size_t ii = 0; ii < n_live_; ++ii) {
+    live_mask_ |= 1U << live_[ii];
+    if (active_[live_[ii]]) active_mask_ |= 1U << live_[ii];
+  }
+#endif
 }
 
 // T_off' = T_cyc(x), P' = J P J^T with row 4 of J = g (float twin). In the scaled domain
@@ -801,11 +814,24 @@ bool propagate_rank4(const EkfMatrix& p, std::array<EkfVector, 4>& t,
   };
   for (std::size_t i = 0; i < 4; ++i)
     for (std::uint32_t e = 0; e < fn_[i]; ++e) rescale(fe_[i][e]);
-  rescale(fb_[0]);
-  rescale(fb_[1]);
+  // fb_ only where used (m != 0): explicit Euler's zero entries have shift 0 and cannot be
+  // rescaled, and until 2026-12-12 evening that sent explicit Euler to the saturating loops on
+  // every step (the "4.5 % cost of the factorisation" of docs/cvt-estimator.md "Speed").
+  for (detail::FEntry& f : fb_)
+    if (f.m != 0) rescale(f);
+#if EBIKE_FIXED_EKF_SIMD
+  // The vector kernel runs all ten columns (pinned ones are zero in P~ and give zero in T~,
+  // which nothing reads): the same T~ on the live columns and the same bound decision.
+  const bool fast =
+      scaled && (simd_ ? detail::propagate_rows_avx512(p_, t, fe_, fn_, fb_)
+                       : (n_live_ == kEkfStates
+                              ? propagate_rank4<true>(p_, t, fe_, fn_, fb_, live_, kEkfStates)
+                              : propagate_rank4<false>(p_, t, fe_, fn_, fb_, live_, n_live_)));
+#else
   const bool fast = scaled && (n_live_ == kEkfStates
                                    ? propagate_rank4<true>(p_, t, fe_, fn_, fb_, live_, kEkfStates)
                                    : propagate_rank4<false>(p_, t, fe_, fn_, fb_, live_, n_live_));
+#endif
 #else
   constexpr bool fast = false;
 #endif
@@ -864,8 +890,19 @@ bool propagate_rank4(const EkfMatrix& p, std::array<EkfVector, 4>& t,
       p_[j][i] = acc;
     }
   }
+#if EBIKE_FIXED_EKF_SIMD
+  // Q h per state, recomputed only when h changes (every sample at the nominal rate has the
+  // same h): the same products, 10 calls fewer per step.
+  if (h != qh_step_) {
+    for (std::size_t i = 0; i < kEkfStates; ++i) qh_[i] = mul(k_.process_density[i], h);
+    qh_step_ = h;
+  }
+  for (std::size_t i = 0; i < kEkfStates; ++i)
+    if (active_[i] || i < 4) p_[i][i] = add(p_[i][i], qh_[i]);
+#else
   for (std::size_t i = 0; i < kEkfStates; ++i)
     if (active_[i] || i < 4) p_[i][i] = add(p_[i][i], mul(k_.process_density[i], h));
+#endif
 }
 
 // Scalar Joseph update (float update_scalar) in the scaled domain: u~_i = u_i 2^(c_i + c_y),
@@ -883,17 +920,32 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
   const int cy = kChannelScale[channel];
   const std::array<detail::HEntry, 2>& hr = hm_[channel];
   EkfVector& u = u_;
+#if EBIKE_FIXED_EKF_SIMD
+  // Under the vector Joseph kernel P~ keeps only its upper triangle during correct() (mirrored
+  // at its end): a column entry below the diagonal is read from its row.
+  const auto pc = [this](std::size_t i, std::size_t c) {
+    return simd_ && i > c ? p_[c][i] : p_[i][c];
+  };
+#else
+  const auto pc = [this](std::size_t i, std::size_t c) { return p_[i][c]; };
+#endif
   // A unit coefficient at equal scales (the torque channels) is a copy of P~'s column.
   const bool unit = nh == 1 && hr[0].mag == 0x80000000U && hr[0].shift == 31 && hr[0].neg_mask == 0;
-  for (std::size_t ii = 0; ii < n_live_; ++ii) {
+#if EBIKE_FIXED_EKF_SIMD
+  // The vector passes (ekf_simd.hpp) where their preconditions hold, else the loops below.
+  const bool u_done = simd_ && detail::u_row_avx512(p_, hr, nh, unit, u);
+#else
+  constexpr bool u_done = false;
+#endif
+  for (std::size_t ii = 0; ii < n_live_ && !u_done; ++ii) {
     const std::size_t i = live_[ii];
     if (unit) {
-      u[i] = p_[i][hr[0].col];
+      u[i] = pc(i, hr[0].col);
       continue;
     }
-    Wide acc = mul_u32(negate_if(p_[i][hr[0].col], hr[0].neg_mask), hr[0].mag, hr[0].shift);
+    Wide acc = mul_u32(negate_if(pc(i, hr[0].col), hr[0].neg_mask), hr[0].mag, hr[0].shift);
     if (nh > 1)
-      acc = add(acc, mul_u32(negate_if(p_[i][hr[1].col], hr[1].neg_mask), hr[1].mag, hr[1].shift));
+      acc = add(acc, mul_u32(negate_if(pc(i, hr[1].col), hr[1].neg_mask), hr[1].mag, hr[1].shift));
     u[i] = acc;
   }
   Wide s = unit ? u[hr[0].col]
@@ -933,7 +985,13 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
   }
   rejects_[channel] = 0;
   // State: x_i += u~_i w 2^(c_y - c_i) on the active states.
-  for (std::size_t ii = 0; ii < n_live_; ++ii) {
+#if EBIKE_FIXED_EKF_SIMD
+  const bool x_done =
+      simd_ && detail::state_step_avx512(x_, u, active_mask_, nu_sign, w.mag, w.shift - cy);
+#else
+  constexpr bool x_done = false;
+#endif
+  for (std::size_t ii = 0; ii < n_live_ && !x_done; ++ii) {
     const std::size_t i = live_[ii];
     if (!active_[i]) continue;
     const int shift = w.shift + kCovScale[i] - cy;
@@ -947,6 +1005,12 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
   }
   // Covariance gain as a block: K_j = u~_j R32 2^-t with t = max(32, bits(max |u~|) + 1), so
   // |K_j| < 2^31, and k~'_j = K_j 2^-shP, shP = 94 - n - t (R32 = R 2^-31 < 2^32).
+#if EBIKE_FIXED_EKF_SIMD
+  if (simd_) {
+    const int shv = detail::gains_avx512(u, detail::GainInputs{active_mask_, n, big_r, s}, kq_, z_);
+    if (shv >= 0) return shv;
+  }
+#endif
   Wide umax = 0;
   for (std::size_t ii = 0; ii < n_live_; ++ii) {
     const std::size_t i = live_[ii];
@@ -977,6 +1041,20 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
 }
 
 namespace {
+// v = m 2^e with |m| < 2^31 (rounded to nearest), as a Joseph term's mantissa with the right
+// shift sh - e of its product and that shift's rounding constant (Ekf::joseph()).
+detail::Term split_term(Wide v, int sh) noexcept {
+  const int b = 64 - std::countl_zero(static_cast<std::uint64_t>(abs_w(v)));
+  int e = b > 31 ? b - 31 : 0;  // v = m 2^e, |m| < 2^31
+  Wide m = e == 0 ? v : ((v + (Wide{1} << (e - 1))) >> e);
+  if (m > 0x7FFFFFFF || m < -0x7FFFFFFF) {  // rounding carried to 2^31: halving is exact
+    m /= 2;
+    ++e;
+  }
+  const int shift = sh - e;  // >= 0: b < 31 + sh
+  return detail::Term{m, shift, shift > 0 ? Wide{1} << (shift - 1) : 0};
+}
+
 // The fast path of Ekf::joseph(): P~_ij -= round(U_i K_j 2^-su_i) + round(Z_j K_i 2^-sz_j) over
 // the upper triangle of the live states, mirrored. um, zm, kc are indexed by the position in
 // live; kDense: every state is live (live = identity).
@@ -1013,6 +1091,15 @@ void joseph_rank2(EkfMatrix& p, const std::array<std::uint8_t, kEkfStates>& live
   // entry's natural scale per update, the order of P~'s own LSB at the small variances; the
   // bound is in docs/cvt-estimator.md). Valid while no term reaches 2^62: |u~|, |z~| <
   // 2^(31 + sh), decided once per update; otherwise the 64 x 32 kernel below.
+#if EBIKE_FIXED_EKF_SIMD
+  // The vector kernel takes the same decision, splits and updates the upper triangle
+  // (ekf_simd.hpp); where it declines, the saturating loop below runs.
+  if (simd_) {
+    if (detail::joseph_update_avx512(p_, u, z, kq, detail::JosephShape{live_mask_, sh}, p_mag_))
+      return;
+    p_mag_ = -1;  // the loops below change P~
+  }
+#endif
   Wide zmax = 0, uall = 0;
   for (std::size_t ii = 0; ii < n_live_; ++ii) {
     const std::size_t i = live_[ii];
@@ -1024,17 +1111,7 @@ void joseph_rank2(EkfMatrix& p, const std::array<std::uint8_t, kEkfStates>& live
   if (ua < 31 + sh && zb < 31 + sh) {
     std::array<detail::Term, kEkfStates>& um = um_;
     std::array<detail::Term, kEkfStates>& zm = zm_;
-    const auto split = [sh](Wide v) {
-      const int b = 64 - std::countl_zero(static_cast<std::uint64_t>(abs_w(v)));
-      int e = b > 31 ? b - 31 : 0;  // v = m 2^e, |m| < 2^31
-      Wide m = e == 0 ? v : ((v + (Wide{1} << (e - 1))) >> e);
-      if (m > 0x7FFFFFFF || m < -0x7FFFFFFF) {  // rounding carried to 2^31: halving is exact
-        m /= 2;
-        ++e;
-      }
-      const int shift = sh - e;  // >= 0: b < 31 + sh
-      return detail::Term{m, shift, shift > 0 ? Wide{1} << (shift - 1) : 0};
-    };
+    const auto split = [sh](Wide v) { return split_term(v, sh); };
     // Compact copies indexed by the position in live_ (the loops below then read contiguous
     // arrays; with every state live the index map is the identity and is dropped).
     EkfVector& kc = kg_;  // scratch (fold_sine_into_offset() never runs inside an update)
@@ -1154,6 +1231,9 @@ Estimate Ekf::make_estimate(std::uint32_t faults) const noexcept {
     const int sh = update_scalar(channel, innovation, nh, f, extra);
     if (sh >= 0) joseph(sh);
   };
+#if EBIKE_FIXED_EKF_SIMD
+  p_mag_ = -1;  // P~ was predicted since the last update
+#endif
   const bool crank_ok = (invalid_channels & ekf_invalid::kCrankAngle) == 0;
   const bool mg1_angle_ok = (invalid_channels & ekf_invalid::kMg1Angle) == 0;
   const bool mg1_speed_ok = (invalid_channels & ekf_invalid::kMg1Speed) == 0;
@@ -1194,6 +1274,12 @@ Estimate Ekf::make_estimate(std::uint32_t faults) const noexcept {
       faults |= ekf_fault::kNonFiniteMeasurement;
     }
   }
+#if EBIKE_FIXED_EKF_SIMD
+  if (simd_) {  // the vector Joseph kernel wrote the upper triangle only
+    for (std::size_t i = 1; i < kEkfStates; ++i)
+      for (std::size_t j = 0; j < i; ++j) p_[i][j] = p_[j][i];
+  }
+#endif
 }
 
 Estimate Ekf::step(const Measurement& m, std::uint32_t invalid_channels) noexcept {
@@ -1245,5 +1331,69 @@ Estimate Ekf::step(const Measurement& m, std::uint32_t invalid_channels) noexcep
   latched_ |= faults;
   return make_estimate(faults);
 }
+
+#if EBIKE_FIXED_EKF_SIMD
+// The generic kernels behind the signatures of ekf_simd.hpp, for the tests' comparison with the
+// vector ones (x86-64 only: no code on the budgeted targets).
+namespace detail {
+
+bool joseph_update_generic(EkfMatrix& p, const EkfVector& u, const EkfVector& z,
+                           const std::array<std::int32_t, kEkfStates>& kq,
+                           JosephShape shape) noexcept {
+  const std::uint32_t live_mask = shape.live_mask;
+  const int sh = shape.sh;
+  std::array<std::uint8_t, kEkfStates> live{};
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < kEkfStates; ++i)
+    if ((live_mask >> i) & 1U) live[n++] = static_cast<std::uint8_t>(i);
+  Wide zmax = 0, uall = 0;  // Ekf::joseph()'s decision
+  for (std::size_t ii = 0; ii < n; ++ii) {
+    zmax = abs_w(z[live[ii]]) > zmax ? abs_w(z[live[ii]]) : zmax;
+    uall = abs_w(u[live[ii]]) > uall ? abs_w(u[live[ii]]) : uall;
+  }
+  const int zb = 64 - std::countl_zero(static_cast<std::uint64_t>(zmax));
+  const int ua = 64 - std::countl_zero(static_cast<std::uint64_t>(uall));
+  if (!(ua < 31 + sh && zb < 31 + sh)) return false;
+  const EkfMatrix lower = p;
+  std::array<Term, kEkfStates> um{}, zm{};
+  EkfVector kc{};
+  for (std::size_t ii = 0; ii < n; ++ii) {
+    um[ii] = split_term(u[live[ii]], sh);
+    zm[ii] = split_term(z[live[ii]], sh);
+    kc[ii] = kq[live[ii]];
+  }
+  joseph_rank2<false>(p, live, n, um, zm, kc);
+  for (std::size_t i = 1; i < kEkfStates; ++i)  // as the vector kernel: the upper triangle only
+    for (std::size_t j = 0; j < i; ++j) p[i][j] = lower[i][j];
+  return true;
+}
+
+void joseph_rank2_generic(EkfMatrix& p, const JosephOperands& o) noexcept {
+  const EkfMatrix lower = p;
+  std::array<std::uint8_t, kEkfStates> live{};
+  std::array<Term, kEkfStates> um{}, zm{};
+  EkfVector kc{};
+  for (std::size_t i = 0; i < kEkfStates; ++i) {
+    live[i] = static_cast<std::uint8_t>(i);
+    const auto su = static_cast<int>(o.us[i]), sz = static_cast<int>(o.zs[i]);
+    um[i] = Term{o.um[i], su, o.uh[i]};
+    zm[i] = Term{o.zm[i], sz, o.zh[i]};
+    kc[i] = o.k[i];
+  }
+  joseph_rank2<true>(p, live, kEkfStates, um, zm, kc);
+  for (std::size_t i = 1; i < kEkfStates; ++i)  // as the vector kernel: the upper triangle only
+    for (std::size_t j = 0; j < i; ++j) p[i][j] = lower[i][j];
+}
+
+bool propagate_rows_generic(const EkfMatrix& p, std::array<EkfVector, 4>& t, const FRows& fe,
+                            const std::array<std::uint32_t, 4>& fn,
+                            const std::array<FEntry, 2>& fb) noexcept {
+  std::array<std::uint8_t, kEkfStates> live{};
+  for (std::size_t i = 0; i < kEkfStates; ++i) live[i] = static_cast<std::uint8_t>(i);
+  return propagate_rank4<true>(p, t, fe, fn, fb, live, kEkfStates);
+}
+
+}  // namespace detail
+#endif
 
 }  // namespace ebike::fixed::cvt

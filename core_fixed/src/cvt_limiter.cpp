@@ -98,6 +98,7 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   if (in.force_safe) bits |= kCvtLimForcedSafe;
   st.safe_mode = in.force_safe || latched();
   Torque cap = p_.mg1_max_torque_nm;
+  bool stop_window = false;
   if (st.safe_mode) {
     Torque safe_cap{};
     if (st.estimate_ok) {
@@ -108,15 +109,23 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
                      ? power_quotient(p_.safe_cap_wheel_w, w)
                      : p_.mg1_max_torque_nm;
     }
-    if (safe_ticks_ < p_.stop_ticks) safe_cap = max(safe_cap, p_.mg1_safe_stop_torque_nm);
+    stop_window = safe_ticks_ < p_.stop_ticks;
+    if (stop_window) {
+      safe_cap = max(safe_cap, p_.mg1_safe_stop_torque_nm);
+      ++safe_ticks_;
+    }
     cap = min(cap, safe_cap);
-    if (safe_ticks_ < p_.stop_ticks) ++safe_ticks_;
   } else {
     safe_ticks_ = 0;
   }
-  cap = min(cap, out_.mg1_torque_limit_nm + p_.mg1_cap_step_nm);
+  // As the float twin: every rise slewed, but inside the stop window never below the stop
+  // torque (a prompt stop on re-entry, no kick when the estimate turns valid mid-window).
+  Torque rise_limit = out_.mg1_torque_limit_nm + p_.mg1_cap_step_nm;
+  if (stop_window) rise_limit = max(rise_limit, p_.mg1_safe_stop_torque_nm);
+  cap = min(cap, rise_limit);
   if (cap < p_.mg1_max_torque_nm) bits |= kCvtLimMg1TorqueCap;
   st.mg1_torque_cap_nm = cap;
+  st.stop_window = stop_window;
 
   if (st.safe_mode) {
     const MotorSpeed target = st.estimate_ok ? st.freewheel_mg1_rad_s : out_.mg1_speed_target_rad_s;

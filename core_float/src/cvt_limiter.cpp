@@ -26,7 +26,12 @@ bool config_ok(const CvtLimiterParams& p) noexcept {
          p.mg1_safe_stop_torque_nm >= 0.0 && std::isfinite(p.fault_range_factor) &&
          p.fault_range_factor >= 1.0 && positive_finite(p.max_bike_speed_mps) &&
          positive_finite(p.max_wheel_speed_rad_s) && positive_finite(d.rho) &&
-         positive_finite(d.k_mg1_sun) && positive_finite(d.wheel_radius_m);
+         positive_finite(d.k_mg1_sun) && positive_finite(d.wheel_radius_m) &&
+         // A necessary condition on the stop torque (crank_stop_time_s): evaluated at the torque
+         // that is applied, clipped to the cap, against the window of whole ticks that runs
+         // (one place for the rule; assistd's config reports it at the key's file:line:column).
+         crank_stop_time_s(d, std::min(p.mg1_safe_stop_torque_nm, p.mg1_max_torque_nm),
+                           kSafeStopCadenceRadS) <= stop_window_s(p.safe_stop_time_s, p.dt_s);
 }
 
 // Moves `state` toward `target` by at most `step`.
@@ -63,8 +68,7 @@ CvtLimiter::CvtLimiter(const CvtLimiterParams& params) noexcept : p_(params) {
   cap_step_nm_ = p_.mg1_max_torque_nm * p_.dt_s / p_.safe_stop_time_s;
   // The stop window in whole ticks, so that both cores end it on the same tick (the converter
   // computes the same count); fmin keeps an absurd T / dt inside 32 bits.
-  stop_ticks_ =
-      static_cast<std::uint32_t>(std::llround(std::fmin(p_.safe_stop_time_s / p_.dt_s, 4.0e9)));
+  stop_ticks_ = stop_window_ticks(p_.safe_stop_time_s, p_.dt_s);
   out_.mg1_torque_limit_nm = p_.mg1_max_torque_nm;
 }
 
@@ -123,6 +127,7 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   // first safe_stop_time_s get the stop torque that brakes a turning crank to rest
   // (docs/cvt-control.md). Without a wheel speed the power cannot be bounded: 0, MG1 free.
   double cap = p_.mg1_max_torque_nm;
+  bool stop_window = false;
   if (st.safe_mode) {
     double safe_cap = 0.0;
     if (st.estimate_ok) {
@@ -131,15 +136,26 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
       safe_cap = p_.mg1_max_torque_nm * w > safe_cap_wheel_w_ ? safe_cap_wheel_w_ / w
                                                               : p_.mg1_max_torque_nm;
     }
-    if (safe_ticks_ < stop_ticks_) safe_cap = std::max(safe_cap, p_.mg1_safe_stop_torque_nm);
+    stop_window = safe_ticks_ < stop_ticks_;
+    if (stop_window) {
+      safe_cap = std::max(safe_cap, p_.mg1_safe_stop_torque_nm);
+      ++safe_ticks_;
+    }
     cap = std::min(cap, safe_cap);
-    if (safe_ticks_ < stop_ticks_) ++safe_ticks_;
   } else {
     safe_ticks_ = 0;
   }
-  cap = std::min(cap, out_.mg1_torque_limit_nm + cap_step_nm_);
+  // The rise slew makes the EXIT from safe mode bumpless (MG1 takes a pushing rider's torque
+  // back over safe_stop_time_s) and must equally soften any rise inside safe mode (an estimate
+  // turning valid mid-window: 3 -> 12 N·m at standstill). It must not delay a stop: inside the
+  // window the slewed value never lies below the stop torque, so a window that opens while the
+  // cap is still rising has its stopping torque at once; only the part above it is slewed.
+  double rise_limit = out_.mg1_torque_limit_nm + cap_step_nm_;
+  if (stop_window) rise_limit = std::max(rise_limit, p_.mg1_safe_stop_torque_nm);
+  cap = std::min(cap, rise_limit);
   if (cap < p_.mg1_max_torque_nm) bits |= kCvtLimMg1TorqueCap;
   st.mg1_torque_cap_nm = cap;
+  st.stop_window = stop_window;
 
   if (st.safe_mode) {
     const double target = st.estimate_ok ? st.freewheel_mg1_rad_s : out_.mg1_speed_target_rad_s;

@@ -10,6 +10,14 @@ set(EBIKE_PLUGIN_OUTPUT_DIR ${CMAKE_BINARY_DIR}/plugins CACHE INTERNAL "where th
 add_subdirectory(fixed)
 set(EBIKE_BUILTIN_PLUGIN_TARGETS "" CACHE INTERNAL "")
 
+# The parameter catalog of the built-in laws (ebike/plugin/builtin/law_params.hpp, header-only,
+# no plugin ABI): the adapter's descriptors, and ebike-plugin-check's identity check (a plugin
+# named like a law of the cores gets that law's derived tolerance only if it computes it).
+add_library(ebike_builtin_law_params INTERFACE)
+add_library(ebike::builtin_law_params ALIAS ebike_builtin_law_params)
+target_include_directories(ebike_builtin_law_params INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(ebike_builtin_law_params INTERFACE ebike::core_float)
+
 add_library(ebike_builtin_law_adapter INTERFACE)
 target_include_directories(ebike_builtin_law_adapter INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(ebike_builtin_law_adapter INTERFACE

@@ -6,7 +6,8 @@ find_package(fmt REQUIRED)
 
 add_library(ebike_plugin_check STATIC src/check.cpp)
 target_include_directories(ebike_plugin_check PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(ebike_plugin_check PUBLIC ebike::pluginhost ebike::harness PRIVATE ebike::scenario_io)
+target_link_libraries(ebike_plugin_check PUBLIC ebike::pluginhost ebike::harness
+  PRIVATE ebike::scenario_io ebike::builtin_law_params)
 ebike_apply_warnings(ebike_plugin_check)
 
 add_executable(ebike-plugin-check src/main.cpp)

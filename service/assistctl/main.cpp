@@ -165,8 +165,11 @@ int watch(const Options& options, std::uint64_t count, std::uint64_t decimate, d
     return kExitRefused;
   }
   if (!options.raw_json) {
-    fmt::print("{:>10} {:>10} {:>8} {:>8} {:>7} {:>8} {:>8} {:>6} {:>5} {:>4}\n", "cycle", "time_s",
-               "pedal_Nm", "cad_r/s", "v_m/s", "strat_Nm", "motor_Nm", "faults", "level", "gen");
+    // mg1_cap (last, so the older columns keep their places): a CVT record's MG1 torque cap and
+    // its state (docs/daemon.md "Telemetry"), "-" on the torque drivetrain.
+    fmt::print("{:>10} {:>10} {:>8} {:>8} {:>7} {:>8} {:>8} {:>6} {:>5} {:>4} {:>14}\n", "cycle",
+               "time_s", "pedal_Nm", "cad_r/s", "v_m/s", "strat_Nm", "motor_Nm", "faults", "level",
+               "gen", "mg1_cap");
   }
   std::uint64_t shown = 0;
   std::uint64_t dropped_reported = 0;
@@ -187,14 +190,20 @@ int watch(const Options& options, std::uint64_t count, std::uint64_t decimate, d
       fmt::print("{}\n", *line);
     } else {
       const json& t = message["telemetry"];
-      fmt::print("{:>10} {:>10} {:>8} {:>8} {:>7} {:>8} {:>8} {:>#6x} {:>5} {:>4}\n",
+      std::string cap = "-";
+      if (t.contains("cvt") && t["cvt"].is_object()) {
+        const json& c = t["cvt"];
+        cap = fixed(c.value("mg1_torque_cap_nm", 0.0), 2) + "/" +
+              c.value("mg1_torque_cap_state", std::string("?"));
+      }
+      fmt::print("{:>10} {:>10} {:>8} {:>8} {:>7} {:>8} {:>8} {:>#6x} {:>5} {:>4} {:>14}\n",
                  t.value("cycle", std::uint64_t{0}),
                  fixed(static_cast<double>(t.value("time_us", std::uint64_t{0})) * 1e-6, 3),
                  fixed(t.value("pedal_torque_nm", 0.0), 2), fixed(t.value("cadence_rad_s", 0.0), 2),
                  fixed(t.value("wheel_speed_mps", 0.0), 2),
                  fixed(t.value("strategy_torque_nm", 0.0), 2),
                  fixed(t.value("motor_torque_nm", 0.0), 2), t.value("fault_bits", std::uint32_t{0}),
-                 t.value("assist_level", 0), t.value("strategy_generation", std::uint32_t{0}));
+                 t.value("assist_level", 0), t.value("strategy_generation", std::uint32_t{0}), cap);
     }
     std::fflush(stdout);
   }

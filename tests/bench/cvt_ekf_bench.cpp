@@ -15,6 +15,7 @@
 
 #include "ebike/cvt/ekf.hpp"
 #include "ebike/fixed/cvt/ekf.hpp"
+#include "ebike/fixed/cvt/ekf_simd.hpp"
 #include "ebike/fixed/host/cvt_ekf_convert.hpp"
 
 namespace {
@@ -185,11 +186,19 @@ const std::vector<ebike::fixed::host::FixedEkfInput>& fixed_ring() {
   return in;
 }
 
-void run_fixed(benchmark::State& state, Discretisation scheme) {
+// generic: the generic kernels forced on x86-64 (ebike/fixed/cvt/ekf_simd.hpp), i.e. what a CPU
+// without AVX-512 runs; otherwise the path the filter chose itself.
+void run_fixed(benchmark::State& state, Discretisation scheme, bool generic = false) {
   const auto& in = fixed_ring();
   EkfConfig cfg;
   cfg.scheme = scheme;
   ebike::fixed::cvt::Ekf ekf(ebike::fixed::host::to_fixed(cfg));
+#if EBIKE_FIXED_EKF_SIMD
+  if (generic) ebike::fixed::cvt::detail::EkfKernelAccess::use_simd(ekf, false);
+  state.counters["simd"] = ebike::fixed::cvt::detail::EkfKernelAccess::uses_simd(ekf) ? 1 : 0;
+#else
+  if (generic) state.SkipWithError("no vector path on this target");
+#endif
   std::size_t i = 0;
   for (auto _ : state) {
     const ebike::fixed::cvt::Estimate e = ekf.step(in[i].m, in[i].invalid);
@@ -206,6 +215,13 @@ void BM_EkfFixed_ImplicitEuler(benchmark::State& s) {
 }
 void BM_EkfFixed_Tustin(benchmark::State& s) { run_fixed(s, Discretisation::kTustin); }
 void BM_EkfFixed_Zoh(benchmark::State& s) { run_fixed(s, Discretisation::kZoh); }
+void BM_EkfFixedGeneric_ExplicitEuler(benchmark::State& s) {
+  run_fixed(s, Discretisation::kExplicitEuler, true);
+}
+void BM_EkfFixedGeneric_ImplicitEuler(benchmark::State& s) {
+  run_fixed(s, Discretisation::kImplicitEuler, true);
+}
+void BM_EkfFixedGeneric_Tustin(benchmark::State& s) { run_fixed(s, Discretisation::kTustin, true); }
 
 void BM_EkfFloat_Zoh(benchmark::State& s) { run_structured(s, Discretisation::kZoh); }
 void BM_EkfFloat_ExplicitEuler(benchmark::State& s) {
@@ -236,5 +252,8 @@ BENCHMARK(BM_EkfFixed_ExplicitEuler);
 BENCHMARK(BM_EkfFixed_ImplicitEuler);
 BENCHMARK(BM_EkfFixed_Tustin);
 BENCHMARK(BM_EkfFixed_Zoh);
+BENCHMARK(BM_EkfFixedGeneric_ExplicitEuler);
+BENCHMARK(BM_EkfFixedGeneric_ImplicitEuler);
+BENCHMARK(BM_EkfFixedGeneric_Tustin);
 
 }  // namespace

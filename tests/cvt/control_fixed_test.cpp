@@ -13,6 +13,7 @@
 #include <random>
 #include <vector>
 
+#include "cvt_recorded_ride.hpp"
 #include "ebike/cvt/control.hpp"
 #include "ebike/cvt/simulator.hpp"
 #include "ebike/fixed/host/cvt_control_convert.hpp"
@@ -398,29 +399,10 @@ TEST_F(CadenceControllerFixedTest, MatchesFloatLawWithinFormatBound) {
 // identical and the outputs within the propagated format bound
 TEST_F(CadenceControllerFixedTest, MatchesFloatLawOnRecordedRides) {
   std::vector<fc::Estimate> stream;
-  for (fc::Scenario s :
+  for (const fc::Scenario& s :
        {fc::scenarios::start_from_standstill(), fc::scenarios::stop_pedalling_at_speed(),
         fc::scenarios::backpedal_at_speed()}) {
-    fc::Simulator sim(s);
-    fc::CadenceController law(fp);
-    fc::Truth t = sim.truth();
-    const auto ticks = static_cast<std::size_t>(std::llround(s.duration_s / s.dt_s));
-    for (std::size_t i = 0; i < ticks; ++i) {
-      fc::Estimate e{};
-      e.valid = true;
-      e.mode = std::fabs(t.bike_speed_mps) < 0.05 ? fc::EstimatorMode::kStandstill
-                                                  : fc::EstimatorMode::kSine;
-      e.cyclist_torque_nm = t.cyclist_torque_nm;
-      e.cyclist_offset_nm = t.cyclist_equivalent.offset_nm;
-      e.cyclist_max_nm = t.cyclist_equivalent.max_nm;
-      e.crank_angle_rad = t.crank_angle_rad;
-      e.crank_speed_rad_s = t.crank_speed_rad_s;
-      e.wheel_speed_rad_s = t.wheel_speed_rad_s;
-      e.bike_speed_mps = t.bike_speed_mps;
-      e.mg1_speed_rad_s = t.mg1_speed_rad_s;
-      stream.push_back(e);
-      t = sim.step(law.step(e)).truth;
-    }
+    fc::test_support::record_ride(s, fp, stream);
   }
   check_equivalence(fp, stream, false);
 }

@@ -2,8 +2,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -463,7 +465,11 @@ TEST_F(ConfigTest, CvtLimiterCrossKeyRulesAreCheckedByValidate) {
   EXPECT_EQ(validate(c),
             "cvt.limiter.max_bike_speed_mps: must be above cvt.limiter.assist_cutoff_speed_mps (a "
             "legal speed would read as an implausible estimate)");
-  c = parsed("[loop]\nperiod_us = 20000\n[cvt.limiter]\nsafe_stop_time_s = 0.015\n");
+  // (A window shorter than a 50 ms tick that the full 12 N·m still fills: 41 ms derived stop,
+  // so the stop-torque rule of the parser lets it through to this one.)
+  c = parsed(
+      "[loop]\nperiod_us = 50000\n[cvt.limiter]\nsafe_stop_time_s = 0.045\n"
+      "mg1_safe_stop_torque_nm = 12.0\n");
   EXPECT_EQ(validate(c),
             "cvt.limiter.safe_stop_time_s: shorter than one loop period (loop.period_us)");
   c = parsed("[cvt.limiter]\nfault_range_factor = 3.0\nmg2_max_torque_nm = 90.0\n");  // 270 N·m
@@ -541,6 +547,118 @@ TEST_F(ConfigTest, ALoweredCvtPowerBoundLimitsMg2OnTheCvtSimLoop) {
     EXPECT_GT(worst_w, 99.0) << to_string(numeric);
     EXPECT_EQ(loop.status().strategy_faults, 0u);
   }
+}
+
+// The least MG1 stop torque for the seed 002 bike, written out from its physical constants (the
+// Lagrange model of docs/cvt-model.md sec. 2, derivation in docs/cvt-control.md "The stop
+// torque's lower bound"): MG1 at T brakes a crank at 130 rpm, no rider torque, carrier free, in
+// t = w K_ms K_rc det M / (rho J_c T), so the window T_safe needs T >= t(1 N·m) / T_safe.
+double least_stop_torque_nm(double safe_stop_time_s) {
+  const cvt::DrivetrainParams d{};
+  const double c = d.j_crank_kgm2 / (d.k_ring_crank * d.k_ring_crank);
+  const double j_c = d.j_wheels_kgm2 + d.mass_kg * d.wheel_radius_m * d.wheel_radius_m;
+  const double m11 = d.j_mg1_kgm2 / (d.k_mg1_sun * d.k_mg1_sun) + c * d.rho * d.rho;
+  const double m12 = -c * d.rho * (1.0 + d.rho);
+  const double m22 = j_c + c * (1.0 + d.rho) * (1.0 + d.rho);
+  const double cadence_rad_s = 130.0 * 2.0 * 3.14159265358979323846 / 60.0;
+  const double t_at_1nm =
+      cadence_rad_s * d.k_mg1_sun * d.k_ring_crank * (m11 * m22 - m12 * m12) / (d.rho * j_c);
+  return t_at_1nm / safe_stop_time_s;
+}
+
+std::string number_text(double v) {
+  std::ostringstream os;
+  os.precision(17);
+  os << v;
+  return os.str();
+}
+
+// The least torque as the message must print it: rounded UP to 1e-3 N·m, so that the printed
+// value passes (a rounding down would print a value that is itself refused).
+std::string printed_least(double least_nm) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3f", std::ceil(least_nm * 1e3) / 1e3);
+  return text;
+}
+
+TEST_F(ConfigTest, CvtStopTorqueThatCannotStopTheCrankInTimeIsRefusedAtItsKey) {
+  // GIVEN [cvt.limiter] mg1_safe_stop_torque_nm 0.1 % below the least torque derived for the default 200 ms window (2.4565 N·m) WHEN parsed THEN refused at the value's file:line:column, naming the window, the least torque rounded up (2.457) and the condition as a necessary one; the printed 2.457 itself THEN accepted, 2.456 refused; 0.1 % above THEN accepted and validated; a window of 100 ms with the default 3 N·m THEN refused at safe_stop_time_s; a 250 ms window THEN the smaller torque passes; the shipped defaults pass
+  const double least = least_stop_torque_nm(0.2);
+  ASSERT_GT(least, 2.0);
+  ASSERT_LT(least, 3.0) << "the shipped 3 N·m must pass";
+  const std::string below = number_text(least * 0.999);
+  ConfigError e = error_of("[cvt.limiter]\nmg1_safe_stop_torque_nm = " + below + "\n");
+  EXPECT_EQ(e.key, "cvt.limiter.mg1_safe_stop_torque_nm");
+  EXPECT_EQ(e.line, 2u);
+  EXPECT_EQ(e.column, 27u);  // the value, after "mg1_safe_stop_torque_nm = "
+  EXPECT_EQ(e.to_string().rfind("test.toml:2:27: cvt.limiter.mg1_safe_stop_torque_nm: ", 0), 0u)
+      << e.to_string();
+  const std::string least_text = printed_least(least);
+  EXPECT_NE(e.message.find("cannot stop a crank at 130 rpm within the stop window of 200 ms (200 "
+                           "ticks of loop.period_us) below " +
+                           least_text + " N·m"),
+            std::string::npos)
+      << e.message;
+  EXPECT_NE(e.message.find("(a necessary condition; the stop also depends on the safe target's "
+                           "ramp, see docs/cvt-control.md)"),
+            std::string::npos)
+      << e.message;
+  DaemonConfig c = parsed("[cvt.limiter]\nmg1_safe_stop_torque_nm = " + least_text + "\n");
+  EXPECT_EQ(validate(c), "") << "the printed least torque is accepted";
+  char one_less[32];
+  std::snprintf(one_less, sizeof one_less, "%.3f", std::stod(least_text) - 1e-3);
+  EXPECT_EQ(
+      error_of("[cvt.limiter]\nmg1_safe_stop_torque_nm = " + std::string(one_less) + "\n").key,
+      "cvt.limiter.mg1_safe_stop_torque_nm")
+      << one_less;
+
+  c = parsed("[cvt.limiter]\nmg1_safe_stop_torque_nm = " + number_text(least * 1.001) + "\n");
+  EXPECT_EQ(validate(c), "");
+
+  e = error_of("[cvt.limiter]\nsafe_stop_time_s = 0.1\n");
+  EXPECT_EQ(e.key, "cvt.limiter.safe_stop_time_s");
+  EXPECT_EQ(e.line, 2u);
+  EXPECT_GT(least_stop_torque_nm(0.1), cvt::CvtLimiterParams{}.mg1_safe_stop_torque_nm);
+
+  c = parsed("[cvt.limiter]\nsafe_stop_time_s = 0.25\nmg1_safe_stop_torque_nm = " + below + "\n");
+  EXPECT_EQ(validate(c), "");
+
+  EXPECT_EQ(validate(DaemonConfig{}), "");
+  EXPECT_EQ(std::holds_alternative<DaemonConfig>(
+                load_config_file(std::string(EBIKE_SOURCE_DIR) + "/service/assistd/assistd.toml")),
+            true);
+}
+
+TEST_F(ConfigTest, CvtStopTorqueBoundUsesTheClippedTorqueAndTheWindowOfWholeTicks) {
+  // GIVEN mg1_max_torque_nm = 2 N·m with the default 3 N·m stop torque (the window applies min(3, 2) = 2 N·m, which needs t(2) > 200 ms) WHEN parsed THEN refused at mg1_max_torque_nm naming the clipped torque; GIVEN loop.period_us = 50000 and safe_stop_time_s = 0.07 (llround(1.4) = 1 tick: a 50 ms window) with 8 N·m (t(8) = 61 ms: inside 70 ms, outside 50 ms) THEN refused at mg1_safe_stop_torque_nm naming the 50 ms window, also with [loop] written after [cvt]; the least torque for 50 ms as printed THEN accepted
+  ASSERT_GT(least_stop_torque_nm(0.2), 2.0);
+  ConfigError e = error_of("[cvt.limiter]\nmg1_max_torque_nm = 2.0\n");
+  EXPECT_EQ(e.key, "cvt.limiter.mg1_max_torque_nm");
+  EXPECT_EQ(e.line, 2u);
+  EXPECT_NE(e.message.find("min(mg1_safe_stop_torque_nm, mg1_max_torque_nm) = 2 N·m takes"),
+            std::string::npos)
+      << e.message;
+
+  const double t8_s = least_stop_torque_nm(1.0) / 8.0;  // t(T) = t(1 N·m) / T
+  ASSERT_LT(t8_s, 0.07);
+  ASSERT_GT(t8_s, 0.05);
+  for (const std::string& text :
+       {std::string("[loop]\nperiod_us = 50000\n[cvt.limiter]\nsafe_stop_time_s = 0.07\n"
+                    "mg1_safe_stop_torque_nm = 8.0\n"),
+        std::string("[cvt.limiter]\nsafe_stop_time_s = 0.07\nmg1_safe_stop_torque_nm = 8.0\n"
+                    "[loop]\nperiod_us = 50000\n")}) {
+    e = error_of(text);
+    EXPECT_EQ(e.key, "cvt.limiter.mg1_safe_stop_torque_nm") << text;
+    EXPECT_NE(e.message.find("within the stop window of 50 ms (1 ticks of loop.period_us) below " +
+                             printed_least(least_stop_torque_nm(0.05)) + " N·m"),
+              std::string::npos)
+        << e.message;
+  }
+  const DaemonConfig c = parsed(
+      "[loop]\nperiod_us = 50000\n[cvt.limiter]\nsafe_stop_time_s = 0.07\n"
+      "mg1_safe_stop_torque_nm = " +
+      printed_least(least_stop_torque_nm(0.05)) + "\n");
+  EXPECT_EQ(validate(c), "");
 }
 
 }  // namespace

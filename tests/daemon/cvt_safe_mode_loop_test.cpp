@@ -151,6 +151,78 @@ TEST_P(CvtSafeModeLoopTest, StopLeavesMg1Free) {
   EXPECT_EQ(backend.last().mg2_torque_target_nm, 0.0);
 }
 
+// GIVEN a CVT strategy on cvt_sim (uphill at 12 km/h) that faults after 300 steps WHEN the loop
+// runs through normal mode, the fault's stop window and the safe mode after it, and is stopped
+// THEN every telemetry record's MG1 torque cap equals the cap that tick's write_cvt carried, its
+// state reads full (12 N·m) before the fault, stop (T_stop: P_safe / |w_fw| = 0.18 N·m is below it
+// at 12 km/h) for exactly the window's 200 ticks, then safe; status shows the same in normal mode
+// and in the window, and after stop() the drive-free write: 0 N·m, free
+TEST_P(CvtSafeModeLoopTest, TelemetryAndStatusReportTheCapTheMotorsGot) {
+  const cvt::CvtLimiterParams lp{};
+  const double q = 0x1p-23;  // one Q8_23 LSB: the fixed words
+  const auto window = static_cast<std::size_t>(
+      std::llround(lp.safe_stop_time_s / (static_cast<double>(kPeriodUs) * 1e-6)));
+  RecordingCvtSim backend(uphill());
+  auto bad = std::make_unique<ScriptedCvtStrategy>("bad", 0.0, 6.0, GetParam());
+  bad->misbehaviour = CvtMisbehaviour::kFault;
+  bad->after_steps = 300;
+  ControlLoop loop(test::test_loop_config(kPeriodUs, GetParam()), backend, std::move(bad),
+                   std::make_unique<CvtSafeStrategy>(GetParam()));
+  loop.start();
+  std::vector<TelemetryRecord> records;
+  ASSERT_TRUE(test::wait_for([&] { return loop.cycles() > 100; }, std::chrono::seconds(20)));
+  const CvtLoopStatus normal = loop.status().cvt;
+  // The first status that shows the window (polled every 0.2 ms: near the window's start).
+  CvtLoopStatus in_window{};
+  ASSERT_TRUE(test::wait_for(
+      [&] {
+        test::drain(loop.telemetry(), records);
+        in_window = loop.status().cvt;
+        return in_window.mg1_torque_cap_state == Mg1CapState::kStop;
+      },
+      std::chrono::seconds(20)));
+  ASSERT_TRUE(test::wait_for(
+      [&] {
+        test::drain(loop.telemetry(), records);
+        return loop.cycles() > 900;
+      },
+      std::chrono::seconds(20)));
+  loop.stop();
+  test::drain(loop.telemetry(), records);
+  const CvtLoopStatus stopped = loop.status().cvt;
+
+  EXPECT_EQ(normal.mg1_torque_cap_nm, lp.mg1_max_torque_nm);
+  EXPECT_EQ(normal.mg1_torque_cap_state, Mg1CapState::kFull);
+  EXPECT_NEAR(in_window.mg1_torque_cap_nm, lp.mg1_safe_stop_torque_nm, q);
+  EXPECT_EQ(stopped.mg1_torque_cap_nm, 0.0);
+  EXPECT_EQ(stopped.mg1_torque_cap_state, Mg1CapState::kFree);
+  EXPECT_EQ(stopped.mg1_torque_cap_nm, backend.last().mg1_torque_limit_nm);
+
+  ASSERT_GT(records.size(), 800u);
+  std::size_t fault = 0;
+  for (const TelemetryRecord& r : records) {
+    const auto n = static_cast<std::size_t>(r.cycle);
+    ASSERT_LT(n, backend.writes());
+    ASSERT_EQ(r.cvt_mg1_torque_cap_nm, backend.command(n).mg1_torque_limit_nm) << n;
+    if (fault == 0 && (r.fault_bits & kStrategyFaultBit) != 0u) fault = n;
+  }
+  ASSERT_GT(fault, 0u);
+  for (const TelemetryRecord& r : records) {
+    const auto n = static_cast<std::size_t>(r.cycle);
+    if (n < fault) {
+      ASSERT_EQ(r.cvt_mg1_torque_cap_state, Mg1CapState::kFull) << n;
+      ASSERT_EQ(r.cvt_mg1_torque_cap_nm, lp.mg1_max_torque_nm) << n;
+    } else if (n < fault + window) {
+      ASSERT_EQ(r.cvt_mg1_torque_cap_state, Mg1CapState::kStop) << n;
+      ASSERT_NEAR(r.cvt_mg1_torque_cap_nm, lp.mg1_safe_stop_torque_nm, q) << n;
+    } else {
+      ASSERT_EQ(r.cvt_mg1_torque_cap_state, Mg1CapState::kSafe) << n;
+      ASSERT_LT(r.cvt_mg1_torque_cap_nm, lp.mg1_safe_stop_torque_nm) << n;
+      ASSERT_GT(r.cvt_mg1_torque_cap_nm, 0.0) << n;
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Numerics, CvtSafeModeLoopTest,
                          ::testing::Values(Numeric::kFloat, Numeric::kFixed),
                          [](const auto& param_info) {

@@ -1,6 +1,7 @@
 // Fakes for the CVT drivetrain tests of tests/daemon: in-test CVT strategies (a constant
 // command that misbehaves on request, and the cadence law of ebike/cvt/control.hpp in either
-// numeric) and a CVT backend that feeds garbage.
+// numeric) and a CVT backend that feeds garbage. The misbehaving strategy shares its script,
+// name and parameter with the torque one (ScriptedStrategyBase, daemon_test_support.hpp).
 //
 // Conventions
 // - Signs and units as ebike/cvt/signals.hpp (positive = forward; MG1 rad/s, MG2 N·m); fixed
@@ -14,7 +15,9 @@
 #include <cstdint>
 #include <limits>
 #include <string>
+#include <utility>
 
+#include "daemon_test_support.hpp"
 #include "ebike/assistd/backend.hpp"
 #include "ebike/assistd/strategy.hpp"
 #include "ebike/cvt/control.hpp"
@@ -50,18 +53,14 @@ class CvtOnlyStrategy : public Strategy {
 
 // Asks for a constant (MG1 speed, MG2 torque); from step `after_steps` on it misbehaves as told.
 // Records the seed of its last reset and the last estimate it saw.
-class ScriptedCvtStrategy final : public CvtOnlyStrategy {
+class ScriptedCvtStrategy final : public ScriptedStrategyBase<CvtOnlyStrategy, CvtMisbehaviour> {
  public:
   ScriptedCvtStrategy(std::string name, double mg1_rad_s, double mg2_nm,
                       Numeric numeric = Numeric::kFloat)
-      : name_(std::move(name)), mg1_rad_s_(mg1_rad_s), mg2_nm_(mg2_nm), numeric_(numeric) {
-    params_.emplace_back("mg2_nm", mg2_nm);
-  }
+      : ScriptedStrategyBase(std::move(name), numeric, "mg2_nm", mg2_nm),
+        mg1_rad_s_(mg1_rad_s),
+        mg2_nm_(mg2_nm) {}
 
-  CvtMisbehaviour misbehaviour = CvtMisbehaviour::kNone;
-  std::uint64_t after_steps = 0;
-  std::atomic<std::uint64_t> steps{0};
-  std::atomic<std::uint64_t> resets{0};
   std::atomic<double> seed_mg2_nm{-1.0};
   std::atomic<double> seed_mg1_rad_s{-1.0};
   std::atomic<double> last_crank_angle_rad{-1.0};
@@ -99,14 +98,10 @@ class ScriptedCvtStrategy final : public CvtOnlyStrategy {
     resets.fetch_add(1);
     return StrategyStatus::kOk;
   }
-  [[nodiscard]] std::string_view name() const noexcept override { return name_; }
-  [[nodiscard]] Numeric numeric() const noexcept override { return numeric_; }
-  [[nodiscard]] const ParamValues& params() const noexcept override { return params_; }
 
  private:
   StrategyStatus apply(double& mg1, double& mg2) noexcept {
-    const std::uint64_t n = steps.fetch_add(1);
-    if (misbehaviour == CvtMisbehaviour::kNone || n < after_steps) return StrategyStatus::kOk;
+    if (!misbehaves(count_step())) return StrategyStatus::kOk;
     switch (misbehaviour) {
       case CvtMisbehaviour::kFault:
         return StrategyStatus::kFault;
@@ -126,11 +121,8 @@ class ScriptedCvtStrategy final : public CvtOnlyStrategy {
     return StrategyStatus::kOk;
   }
 
-  std::string name_;
   double mg1_rad_s_;
   double mg2_nm_;
-  Numeric numeric_;
-  ParamValues params_;
 };
 
 // The cadence / support law of seed 002 sec. 3.3 (ebike/cvt/control.hpp and its fixed twin) as

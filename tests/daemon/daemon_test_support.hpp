@@ -19,7 +19,9 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "ebike/assistd/backend.hpp"
@@ -70,21 +72,50 @@ class FakeBackend final : public Backend {
 
 enum class Misbehaviour { kNone, kNaN, kInfinity, kFault, kOutOfRange, kBusyWait };
 
-// Asks for a constant torque; from step `after_steps` on it misbehaves as told (busy-wait:
-// every step from then on, or only `busy_steps` of them).
-class ScriptedStrategy final : public Strategy {
+// What the scripted in-test strategies (ScriptedStrategy here, ScriptedCvtStrategy in
+// cvt_test_support.hpp) share: a name, a numeric, the one parameter of their constant command,
+// and the script: from step `after_steps` on they misbehave as `misbehaviour` says (Kind: the
+// drivetrain's list of misbehaviours). Counts steps; `resets` is counted by the resets.
+template <class Base, class Kind>
+class ScriptedStrategyBase : public Base {
  public:
-  ScriptedStrategy(std::string name, double torque_nm, Numeric numeric = Numeric::kFloat)
-      : name_(std::move(name)), torque_nm_(torque_nm), numeric_(numeric) {
-    params_.emplace_back("torque_nm", torque_nm);
-  }
-
-  Misbehaviour misbehaviour = Misbehaviour::kNone;
+  Kind misbehaviour = Kind::kNone;
   std::uint64_t after_steps = 0;
-  std::int64_t busy_ns = 0;
-  std::uint64_t busy_steps = std::numeric_limits<std::uint64_t>::max();
   std::atomic<std::uint64_t> steps{0};
   std::atomic<std::uint64_t> resets{0};
+
+  [[nodiscard]] std::string_view name() const noexcept override { return name_; }
+  [[nodiscard]] Numeric numeric() const noexcept override { return numeric_; }
+  [[nodiscard]] const ParamValues& params() const noexcept override { return params_; }
+
+ protected:
+  ScriptedStrategyBase(std::string name, Numeric numeric, const char* param_name, double value)
+      : name_(std::move(name)), numeric_(numeric) {
+    params_.emplace_back(param_name, value);
+  }
+  // Counts a step; returns its index (0 for the first).
+  std::uint64_t count_step() noexcept { return steps.fetch_add(1); }
+  // Whether the step of that index misbehaves.
+  [[nodiscard]] bool misbehaves(std::uint64_t step) const noexcept {
+    return misbehaviour != Kind::kNone && step >= after_steps;
+  }
+
+ private:
+  std::string name_;
+  Numeric numeric_;
+  ParamValues params_;
+};
+
+// Asks for a constant torque; from step `after_steps` on it misbehaves as told (busy-wait:
+// every step from then on, or only `busy_steps` of them).
+class ScriptedStrategy final : public ScriptedStrategyBase<Strategy, Misbehaviour> {
+ public:
+  ScriptedStrategy(std::string name, double torque_nm, Numeric numeric = Numeric::kFloat)
+      : ScriptedStrategyBase(std::move(name), numeric, "torque_nm", torque_nm),
+        torque_nm_(torque_nm) {}
+
+  std::int64_t busy_ns = 0;
+  std::uint64_t busy_steps = std::numeric_limits<std::uint64_t>::max();
   std::atomic<double> seed_command_nm{-1.0};
 
   StrategyStatus step_float(const law::AssistInput<flt::Numerics>&,
@@ -114,14 +145,11 @@ class ScriptedStrategy final : public Strategy {
     resets.fetch_add(1);
     return StrategyStatus::kOk;
   }
-  [[nodiscard]] std::string_view name() const noexcept override { return name_; }
-  [[nodiscard]] Numeric numeric() const noexcept override { return numeric_; }
-  [[nodiscard]] const ParamValues& params() const noexcept override { return params_; }
 
  private:
   StrategyStatus apply(double& t) noexcept {
-    const std::uint64_t n = steps.fetch_add(1);
-    if (misbehaviour == Misbehaviour::kNone || n < after_steps) return StrategyStatus::kOk;
+    const std::uint64_t n = count_step();
+    if (!misbehaves(n)) return StrategyStatus::kOk;
     switch (misbehaviour) {
       case Misbehaviour::kNaN:
         t = std::numeric_limits<double>::quiet_NaN();
@@ -148,10 +176,7 @@ class ScriptedStrategy final : public Strategy {
     return StrategyStatus::kOk;
   }
 
-  std::string name_;
   double torque_nm_;
-  Numeric numeric_;
-  ParamValues params_;
 };
 
 // A loop configuration for tests: fast period, no real-time requests (shared machines).

@@ -37,6 +37,26 @@ if(TARGET ebike-link-peer)
   add_dependencies(ebike_e2e_tests ebike-link-peer)
 endif()
 
+# Every program answers --help (exit 0, a usage on stdout) and refuses an unknown option (a
+# non-zero exit and a message on stderr), each within 10 s: a program that took --help as an
+# argument would start serving instead (ebike-link-peer did, until it used CLI11).
+foreach(program assistd assistctl ebike-sim ebike-lmi-design ebike-link-peer ebike-plugin-check)
+  if(NOT TARGET ${program})
+    continue()
+  endif()
+  add_test(NAME program_help_${program}
+    COMMAND sh -c [=[
+out=$(timeout 10 "$1" --help 2>&1) || { echo "$1 --help: exit $?"; printf '%s\n' "$out"; exit 1; }
+printf '%s\n' "$out" | grep -qi -e 'usage' -e 'options' || { echo "$1 --help: no usage text"; printf '%s\n' "$out"; exit 1; }
+err=$(timeout 10 "$1" --no-such-option-xyz 2>&1 >/dev/null)
+rc=$?
+if [ "$rc" -eq 0 ] || [ "$rc" -eq 124 ]; then echo "$1 --no-such-option-xyz: exit $rc (0 = accepted, 124 = still running)"; exit 1; fi
+[ -n "$err" ] || { echo "$1 --no-such-option-xyz: exit $rc but nothing on stderr"; exit 1; }
+echo "$1: --help exit 0; unknown option exit $rc: $err"
+]=] sh "$<TARGET_FILE:${program}>")
+  set_tests_properties(program_help_${program} PROPERTIES LABELS e2e TIMEOUT 60)
+endforeach()
+
 # `systemd-analyze verify` of the shipped unit (where the tool exists): any diagnostic fails the
 # test except the one about the ExecStart binary, which is only there once installed
 # (/usr/sbin/assistd). The unit's keys are also checked by AssistdUnitFileTest (gtest).

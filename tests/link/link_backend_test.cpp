@@ -5,11 +5,15 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <numeric>
 #include <string>
 #include <thread>
 
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
 #include <unistd.h>
 
 #include "ebike/link/simulated_motor_controller.hpp"
@@ -261,6 +265,35 @@ TEST_F(LinkBackendTest, ConnectsToAPeerServingAUnixSocket) {
   EXPECT_GE(peer->snapshot().frames_accepted, 45u);
   EXPECT_NEAR(peer->snapshot().commanded_torque_nm, 4.0, kMotorTorqueLsbNm);
   EXPECT_STREQ(backend->name(), "link");
+}
+
+TEST_F(LinkBackendTest, PeerRefusesAPathThatIsNotASocketAndReplacesAStaleSocket) {
+  // GIVEN a regular file, then a socket file left by a peer that is gone WHEN a peer is asked to serve at that path THEN the regular file is refused and kept, and the stale socket is replaced
+  const std::string path = "/tmp/ebike-link-test-" + std::to_string(::getpid()) + ".notsock";
+  {
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    ASSERT_NE(f, nullptr);
+    std::fputs("keep me", f);
+    std::fclose(f);
+  }
+  std::string error;
+  EXPECT_EQ(SimulatedMotorController::serve_unix(path, PeerConfig{}, error), nullptr);
+  EXPECT_NE(error.find("not a socket"), std::string::npos) << error;
+  struct stat st {};
+  ASSERT_EQ(::lstat(path.c_str(), &st), 0) << "the regular file was deleted";
+  EXPECT_TRUE(S_ISREG(st.st_mode));
+  ::unlink(path.c_str());
+
+  // A socket bound and closed without unlinking is what a killed peer leaves behind.
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::memcpy(addr.sun_path, path.c_str(), path.size() + 1);
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(::bind(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr), 0);
+  ::close(fd);
+  auto peer = SimulatedMotorController::serve_unix(path, PeerConfig{}, error);
+  EXPECT_TRUE(peer) << error;
 }
 
 }  // namespace

@@ -19,15 +19,7 @@ namespace {
 
 using plugintest::builtin_file;
 using plugintest::kPluginDir;
-
-template <class T>
-T take(Result<T>&& r) {
-  if (auto* e = std::get_if<HostError>(&r)) {
-    ADD_FAILURE() << e->message;
-    return T{};
-  }
-  return std::move(std::get<T>(r));
-}
+using plugintest::take;
 
 class BuiltinPluginTest : public ::testing::Test {
  protected:

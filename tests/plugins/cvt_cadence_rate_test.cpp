@@ -65,12 +65,7 @@ class CvtCadenceRateTest : public ::testing::Test {
     ASSERT_TRUE(std::holds_alternative<std::string>(r)) << std::get<HostError>(r).message;
   }
   std::unique_ptr<StrategyInstance> make(Numeric n) {
-    auto r = host_.create("cvt_cadence", n, {});
-    if (auto* e = std::get_if<HostError>(&r)) {
-      ADD_FAILURE() << e->message;
-      return nullptr;
-    }
-    return std::move(std::get<std::unique_ptr<StrategyInstance>>(r));
+    return plugintest::take(host_.create("cvt_cadence", n, {}));
   }
 
   // MG1 target after one tick and after `seconds` more at dt, the float instance engaged from

@@ -16,6 +16,7 @@
 #include <variant>
 #include <vector>
 
+#include "cvt_recorded_ride.hpp"
 #include "ebike/cvt/control.hpp"
 #include "ebike/cvt/simulator.hpp"
 #include "ebike/fixed/cvt/control.hpp"
@@ -32,14 +33,7 @@ namespace {
 namespace fc = fixed::cvt;
 using Params = cvt::CadenceControlParams;
 
-template <class T>
-T take(Result<T> r) {
-  if (auto* e = std::get_if<HostError>(&r)) {
-    ADD_FAILURE() << e->message;
-    return T{};
-  }
-  return std::move(std::get<T>(r));
-}
+using plugintest::take;
 
 // Estimates recorded from closed-loop rides of the CVT simulator driven by the float law with
 // perfect (truth) estimates: a start from standstill and a backward push at 20 km/h, cut to
@@ -49,27 +43,9 @@ std::vector<cvt::Estimate> recorded_estimates(double seconds) {
   for (cvt::Scenario s :
        {cvt::scenarios::start_from_standstill(), cvt::scenarios::backpedal_at_speed()}) {
     s.duration_s = seconds;
-    cvt::Simulator sim(s);
-    cvt::CadenceController law{};
-    cvt::Truth t = sim.truth();
-    const auto ticks = static_cast<std::size_t>(std::llround(s.duration_s / s.dt_s));
-    for (std::size_t i = 0; i < ticks; ++i) {
-      cvt::Estimate e{};
-      e.valid = true;
-      e.mode = std::fabs(t.bike_speed_mps) < 0.05 ? cvt::EstimatorMode::kStandstill
-                                                  : cvt::EstimatorMode::kSine;
-      e.cyclist_torque_nm = t.cyclist_torque_nm;
-      e.cyclist_offset_nm = t.cyclist_equivalent.offset_nm;
-      e.cyclist_max_nm = t.cyclist_equivalent.max_nm;
-      e.crank_angle_rad = t.crank_angle_rad;
-      e.crank_speed_rad_s = t.crank_speed_rad_s;
-      e.wheel_speed_rad_s = t.wheel_speed_rad_s;
-      e.bike_speed_mps = t.bike_speed_mps;
-      e.mg1_speed_rad_s = t.mg1_speed_rad_s;
-      if (out.size() % 397 == 396) e.cyclist_torque_nm = std::numeric_limits<double>::quiet_NaN();
-      out.push_back(e);
-      t = sim.step(law.step(e)).truth;
-    }
+    cvt::test_support::record_ride(s, Params{}, out, [](cvt::Estimate& e, std::size_t index) {
+      if (index % 397 == 396) e.cyclist_torque_nm = std::numeric_limits<double>::quiet_NaN();
+    });
   }
   return out;
 }

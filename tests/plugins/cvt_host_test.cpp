@@ -21,24 +21,13 @@ using plugintest::kBadPluginDir;
 
 constexpr double kTwoPi = 6.283185307179586476925;
 
-template <class T>
-T take(Result<T> r) {
-  if (auto* e = std::get_if<HostError>(&r)) {
-    ADD_FAILURE() << e->message;
-    return T{};
-  }
-  return std::move(std::get<T>(r));
-}
+using plugintest::take;
 
 class CvtPluginHostTest : public ::testing::Test {
  protected:
-  std::string refusal(std::string_view kind) {
-    auto r = host_.load(bad_file(kind));
-    return std::holds_alternative<HostError>(r) ? std::get<HostError>(r).message : std::string();
-  }
+  std::string refusal(std::string_view kind) { return plugintest::refusal(host_, kind); }
   static void expect_contains(const std::string& message, const std::string& part) {
-    EXPECT_NE(message.find(part), std::string::npos)
-        << "message: " << message << "\nexpected: " << part;
+    plugintest::expect_contains(message, part);
   }
   // A CVT input with distinct values in every field.
   static CvtInputFloat float_input() {

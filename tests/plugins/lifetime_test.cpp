@@ -17,12 +17,7 @@ namespace {
 namespace fs = std::filesystem;
 
 std::unique_ptr<StrategyInstance> make(PluginHost& host, std::string_view name, Numeric numeric) {
-  auto r = host.create(name, numeric);
-  if (auto* e = std::get_if<HostError>(&r)) {
-    ADD_FAILURE() << e->message;
-    return nullptr;
-  }
-  return std::move(std::get<std::unique_ptr<StrategyInstance>>(r));
+  return plugintest::take(host.create(name, numeric));
 }
 
 // True while the library is mapped in this process (RTLD_NOLOAD never loads it).

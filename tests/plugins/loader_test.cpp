@@ -24,13 +24,9 @@ using plugintest::TempDir;
 class PluginLoaderTest : public ::testing::Test {
  protected:
   // The refusal message of loading `kind` from the bad-plugin directory ("" when it loaded).
-  std::string refusal(std::string_view kind) {
-    auto r = host_.load(bad_file(kind));
-    return std::holds_alternative<HostError>(r) ? std::get<HostError>(r).message : std::string();
-  }
+  std::string refusal(std::string_view kind) { return plugintest::refusal(host_, kind); }
   static void expect_contains(const std::string& message, const std::string& part) {
-    EXPECT_NE(message.find(part), std::string::npos)
-        << "message: " << message << "\nexpected: " << part;
+    plugintest::expect_contains(message, part);
   }
   PluginHost host_{kBadPluginDir};
 };

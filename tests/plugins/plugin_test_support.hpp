@@ -1,10 +1,11 @@
 // Shared helpers of the plugin tests: where the plugins are built, temporary plugin
-// directories with controlled permissions, and input sequences.
+// directories with controlled permissions, input sequences, and unwrapping a host result.
 //
 // Conventions: paths come from tests/plugins/plugins_tests.cmake (compile definitions);
 // TempDir is created 0755 and removed with everything in it.
 #pragma once
 
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -14,10 +15,14 @@
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <string_view>
+#include <utility>
+#include <variant>
 #include <vector>
 
 #include "ebike/float/numerics.hpp"
 #include "ebike/law/interface.hpp"
+#include "ebike/pluginhost/plugin_host.hpp"
 
 namespace ebike::plugintest {
 
@@ -26,11 +31,34 @@ namespace fs = std::filesystem;
 inline const fs::path kPluginDir = EBIKE_PLUGIN_DIR;
 inline const fs::path kBadPluginDir = EBIKE_BAD_PLUGIN_DIR;
 
+// The value of a plugin-host result; a HostError fails the test (with its message) and gives T{}.
+template <class T>
+T take(pluginhost::Result<T> r) {
+  if (auto* e = std::get_if<pluginhost::HostError>(&r)) {
+    ADD_FAILURE() << e->message;
+    return T{};
+  }
+  return std::move(std::get<T>(r));
+}
+
 inline fs::path builtin_file(std::string_view name) {
   return kPluginDir / ("libebike_strategy_" + std::string(name) + ".so");
 }
 inline fs::path bad_file(std::string_view kind) {
   return kBadPluginDir / ("lib" + std::string(kind) + ".so");
+}
+
+// The refusal message of loading `kind` from the bad-plugin directory ("" when it loaded).
+inline std::string refusal(pluginhost::PluginHost& host, std::string_view kind) {
+  auto r = host.load(bad_file(kind));
+  return std::holds_alternative<pluginhost::HostError>(r)
+             ? std::get<pluginhost::HostError>(r).message
+             : std::string();
+}
+
+inline void expect_contains(const std::string& message, const std::string& part) {
+  EXPECT_NE(message.find(part), std::string::npos)
+      << "message: " << message << "\nexpected: " << part;
 }
 
 class TempDir {

@@ -52,6 +52,15 @@ ebike_bad_plugin(dup_b ${bad_src}/bad_plugin.c "BAD_NAME=\"duplicate\"")
 ebike_bad_plugin(fails ${bad_src}/bad_plugin.c BAD_FAILS "BAD_NAME=\"fails\"")
 ebike_bad_plugin(inconsistent ${bad_src}/bad_plugin.c BAD_INCONSISTENT "BAD_NAME=\"inconsistent\"")
 ebike_bad_plugin(throwing ${bad_src}/throwing_plugin.cpp)
+# Named like built-in laws but computing ratio_half (ebike-plugin-check must not grant the
+# law's derived tolerance by name): "dob" with a float/fixed gap of 2^13 LSB = 9.8e-4 N·m
+# (within dob's 4.5e-2, beyond the generic 1e-4), "torque" with 2^6 LSB = 7.6e-6 N·m (beyond
+# torque's 1e-6, within 1e-4; its parameter named like one of the torque law's, so that the
+# checker gets as far as comparing outputs); a plugin whose outputs are both -2^-10 N·m.
+ebike_bad_plugin(named_dob ${bad_src}/bad_plugin.c "BAD_NAME=\"dob\"" BAD_FIXED_OFFSET_Q=8192)
+ebike_bad_plugin(named_torque ${bad_src}/bad_plugin.c "BAD_NAME=\"torque\"" BAD_FIXED_OFFSET_Q=64
+                 "BAD_PARAM_NAME=\"torque_factor_level1\"")
+ebike_bad_plugin(negative_offset ${bad_src}/bad_plugin.c BAD_NEGATIVE_OFFSET "BAD_NAME=\"negative_offset\"")
 # ABI 1.1: a 1.0-sized descriptor (garbage past struct_size), a size between 1.0 and 1.1, an
 # unknown drivetrain, a torque plugin with a CVT callback; the CVT test plugins.
 ebike_bad_plugin(v10_size ${bad_src}/bad_plugin.c BAD_V10_SIZE "BAD_NAME=\"ratio_v10\"")

@@ -11,8 +11,8 @@
 #include "ebike/fixed/cvt/control.hpp"
 #include "ebike/fixed/q.hpp"
 #include "ebike/plugin/abi.h"
-#include "ebike/plugin/builtin/abi_q.hpp"
 #include "ebike/plugin/cxx.hpp"
+#include "ebike/pluginhost/abi_convert_q.hpp"
 
 namespace ebike::builtin::cvt_cadence {
 
@@ -56,7 +56,7 @@ bool FixedInstance::follow_tick(fc::Duration dt) noexcept {
 }
 
 int FixedInstance::reset_cvt_q(const ebike_cvt_seed_q& seed) noexcept {
-  const abi_q::CvtInput last = abi_q::from_c(seed.last_input);
+  const pluginhost::CvtInputFixed last = pluginhost::abi::from_c(seed.last_input);
   if (!acceptable(last.dt_s, nominal_.inv_tau)) return kUnsupportedTick;
   follow_tick(last.dt_s);
   law_.reset(last.estimate);
@@ -64,9 +64,9 @@ int FixedInstance::reset_cvt_q(const ebike_cvt_seed_q& seed) noexcept {
 }
 
 int FixedInstance::step_cvt_q(const ebike_cvt_input_q& in, ebike_cvt_output_q& out) noexcept {
-  const abi_q::CvtInput x = abi_q::from_c(in);
+  const pluginhost::CvtInputFixed x = pluginhost::abi::from_c(in);
   if (!acceptable(x.dt_s, nominal_.inv_tau)) {
-    out = abi_q::to_c(fc::Command{});
+    out = pluginhost::abi::to_c(fc::Command{});
     return kUnsupportedTick;
   }
   // A new tick period re-engages the law from this Estimate (bumpless, as a strategy swap).
@@ -79,7 +79,7 @@ int FixedInstance::step_cvt_q(const ebike_cvt_input_q& in, ebike_cvt_output_q& o
     mg2 = fixed::mul<fc::Torque>(c.mg2_torque_target_nm, scale_[bounded_level(x.assist_level)]);
   }
   c.mg2_torque_target_nm = fixed::clamp(mg2, -mg2_cap_, mg2_cap_);
-  out = abi_q::to_c(c);
+  out = pluginhost::abi::to_c(c);
   return plugin::kOk;
 }
 

@@ -5,21 +5,21 @@
 // (codegen_checks/, docs/codegen.md). The rest of the plugin is plugins/builtin/law_plugin.cpp.
 #include "ebike/fixed/laws/all.hpp"
 #include "ebike/plugin/abi.h"
-#include "ebike/plugin/builtin/abi_q.hpp"
 #include "ebike/plugin/builtin/fixed_instance.hpp"
 #include "ebike/plugin/cxx.hpp"
+#include "ebike/pluginhost/abi_convert_q.hpp"
 
 namespace ebike::builtin {
 
 template <class FixedLaw>
 int FixedInstance<FixedLaw>::reset_q(const ebike_seed_q& seed) noexcept {
-  law_.reset(abi_q::from_c(seed));
+  law_.reset(pluginhost::abi::from_c(seed));
   return plugin::kOk;
 }
 
 template <class FixedLaw>
 int FixedInstance<FixedLaw>::step_q(const ebike_input_q& in, ebike_output_q& out) noexcept {
-  out = abi_q::to_c(law_.step(abi_q::from_c(in)));
+  out = pluginhost::abi::to_c(law_.step(pluginhost::abi::from_c(in)));
   return plugin::kOk;
 }
 

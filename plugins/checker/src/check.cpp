@@ -1,7 +1,10 @@
 #include "ebike/plugincheck/check.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <optional>
 #include <system_error>
@@ -16,7 +19,9 @@
 #include "ebike/fixed/host/limiter_convert.hpp"
 #include "ebike/fixed/safety_limiter.hpp"
 #include "ebike/float/safety_limiter.hpp"
+#include "ebike/harness/law_tolerance.hpp"
 #include "ebike/harness/run.hpp"
+#include "ebike/plugin/builtin/law_params.hpp"
 #include "ebike/scenario/load.hpp"
 
 namespace ebike::plugincheck {
@@ -131,10 +136,17 @@ CvtTolerance cvt_tolerance(std::size_t ticks) noexcept {
   return CvtTolerance{mg1, mg2};
 }
 
+TorqueTolerance default_tolerance(std::string_view name) noexcept {
+  // A candidate only: check_plugin grants it after the identity check (see check.hpp).
+  const std::optional<double> law = harness::law_tolerance_nm(name);
+  if (!law) return TorqueTolerance{};
+  return TorqueTolerance{*law, *law + harness::kLimiterToleranceNm, true, {}};
+}
+
 bool CheckReport::passed() const noexcept {
   if (!errors.empty() || scenarios.empty()) return false;
   return std::all_of(scenarios.begin(), scenarios.end(),
-                     [&](const ScenarioResult& s) { return s.passed(tolerance_nm); });
+                     [&](const ScenarioResult& s) { return s.passed(tolerance); });
 }
 
 std::vector<fs::path> scenario_files(const fs::path& dir) {
@@ -165,6 +177,25 @@ void track(double& max_error, std::size_t* worst, std::size_t tick, double a, do
     max_error = std::isnan(e) ? std::numeric_limits<double>::infinity() : e;
     if (worst != nullptr) *worst = tick;
   }
+}
+
+// The AssistParams a plugin of the built-in law catalog computes with for these values; nullopt
+// when a name is not a parameter of the catalog (then it cannot be a built-in law's plugin).
+std::optional<law::AssistParams<flt::Numerics>> catalog_params(
+    const std::map<std::string, double, std::less<>>& values) {
+  law::AssistParams<flt::Numerics> p = flt::default_assist_params();
+  for (const auto& [name, v] : values) {
+    const auto spec = std::find_if(builtin::kCatalog.begin(), builtin::kCatalog.end(),
+                                   [&](const builtin::ParamSpec& c) { return c.name == name; });
+    if (spec == builtin::kCatalog.end()) return std::nullopt;
+    spec->set(p, v);
+  }
+  return p;
+}
+
+// Bit for bit: a plugin that is the core law computes the same IEEE doubles / Q words.
+bool same_bits(double a, double b) noexcept {
+  return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
 }
 
 bool in_range(double torque_nm, double rated_nm, double tolerance_nm) {
@@ -312,13 +343,38 @@ CheckReport check_cvt_plugin(pluginhost::PluginHost& host, const pluginhost::Plu
 
 }  // namespace
 
+namespace {
+
+// Why a plugin named like a law of the cores may not get its derived bound before any ride:
+// the bounds assume the equivalence suite's set-up (harness/law_tolerance.hpp). Empty = none.
+std::string setup_mismatch(const CheckOptions& options) {
+  if (!options.params.empty()) return "--param was given";
+  if (options.assist_level != 0) return "--assist-level was given";
+  if (!options.snap_params) return "--no-snap was given";
+  return {};
+}
+
+std::string fmt_nm(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+}  // namespace
+
 CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name,
                          const CheckOptions& options) {
   CheckReport report;
-  report.tolerance_nm = options.tolerance_nm;
+  const std::string law_name(name);
+  const TorqueTolerance candidate = default_tolerance(name);
+  // The derived bound is granted only if every condition below holds; until then it is a
+  // candidate whose rides are also checked against the core law (identity).
+  std::string refusal = candidate.derived ? setup_mismatch(options) : std::string{};
+  const bool user = options.tolerance_nm.has_value();
+  const bool try_identity = !user && candidate.derived && refusal.empty();
   const pluginhost::PluginInfo* info = host.find(name);
   if (info == nullptr) {
-    report.errors.push_back("no plugin named '" + std::string(name) + "' is loaded");
+    report.errors.push_back("no plugin named '" + law_name + "' is loaded");
     return report;
   }
   report.drivetrain = info->drivetrain;
@@ -334,13 +390,29 @@ CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name,
   if (files.empty())
     report.errors.push_back("no *.toml scenario in '" + options.scenario_dir.string() + "'");
 
+  // The float output has no quantisation error: its range slack is always the generic value.
+  // The fixed output's slack is the tolerance that applies to the law output, known only after
+  // the rides: count it at both candidates.
+  const double fixed_slack_if_granted = user ? *options.tolerance_nm : candidate.law_nm;
+  std::vector<std::size_t> fixed_oor_generic;
+  std::vector<std::size_t> fixed_oor_granted;
+  bool identical = try_identity;
+  std::string identity_failure;
+
   for (const fs::path& file : files) {
     ScenarioResult r;
     r.scenario = file.stem().string();
+    std::size_t oor_generic = 0;
+    std::size_t oor_granted = 0;
+    const auto finish = [&](ScenarioResult&& result) {
+      fixed_oor_generic.push_back(oor_generic);
+      fixed_oor_granted.push_back(oor_granted);
+      report.scenarios.push_back(std::move(result));
+    };
     const scenario::LoadResult loaded = scenario::load_scenario_file(file);
     if (!loaded.ok()) {
       r.error = loaded.error().to_string();
-      report.scenarios.push_back(std::move(r));
+      finish(std::move(r));
       continue;
     }
     sim::Scenario sc = loaded.scenario();
@@ -348,6 +420,10 @@ CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name,
       sc.events.assist_level = {sim::AssistChange{0.0, options.assist_level}};
     } else if (sc.events.assist_level.empty()) {
       sc.events.assist_level = {sim::AssistChange{0.0, kAutoAssistLevel}};
+    }
+    if (candidate.derived && refusal.empty() && sc.duration_s > harness::kLawToleranceMaxRideS) {
+      refusal = "ride '" + r.scenario + "' lasts " + fmt_nm(sc.duration_s) + " s, beyond the " +
+                fmt_nm(harness::kLawToleranceMaxRideS) + " s the bound is derived for";
     }
     const harness::ChainConfig config = harness::configure_for(sc, harness::default_chain_config());
     r.rated_torque_nm = config.limiter_params.max_torque_nm;
@@ -357,8 +433,26 @@ CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name,
     if (auto* e = std::get_if<pluginhost::HostError>(&float_instance)) r.error = e->message;
     if (auto* e = std::get_if<pluginhost::HostError>(&fixed_instance)) r.error = e->message;
     if (!r.error.empty()) {
-      report.scenarios.push_back(std::move(r));
+      identical = false;
+      finish(std::move(r));
       continue;
+    }
+    // The core law with the plugin's parameter values, in both numerics, on the same inputs:
+    // a plugin that is that law reproduces both outputs exactly (its float instance runs the
+    // float law on the same doubles, its fixed instance the fixed law on the same Q words).
+    std::unique_ptr<harness::Chain> core_float;
+    std::unique_ptr<harness::Chain> core_fixed;
+    if (identical) {
+      if (const auto p = catalog_params(values)) {
+        harness::ChainConfig core = config;
+        core.law_params = *p;
+        core_float = harness::make_chain(name, harness::NumericKind::Float, core);
+        core_fixed = harness::make_chain(name, harness::NumericKind::Fixed, core);
+      }
+      if (!core_float || !core_fixed) {
+        identical = false;
+        identity_failure = "it is not that law (its parameters are not the built-in law's)";
+      }
     }
     // The float limiter holds the fixed limiter's values (as harness::compare_float_fixed).
     PluginChain float_chain(std::move(std::get<0>(float_instance)),
@@ -372,13 +466,54 @@ CheckReport check_plugin(pluginhost::PluginHost& host, std::string_view name,
       track(r.max_motor_error_nm, &r.worst_tick, i, tick.output.motor_torque_nm,
             out.motor_torque_nm);
       if (out.state != tick.output.state) ++r.state_mismatches;
-      if (!in_range(tick.output.law_torque_nm, r.rated_torque_nm, options.tolerance_nm))
+      if (!in_range(tick.output.law_torque_nm, r.rated_torque_nm, kGenericToleranceNm))
         ++r.out_of_range;
-      if (!in_range(out.law_torque_nm, r.rated_torque_nm, options.tolerance_nm)) ++r.out_of_range;
+      if (!in_range(out.law_torque_nm, r.rated_torque_nm, kGenericToleranceNm)) ++oor_generic;
+      if (!in_range(out.law_torque_nm, r.rated_torque_nm, fixed_slack_if_granted)) ++oor_granted;
+      if (identical &&
+          (!same_bits(core_float->step(tick.input).law_torque_nm, tick.output.law_torque_nm) ||
+           !same_bits(core_fixed->step(tick.input).law_torque_nm, out.law_torque_nm))) {
+        identical = false;
+        identity_failure = "its outputs differ from it (ride '" + r.scenario + "', tick " +
+                           std::to_string(i) + ")";
+      }
     }
     r.samples = reference.ticks.size();
     r.faults = float_chain.faults() + fixed_chain.faults();
-    report.scenarios.push_back(std::move(r));
+    finish(std::move(r));
+  }
+
+  const std::string generic = "generic tolerance " + fmt_nm(kGenericToleranceNm) + " N·m";
+  const std::string like = "named like the built-in law '" + law_name + "'";
+  if (user) {
+    report.tolerance = TorqueTolerance{*options.tolerance_nm, *options.tolerance_nm, false, {}};
+    report.tolerance.reason = "given with --tolerance-nm";
+  } else if (!candidate.derived) {
+    report.tolerance = TorqueTolerance{};
+    report.tolerance.reason = generic + ": not a law of the cores";
+  } else if (!refusal.empty()) {
+    report.tolerance = TorqueTolerance{};
+    report.tolerance.reason = like +
+                              ", but its derived bound assumes the equivalence suite's "
+                              "set-up (default parameters, each scenario's assist schedule, "
+                              "rides <= " +
+                              fmt_nm(harness::kLawToleranceMaxRideS) + " s) and " + refusal + ": " +
+                              generic;
+  } else if (!identical || report.scenarios.empty()) {
+    report.tolerance = TorqueTolerance{};
+    report.tolerance.reason =
+        like + " but " +
+        (identity_failure.empty() ? std::string("it was not checked") : identity_failure) + ": " +
+        generic;
+  } else {
+    report.tolerance = candidate;
+    report.tolerance.reason = "derived for the built-in law '" + law_name +
+                              "': its float and fixed outputs equal the cores' bit for bit on "
+                              "every ride";
+  }
+  const bool granted_slack = user || report.tolerance.derived;
+  for (std::size_t k = 0; k < report.scenarios.size(); ++k) {
+    report.scenarios[k].out_of_range += granted_slack ? fixed_oor_granted[k] : fixed_oor_generic[k];
   }
   return report;
 }

@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
@@ -48,7 +49,7 @@ void print_cvt_report(const ebike::plugincheck::CheckReport& report) {
     }
     fmt::print("{:<26} {:>8} {:>14.3e} {:>14.3e} {:>6} {:>6}  {}\n", s.scenario, s.samples,
                s.max_mg1_error_rad_s, s.max_mg2_error_nm, s.out_of_range, s.faults,
-               s.passed(report.tolerance_nm) ? "PASS" : "FAIL");
+               s.passed(report.tolerance) ? "PASS" : "FAIL");
   }
   for (const auto& e : report.errors) fmt::print("error: {}\n", e);
 }
@@ -58,6 +59,8 @@ void print_report(const ebike::plugincheck::CheckReport& report) {
     print_cvt_report(report);
     return;
   }
+  const ebike::plugincheck::TorqueTolerance& t = report.tolerance;
+  fmt::print("\ntolerance   {:g} N·m law, {:g} N·m motor: {}\n", t.law_nm, t.motor_nm, t.reason);
   fmt::print("\n{:<30} {:>8} {:>12} {:>12} {:>7} {:>6} {:>6}  {}\n", "scenario", "samples",
              "max|dlaw|Nm", "max|dmot|Nm", "states", "range", "faults", "verdict");
   for (const auto& s : report.scenarios) {
@@ -67,10 +70,21 @@ void print_report(const ebike::plugincheck::CheckReport& report) {
     }
     fmt::print("{:<30} {:>8} {:>12.3e} {:>12.3e} {:>7} {:>6} {:>6}  {}\n", s.scenario, s.samples,
                s.max_law_error_nm, s.max_motor_error_nm, s.state_mismatches, s.out_of_range,
-               s.faults, s.passed(report.tolerance_nm) ? "PASS" : "FAIL");
+               s.faults, s.passed(report.tolerance) ? "PASS" : "FAIL");
   }
   for (const auto& e : report.errors) fmt::print("error: {}\n", e);
 }
+
+// CLI11's NonNegativeNumber lets NaN through (no comparison with NaN is false): a tolerance
+// must be a finite number >= 0, or the check would pass everything.
+const CLI::Validator kFiniteNonNegative(
+    [](std::string& text) -> std::string {
+      double v = 0.0;
+      if (!CLI::detail::lexical_cast(text, v) || !std::isfinite(v) || v < 0.0)
+        return "must be a finite number >= 0, got '" + text + "'";
+      return {};
+    },
+    "FINITE >= 0");
 
 }  // namespace
 
@@ -86,7 +100,7 @@ int main(int argc, char** argv) {
   fs::path plugin;
   fs::path plugin_dir;
   fs::path scenario_dir = EBIKE_DEFAULT_SCENARIO_DIR;
-  double tolerance_nm = 1e-4;
+  double tolerance_nm = 0.0;  // used only when given (app.count)
   std::vector<std::string> param_args;
   bool no_snap = false;
   unsigned assist_level = 0;
@@ -98,9 +112,13 @@ int main(int argc, char** argv) {
                  "directory of *.toml scenario files (torque plugins; a CVT plugin rides the "
                  "ebike::cvt::scenarios presets)")
       ->capture_default_str();
-  app.add_option("--tolerance-nm", tolerance_nm, "largest |float - fixed| accepted per sample, N·m")
-      ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+  app.add_option("--tolerance-nm", tolerance_nm,
+                 "torque plugins: largest |float - fixed| accepted per sample, N·m, of the law "
+                 "and of the motor output (default: 1e-4; for a plugin whose outputs equal a "
+                 "built-in law's bit for bit, ridden with the default parameters, schedules "
+                 "and rides <= 70 s, that law's derived bound, ebike/harness/law_tolerance.hpp, "
+                 "with the limiter's 1e-4 on the motor)")
+      ->check(kFiniteNonNegative);
   app.add_option("--param", param_args, "a parameter value NAME=VALUE (repeatable)");
   app.add_flag("--no-snap", no_snap,
                "give parameters as they are instead of rounded to multiples of 2^-15 (exact in "
@@ -112,8 +130,8 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(0u, 5u));
   double cvt_duration_s = 4.0;
-  double tolerance_mg1 = -1.0;
-  double tolerance_mg2 = -1.0;
+  double tolerance_mg1 = 0.0;
+  double tolerance_mg2 = 0.0;
   app.add_option("--cvt-duration-s", cvt_duration_s,
                  "CVT plugins: length of each preset ride (cut), s")
       ->capture_default_str()
@@ -121,21 +139,21 @@ int main(int argc, char** argv) {
   app.add_option("--tolerance-mg1-rad-s", tolerance_mg1,
                  "CVT plugins: largest |float - fixed| MG1 target per sample, rad/s (default: "
                  "the Q-format bound of the built-in CVT law for the ride's length)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(kFiniteNonNegative);
   app.add_option("--tolerance-mg2-nm", tolerance_mg2,
                  "CVT plugins: largest |float - fixed| MG2 target per sample, N·m (default: the "
                  "Q-format bound of the built-in CVT law)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(kFiniteNonNegative);
   CLI11_PARSE(app, argc, argv);
 
   ebike::plugincheck::CheckOptions options;
   options.scenario_dir = scenario_dir;
-  options.tolerance_nm = tolerance_nm;
+  if (app.count("--tolerance-nm") != 0) options.tolerance_nm = tolerance_nm;
   options.snap_params = !no_snap;
   options.assist_level = static_cast<std::uint8_t>(assist_level);
   options.cvt_duration_s = cvt_duration_s;
-  if (tolerance_mg1 >= 0.0) options.cvt_tolerance_mg1_rad_s = tolerance_mg1;
-  if (tolerance_mg2 >= 0.0) options.cvt_tolerance_mg2_nm = tolerance_mg2;
+  if (app.count("--tolerance-mg1-rad-s") != 0) options.cvt_tolerance_mg1_rad_s = tolerance_mg1;
+  if (app.count("--tolerance-mg2-nm") != 0) options.cvt_tolerance_mg2_nm = tolerance_mg2;
   for (const std::string& arg : param_args) {
     const auto eq = arg.find('=');
     try {
@@ -175,7 +193,11 @@ int main(int argc, char** argv) {
     fmt::print("\n{} (tolerance MG1 {:g} rad/s on the longest ride, MG2 {:g} N·m)\n",
                passed ? "PASS" : "FAIL", t.mg1_rad_s, t.mg2_nm);
   } else {
-    fmt::print("\n{} (tolerance {:g} N·m)\n", passed ? "PASS" : "FAIL", tolerance_nm);
+    const ebike::plugincheck::TorqueTolerance& t = report.tolerance;
+    fmt::print("\n{} (tolerance {:g} N·m law, {:g} N·m motor{})\n", passed ? "PASS" : "FAIL",
+               t.law_nm, t.motor_nm,
+               t.derived ? "; derived for the built-in law '" + name + "'" : std::string{});
+    if (!t.derived && !t.reason.empty()) fmt::print("({})\n", t.reason);
   }
   std::fflush(stdout);
   return passed ? 0 : 1;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <fstream>
 #include <functional>
+#include <iomanip>
 #include <limits>
 #include <optional>
 #include <sstream>
@@ -320,6 +321,51 @@ void read_backend(Reader& r, const toml::table& t, DaemonConfig& c) {
   });
 }
 
+// The limiter's necessary condition on the stop torque (cvt::crank_stop_time_s, docs/cvt-control.md
+// "The stop torque's lower bound"), reported at the key that set it. Run after every table is
+// read: the window the limiter runs is safe_stop_time_s in whole ticks of loop.period_us
+// (cvt::stop_window_s), and [loop] may come after [cvt]. Evaluated at the torque the window
+// applies, min(mg1_safe_stop_torque_nm, mg1_max_torque_nm), for the seed 002 bike (the
+// backend's drivetrain; the limiter checks the same rule again when it is built).
+void check_cvt_stop_torque(Reader& r, const toml::table& root, const DaemonConfig& c) {
+  const cvt::CvtLimiterParams& p = c.loop.cvt_limiter;
+  const double period_s = static_cast<double>(c.loop.period_us) * 1e-6;
+  // A window shorter than a tick has its own message (validate()).
+  if (!(p.safe_stop_time_s >= period_s)) return;
+  const cvt::DrivetrainParams d{};
+  const double window_s = cvt::stop_window_s(p.safe_stop_time_s, period_s);
+  const bool clipped = p.mg1_max_torque_nm < p.mg1_safe_stop_torque_nm;
+  const double applied_nm = clipped ? p.mg1_max_torque_nm : p.mg1_safe_stop_torque_nm;
+  const double stop_s = cvt::crank_stop_time_s(d, applied_nm, cvt::kSafeStopCadenceRadS);
+  if (stop_s <= window_s) return;
+  // The least torque, rounded UP to the printed 1e-3 N·m (and one more step should the rounded
+  // value still miss by a rounding), so that the printed value is itself accepted.
+  double least_nm = std::ceil(cvt::least_stop_torque_nm(d, window_s) * 1e3) / 1e3;
+  if (cvt::crank_stop_time_s(d, least_nm, cvt::kSafeStopCadenceRadS) > window_s) least_nm += 1e-3;
+  const auto ticks = cvt::stop_window_ticks(p.safe_stop_time_s, period_s);
+  std::ostringstream os;
+  os << "cannot stop a crank at 130 rpm within the stop window of " << window_s * 1e3 << " ms ("
+     << ticks << " ticks of loop.period_us) below " << std::fixed << std::setprecision(3)
+     << least_nm << std::defaultfloat << std::setprecision(6)
+     << " N·m: " << (clipped ? "min(mg1_safe_stop_torque_nm, mg1_max_torque_nm) = " : "")
+     << applied_nm << " N·m takes " << stop_s * 1e3
+     << " ms (a necessary condition; the stop also depends on the safe target's ramp, see "
+        "docs/cvt-control.md)";
+  const toml::node* limiter = root.at_path("cvt.limiter").node();
+  const toml::table* l = limiter != nullptr ? limiter->as_table() : nullptr;
+  // The key that set the failing value: the applied torque's, else the window's, else the tick's.
+  for (const char* key :
+       {clipped ? "mg1_max_torque_nm" : "mg1_safe_stop_torque_nm", "safe_stop_time_s"}) {
+    if (const toml::node* n = l != nullptr ? l->get(key) : nullptr) {
+      r.fail(n->source(), std::string("cvt.limiter.") + key, os.str());
+      return;
+    }
+  }
+  const toml::node* period = root.at_path("loop.period_us").node();
+  r.fail(period != nullptr ? period->source() : toml::source_region{},
+         period != nullptr ? "loop.period_us" : "cvt.limiter", os.str());
+}
+
 // [cvt]: the CVT drivetrain's loop stages. [cvt.estimator] scheme = the EKF's discretisation;
 // [cvt.limiter] = the CVT limiter's parameters (cross-key rules: validate()).
 void read_cvt(Reader& r, const toml::table& t, DaemonConfig& c) {
@@ -624,6 +670,7 @@ ConfigResult parse_config(std::string_view toml_text, std::string_view source_na
       read_limiter(r, *t, config);
     return true;
   });
+  if (!r.failed()) check_cvt_stop_torque(r, root, config);
   if (r.failed()) return r.error();
   return config;
 }

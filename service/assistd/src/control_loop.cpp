@@ -4,6 +4,7 @@
 #include <sched.h>
 #include <sys/mman.h>
 
+#include <bit>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -371,6 +372,10 @@ LoopStatus ControlLoop::status() const {
     c.mg2_torque_requested_nm = mg2_requested_nm_.load(std::memory_order_relaxed);
     c.safe_mode = cvt_safe_mode_.load(std::memory_order_relaxed);
     c.freewheel_mg1_rad_s = freewheel_mg1_rad_s_.load(std::memory_order_relaxed);
+    const std::uint64_t cap_word = mg1_cap_word_.load(std::memory_order_relaxed);
+    c.mg1_torque_cap_nm = static_cast<double>(
+        std::bit_cast<float>(static_cast<std::uint32_t>(cap_word & 0xFFFF'FFFFu)));
+    c.mg1_torque_cap_state = static_cast<Mg1CapState>(cap_word >> 32);
   }
   return s;
 }
@@ -716,12 +721,36 @@ void ControlLoop::tick(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept 
 // ---------------------------------------------------------------------------------------------
 // ControlLoop: the CVT drivetrain's tick
 
+namespace {
+
+// What the cap that reaches the motors means (Mg1CapState, telemetry.hpp). Decided on the
+// written value first: whatever mode the limiter was in, 0 is MG1 free.
+Mg1CapState classify_mg1_cap(double cap_nm, double max_nm, bool safe_mode,
+                             bool stop_window) noexcept {
+  if (!(cap_nm > 0.0)) return Mg1CapState::kFree;
+  if (cap_nm >= cvt::kMg1TorqueNoCapNm) return Mg1CapState::kUncapped;
+  if (safe_mode) return stop_window ? Mg1CapState::kStop : Mg1CapState::kSafe;
+  return cap_nm < max_nm ? Mg1CapState::kRising : Mg1CapState::kFull;
+}
+
+// The status word of mg1_cap_word_ (control_loop.hpp): the cap's float bits and the state.
+static_assert(std::atomic<std::uint64_t>::is_always_lock_free, "the tick must not take a lock");
+std::uint64_t pack_mg1_cap(double cap_nm, Mg1CapState state) noexcept {
+  const auto bits = std::bit_cast<std::uint32_t>(static_cast<float>(cap_nm));
+  return (static_cast<std::uint64_t>(state) << 32) | bits;
+}
+
+}  // namespace
+
 void ControlLoop::write_cvt_hold() noexcept {
   // Drive-free: MG2 off and MG1 free (torque cap 0), so neither motor can drive the wheel
   // whatever the rider does; the MG1 target is kept for when the cap is raised again.
   cvt_written_.mg2_torque_target_nm = 0.0;
   cvt_written_.mg1_torque_limit_nm = 0.0;
   backend_.write_cvt(cvt_written_);
+  // Status shows what the motors now have (telemetry has no record of this write: it is not a
+  // tick).
+  mg1_cap_word_.store(pack_mg1_cap(0.0, Mg1CapState::kFree), std::memory_order_relaxed);
 }
 
 ControlLoop::CvtOut ControlLoop::run_cvt_float(const CvtFrame& frame, std::uint8_t level,
@@ -758,6 +787,8 @@ ControlLoop::CvtOut ControlLoop::run_cvt_float(const CvtFrame& frame, std::uint8
   out.safe_mode = st.safe_mode;
   out.latched = float_cvt_limiter_.latched();
   out.freewheel_mg1_rad_s = st.freewheel_mg1_rad_s;
+  out.stop_window = st.stop_window;
+  out.mg1_max_torque_nm = float_cvt_limiter_.params().mg1_max_torque_nm;
   if (frame.valid) cvt_seed_float_.last_input = in;
   cvt_seed_float_.last_command = out.written;
   return out;
@@ -798,6 +829,8 @@ ControlLoop::CvtOut ControlLoop::run_cvt_fixed(const CvtFrame& frame, std::uint8
   out.safe_mode = st.safe_mode;
   out.latched = fixed_cvt_limiter_.latched();
   out.freewheel_mg1_rad_s = st.freewheel_mg1_rad_s.to_double();
+  out.stop_window = st.stop_window;
+  out.mg1_max_torque_nm = fixed_cvt_limiter_.params().mg1_max_torque_nm.to_double();
   if (frame.valid) cvt_seed_fixed_.last_input = in;
   cvt_seed_fixed_.last_command = limited;
   return out;
@@ -858,6 +891,8 @@ void ControlLoop::tick_cvt(std::int64_t latency_ns, std::int64_t wake_ns) noexce
     written.mg1_speed_target_rad_s = cvt_written_.mg1_speed_target_rad_s;
   if (!std::isfinite(written.mg2_torque_target_nm)) written.mg2_torque_target_nm = 0.0;
   if (!std::isfinite(written.mg1_torque_limit_nm)) written.mg1_torque_limit_nm = 0.0;
+  const Mg1CapState cap_state = classify_mg1_cap(written.mg1_torque_limit_nm, out.mg1_max_torque_nm,
+                                                 out.safe_mode, out.stop_window);
   backend_.write_cvt(written);
   cvt_written_ = written;
   motor_torque_nm_.store(written.mg2_torque_target_nm, std::memory_order_relaxed);
@@ -901,6 +936,8 @@ void ControlLoop::tick_cvt(std::int64_t latency_ns, std::int64_t wake_ns) noexce
   rec.cvt_limiter_faults = out.limiter_faults;
   rec.est_mode = static_cast<std::uint8_t>(e.mode);
   rec.est_valid = e.valid;
+  rec.cvt_mg1_torque_cap_nm = written.mg1_torque_limit_nm;
+  rec.cvt_mg1_torque_cap_state = cap_state;
   rec.cvt = true;
   telemetry_.push(rec);
 
@@ -922,6 +959,8 @@ void ControlLoop::tick_cvt(std::int64_t latency_ns, std::int64_t wake_ns) noexce
   mg2_requested_nm_.store(out.requested.mg2_torque_target_nm, std::memory_order_relaxed);
   cvt_safe_mode_.store(out.safe_mode, std::memory_order_relaxed);
   freewheel_mg1_rad_s_.store(out.freewheel_mg1_rad_s, std::memory_order_relaxed);
+  mg1_cap_word_.store(pack_mg1_cap(written.mg1_torque_limit_nm, cap_state),
+                      std::memory_order_relaxed);
   ++cycle_;
   cycles_.store(cycle_, std::memory_order_release);
 }

@@ -390,7 +390,9 @@ ControlReply Daemon::status() {
                     {"mg1_speed_requested_rad_s", c.mg1_speed_requested_rad_s},
                     {"mg2_torque_nm", c.mg2_torque_nm},
                     {"mg2_torque_requested_nm", c.mg2_torque_requested_nm},
-                    {"safe_mode", c.safe_mode}};
+                    {"safe_mode", c.safe_mode},
+                    {"mg1_torque_cap_nm", c.mg1_torque_cap_nm},
+                    {"mg1_torque_cap_state", mg1_cap_state_name(c.mg1_torque_cap_state)}};
   } else {
     j["limiter"] = Json{{"state", std::string(limiter_state_name(s.limiter_state))},
                         {"latched", s.limiter_latched},

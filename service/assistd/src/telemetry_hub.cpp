@@ -93,7 +93,8 @@ TelemetryHub::TelemetryHub(SpscRing<TelemetryRecord>& ring, const std::filesyste
     std::fputs(
         ",cvt_mg1_speed_target_rad_s,cvt_mg1_speed_requested_rad_s,cvt_mg2_torque_nm,"
         "cvt_mg2_torque_requested_nm,est_cyclist_torque_nm,est_bike_speed_mps,est_gradient_rad,"
-        "est_mode,est_valid,est_faults,cvt_limiter_faults",
+        "est_mode,est_valid,est_faults,cvt_limiter_faults,cvt_mg1_torque_cap_nm,"
+        "cvt_mg1_torque_cap_state",
         csv_);
     std::fputc('\n', csv_);
   }
@@ -163,6 +164,10 @@ void TelemetryHub::write_csv(const TelemetryRecord& r) {
                r.cvt_mg2_torque_requested_nm, r.est_cyclist_torque_nm, r.est_bike_speed_mps,
                r.est_gradient_rad, static_cast<unsigned>(r.est_mode), r.est_valid ? 1u : 0u,
                r.est_fault_bits, r.cvt_limiter_faults);
+  // Appended after every older column (readers by position keep working); the state as its
+  // Mg1CapState code (telemetry.hpp, docs/daemon.md).
+  std::fprintf(csv_, ",%.6f,%u", r.cvt_mg1_torque_cap_nm,
+               static_cast<unsigned>(r.cvt_mg1_torque_cap_state));
   std::fputc('\n', csv_);
   csv_rows_.fetch_add(1, std::memory_order_relaxed);
 }

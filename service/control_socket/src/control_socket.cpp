@@ -53,6 +53,8 @@ nlohmann::json telemetry_to_json(const TelemetryRecord& r) {
         {"est_valid", r.est_valid},
         {"est_fault_bits", r.est_fault_bits},
         {"limiter_faults", r.cvt_limiter_faults},
+        {"mg1_torque_cap_nm", r.cvt_mg1_torque_cap_nm},
+        {"mg1_torque_cap_state", mg1_cap_state_name(r.cvt_mg1_torque_cap_state)},
     };
   }
   return j;

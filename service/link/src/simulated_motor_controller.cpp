@@ -12,6 +12,7 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <sys/un.h>
 #include <unistd.h>
 
@@ -94,7 +95,17 @@ std::unique_ptr<SimulatedMotorController> SimulatedMotorController::serve_unix(
     error = "peer socket '" + path + "': socket(): " + std::strerror(errno);
     return nullptr;
   }
-  ::unlink(path.c_str());  // a socket file left by an earlier peer
+  // A socket file left by an earlier peer is replaced; anything else at the path is refused, so
+  // a mistyped argument never deletes a file.
+  struct stat st {};
+  if (::lstat(path.c_str(), &st) == 0) {
+    if (!S_ISSOCK(st.st_mode)) {
+      error = "peer socket '" + path + "': exists and is not a socket";
+      ::close(fd);
+      return nullptr;
+    }
+    ::unlink(path.c_str());
+  }
   if (::bind(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0 ||
       ::listen(fd, 1) != 0) {
     error = "peer socket '" + path + "': bind()/listen(): " + std::strerror(errno);

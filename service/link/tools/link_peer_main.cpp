@@ -1,11 +1,11 @@
 // ebike-link-peer: a simulated motor controller serving a Unix socket, for running the daemon
 // with the link backend without hardware (docs/link.md). Prints the peer's state once a
 // second until SIGINT/SIGTERM.
+#include <CLI/CLI.hpp>
 #include <atomic>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
-#include <cstdlib>
 #include <string>
 #include <thread>
 
@@ -17,15 +17,25 @@ void on_signal(int) { g_stop.store(true); }
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2 || argc > 3) {
-    std::fprintf(stderr, "usage: %s SOCKET_PATH [DEADLINE_INTERRUPTS]\n", argv[0]);
-    return 2;
-  }
+  CLI::App app{
+      "ebike-link-peer: a simulated motor controller serving the motor link (docs/link.md) on a "
+      "Unix socket, for running assistd's link backend without hardware. Prints its state once "
+      "a second until SIGINT or SIGTERM."};
+  std::string socket_path;
   ebike::link::PeerConfig config;
-  if (argc == 3)
-    config.deadline_interrupts = static_cast<std::uint32_t>(std::strtoul(argv[2], nullptr, 10));
+  app.add_option("socket", socket_path,
+                 "path of the Unix socket to serve (a socket left there is replaced; any other "
+                 "file is refused)")
+      ->required();
+  // The peer's deadline counter runs at its interrupt rate (15 per 1 kHz tick, docs/link.md);
+  // 0 would cut at once and more than a second of silence is no deadline.
+  app.add_option("deadline_interrupts", config.deadline_interrupts,
+                 "interrupts without a valid master frame before the torque is cut")
+      ->check(CLI::Range(1U, 1000000U))
+      ->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
   std::string error;
-  auto peer = ebike::link::SimulatedMotorController::serve_unix(argv[1], config, error);
+  auto peer = ebike::link::SimulatedMotorController::serve_unix(socket_path, config, error);
   if (!peer) {
     std::fprintf(stderr, "%s\n", error.c_str());
     return 1;

@@ -11,6 +11,10 @@
 #define BAD_NAME "ratio_half"
 #endif
 
+#ifndef BAD_PARAM_NAME
+#define BAD_PARAM_NAME "gain"
+#endif
+
 static const ebike_param_desc kParams[] = {
 #if defined(BAD_RANGE)
     {"gain", "min above max", 5.0, 1.0, 2.0},
@@ -20,7 +24,7 @@ static const ebike_param_desc kParams[] = {
     {"gain", "first", 0.0, 1.0, 0.5},
     {"gain", "second", 0.0, 1.0, 0.5},
 #else
-    {"gain", "motor torque per pedal torque", 0.0, 1.0, 0.5},
+    {BAD_PARAM_NAME, "motor torque per pedal torque", 0.0, 1.0, 0.5},
 #endif
 };
 
@@ -54,6 +58,9 @@ static int reset_f64(void* p, const ebike_seed_f64* seed) {
 static int step_f64(void* p, const ebike_input_f64* in, ebike_output_f64* out) {
   const instance* self = (const instance*)p;
   out->motor_torque_nm = in->pedal_torque_nm > 0.0 ? self->gain * in->pedal_torque_nm : 0.0;
+#if defined(BAD_NEGATIVE_OFFSET)
+  out->motor_torque_nm = -0x1p-10; /* both numerics 2^-10 N.m below zero, every tick */
+#endif
 #if defined(BAD_FAILS)
   return 7;
 #else
@@ -79,6 +86,12 @@ step_q(void* p, const ebike_input_q* in, ebike_output_q* out) {
   }
 #if defined(BAD_INCONSISTENT)
   q += INT64_C(1) << 23; /* +1 N·m: the fixed twin does not compute what the float one does */
+#endif
+#if defined(BAD_FIXED_OFFSET_Q)
+  q += (int64_t)BAD_FIXED_OFFSET_Q; /* a small float/fixed disagreement, in Q8_23 LSBs */
+#endif
+#if defined(BAD_NEGATIVE_OFFSET)
+  q = -(INT64_C(1) << 13); /* -2^-10 N.m, as the float path */
 #endif
   out->motor_torque_nm_q8_23 = (int32_t)q;
 #if defined(BAD_FAILS)

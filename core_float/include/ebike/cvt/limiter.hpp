@@ -27,13 +27,18 @@
 //   (1 + rho) / (rho K_ms) w_wheel, so that the drive power the gear set can put into the wheel,
 //   cap x |w_fw|, is <= safe_drive_power_w after the stop; 0 without a plausible Estimate
 //   after the stop. The cap falls at once and rises at most mg1_max_torque_nm per
-//   safe_stop_time_s.
+//   safe_stop_time_s (a bumpless exit), except that inside the stop window it is never below
+//   the stop torque: cap = min(target, max(previous + step, stop torque)), so a window that
+//   opens while the cap is still rising gets the stop torque at once, and anything above the
+//   stop torque (an estimate turning valid mid-window) is slewed.
 // - Output always finite and bounded: |MG1| <= mg1_max_speed_rad_s, |MG2| <= mg2_max_torque_nm,
 //   0 <= MG1 torque cap <= mg1_max_torque_nm.
 // - No heap, no exceptions, no I/O; step() is O(1).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include "ebike/cvt/drivetrain.hpp"
 #include "ebike/cvt/signals.hpp"
@@ -60,6 +65,45 @@ enum CvtLimiterFault : std::uint32_t {
   kCvtLimBadConfig = 1u << 24,       // invalid parameters: permanent safe mode
 };
 inline constexpr std::uint32_t kCvtLimLatchedMask = 0xFFFF0000u;
+
+// The highest cadence the safe stop is designed for: 130 rpm, 1.9 x the law's omega_opt
+// (70 rpm), a rider who spun the crank well past the law's target (docs/cvt-control.md).
+inline constexpr double kSafeStopCadenceRadS = 130.0 * 2.0 * 3.14159265358979323846 / 60.0;
+
+// Time for MG1 at a constant torque torque_nm (the stop torque, saturating its speed loop) to
+// bring the crank from cadence_rad_s to rest: rigid chain, no rider torque, legs' inertia in
+// J_crank, no leg damping and no road load, MG1 braking from the first tick. From the Lagrange
+// model (drivetrain.hpp accelerations(), docs/cvt-model.md sec. 2) with Q = (T / K_ms, 0):
+//   d w_crank / dt = ((1 + rho) a_carrier - rho a_sun) / K_rc = -rho J_c T / (K_ms K_rc det M)
+// so t = w_crank K_ms K_rc det M / (rho J_c T) (derivation: docs/cvt-control.md "The stop
+// torque's lower bound"). A NECESSARY condition, not a sufficient one: a torque whose t exceeds
+// the window cannot stop that crank in time; one that passes may still miss it, because the
+// real stop also waits for the safe speed target's ramp (up to ~47 ms, docs/cvt-control.md).
+// +inf for a torque <= 0 (or NaN): such a torque never stops the crank.
+inline double crank_stop_time_s(const DrivetrainParams& d, double torque_nm,
+                                double cadence_rad_s) noexcept {
+  if (!(torque_nm > 0.0)) return std::numeric_limits<double>::infinity();
+  const auto a = accelerations(d, DriveTorques{torque_nm, 0.0, 0.0, 0.0});
+  const double crank_decel_rad_s2 = -crank_speed(d, a[0], a[1]);
+  if (!(crank_decel_rad_s2 > 0.0)) return std::numeric_limits<double>::infinity();
+  return cadence_rad_s / crank_decel_rad_s2;
+}
+
+// The stop window the limiter really runs: safe_stop_time_s rounded to whole ticks of dt_s (up
+// to dt / 2 shorter than safe_stop_time_s), the count both cores use; fmin keeps an absurd
+// T / dt inside 32 bits.
+inline std::uint32_t stop_window_ticks(double safe_stop_time_s, double dt_s) noexcept {
+  return static_cast<std::uint32_t>(std::llround(std::fmin(safe_stop_time_s / dt_s, 4.0e9)));
+}
+inline double stop_window_s(double safe_stop_time_s, double dt_s) noexcept {
+  return static_cast<double>(stop_window_ticks(safe_stop_time_s, dt_s)) * dt_s;
+}
+
+// Below this MG1 torque no crank at kSafeStopCadenceRadS can stop within window_s (t is
+// inversely proportional to T): the necessary condition above, solved for the torque.
+inline double least_stop_torque_nm(const DrivetrainParams& d, double window_s) noexcept {
+  return crank_stop_time_s(d, 1.0, kSafeStopCadenceRadS) / window_s;
+}
 
 struct CvtLimiterParams {
   DrivetrainParams drivetrain{};
@@ -91,7 +135,11 @@ struct CvtLimiterParams {
   // Safe mode, its first safe_stop_time_s: the cap that lets MG1 stop a crank turning at up to
   // 130 rpm (1.9 omega_opt) within safe_stop_time_s: J_eff K_rc w_crank / (rho K_ms) = 0.49 N·m s
   // in the 153 ms left after the safe target's ramp (3.2 undamped; the legs' damping makes 3.0
-  // enough: 196 ms measured); derivation in docs/cvt-control.md.
+  // enough: 196 ms measured); derivation in docs/cvt-control.md. The limiter refuses a set in
+  // which the torque it applies, min(this, mg1_max_torque_nm), has a crank_stop_time_s at
+  // kSafeStopCadenceRadS longer than the window it runs (stop_window_s): below 2.457 N·m for
+  // the seed 002 bike and 200 ms no stop in time is possible (a necessary condition only: 2.459
+  // N·m measured 539 ms with the worst target ramp; docs/cvt-control.md).
   double mg1_safe_stop_torque_nm = 3.0;
   // Command plausibility: beyond this multiple of its bound a command is a corrupted word, not
   // a law asking slightly too much (that is clamped): fault, latched.
@@ -120,6 +168,7 @@ struct CvtLimiterStatus {
   double freewheel_mg1_rad_s = 0.0;  // MG1 speed holding the crank still (safe-mode target)
   double mg2_bound_nm = 0.0;         // |MG2| allowed this tick after fade and power
   double mg1_torque_cap_nm = 0.0;    // the MG1 torque cap sent this tick
+  bool stop_window = false;          // safe mode's first safe_stop_time_s (the stop torque)
 };
 
 class CvtLimiter {

@@ -22,6 +22,9 @@
 //   (dt from the Measurement, 1 kHz nominal).
 // - step() is noexcept, allocates nothing, has no floating point and no NaN: every operation
 //   saturates. Constants come from the host (ebike/fixed/host/cvt_ekf_convert.hpp).
+// - On x86-64 CPUs with AVX-512 the covariance and update passes run integer vector kernels
+//   (ebike/fixed/cvt/ekf_simd.hpp), chosen at construction and bit-identical to the generic
+//   loops, which every other CPU and target runs.
 #pragma once
 
 #include <array>
@@ -148,6 +151,14 @@ struct HEntry {
   int shift = 0;
   std::uint32_t col = 0;
 };
+// The Joseph rank-two correction's operands per state index, for the tests of the rank-two
+// kernels (ebike/fixed/cvt/ekf_simd.hpp joseph_rank2_* has the formula): mantissas um, zm, their
+// right shifts us, zs and rounding constants uh, zh, and the block gain k; zero for a pinned
+// state.
+struct JosephOperands {
+  std::array<std::int64_t, kEkfStates> um{}, us{}, uh{}, zm{}, zs{}, zh{}, k{};
+};
+struct EkfKernelAccess;  // ebike/fixed/cvt/ekf_simd.hpp: the tests' path switch
 // Into [-pi, pi] (unchanged inside).
 Wide wrap_pi(Wide rad) noexcept;
 using Mat4 = std::array<std::array<Wide, 4>, 4>;
@@ -312,6 +323,19 @@ class Ekf {
   // Rows 0, 1 of the implicit schemes' F~ - I: beta 2^(c_r - c_(r+2)) times row r + 2 (m = 0:
   // not used; explicit Euler and the ZOH).
   std::array<detail::FEntry, 2> fb_{};  // last: Thumb-1 load offsets of the others
+#if defined(__x86_64__)
+  // The AVX-512 kernels (ebike/fixed/cvt/ekf_simd.hpp), chosen once at construction from the
+  // CPU's feature bits; bit-identical to the generic loops. x86-64 only.
+  friend struct detail::EkfKernelAccess;
+  std::uint32_t live_mask_ = 0;        // bit i: state i unpinned (live_ as a mask)
+  std::uint32_t active_mask_ = 0;      // bit i: state i unpinned and active
+  std::array<Wide, kEkfStates> qh_{};  // Q h of propagate_covariance() for the step h = qh_step_
+  Wide qh_step_ = 0;                   // (0: none yet; h > 0 always)
+  // OR of |P~_ij| over the upper triangle as the last vector Joseph update left it, within one
+  // correct() (< 0: not known); lets the next update drop the saturation (ekf_simd.hpp).
+  Wide p_mag_ = -1;
+  bool simd_ = false;
+#endif
 };
 
 }  // namespace ebike::fixed::cvt

@@ -15,6 +15,10 @@
 //   saturated word (from_measurement), and the fault ranges (fault_range_factor x bound) sit
 //   well inside the Q ranges, so a saturated command latches the same fault as a NaN does in
 //   the float core. The same holds for the Estimate's plausibility bounds.
+// - The MG1 torque cap follows the float twin's rule: it falls at once and rises by
+//   mg1_cap_step_nm per tick, but inside the stop window the slewed value is never below the
+//   stop torque: cap = min(target, max(previous + step, stop torque)) (a re-entry gets the stop
+//   torque at once, a rise above it is slewed); status().stop_window marks the window's ticks.
 // - Rate: one step per control tick (per-tick steps precomputed for the nominal dt).
 #pragma once
 
@@ -85,6 +89,7 @@ struct CvtLimiterStatus {
   MotorSpeed freewheel_mg1_rad_s{};
   Torque mg2_bound_nm{};
   Torque mg1_torque_cap_nm{};
+  bool stop_window = false;
 };
 
 struct CvtLimiterInput {

@@ -63,10 +63,7 @@ inline fixed::cvt::CvtLimiterParams to_fixed(const ebike::cvt::CvtLimiterParams&
       from_double<Q16_15>(p.safe_drive_power_w / ebike::cvt::freewheel_mg1_per_wheel(d));
   o.mg1_cap_step_nm = from_double<fc::Torque>(p.mg1_max_torque_nm * p.dt_s / p.safe_stop_time_s);
   // As the float constructor (whole ticks, the same rounding).
-  o.stop_ticks =
-      o.config_ok
-          ? static_cast<std::uint32_t>(std::llround(std::fmin(p.safe_stop_time_s / p.dt_s, 4.0e9)))
-          : 0u;
+  o.stop_ticks = o.config_ok ? ebike::cvt::stop_window_ticks(p.safe_stop_time_s, p.dt_s) : 0u;
   return o;
 }
 
@@ -100,6 +97,7 @@ inline ebike::cvt::CvtLimiterStatus to_double(const fixed::cvt::CvtLimiterStatus
   o.freewheel_mg1_rad_s = s.freewheel_mg1_rad_s.to_double();
   o.mg2_bound_nm = s.mg2_bound_nm.to_double();
   o.mg1_torque_cap_nm = s.mg1_torque_cap_nm.to_double();
+  o.stop_window = s.stop_window;
   return o;
 }
 

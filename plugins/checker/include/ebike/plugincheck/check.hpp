@@ -5,9 +5,22 @@
 // - Per scenario: the float instance + float safety limiter ride it closed-loop
 //   (harness::run_closed_loop through PluginChain); every tick's input is replayed into the
 //   fixed instance + fixed limiter; every sample of the law output and of the limited motor
-//   output is compared against tolerance_nm, and the limiter states must agree. Both
-//   instances' law outputs must be finite and within [0, rated] (the scenario's motor rating,
-//   plus the tolerance), and no step may fault.
+//   output is compared against TorqueTolerance (law_nm, motor_nm), and the limiter states
+//   must agree. Both instances' law outputs must be in range (below), and no step may fault.
+// - Default tolerance: kGenericToleranceNm on the law and the motor output, except for a
+//   plugin that IS a law of the cores: then that law's derived float/fixed bound from
+//   ebike/harness/law_tolerance.hpp (the equivalence suite's table; motor output: plus the
+//   limiter's share). "Is" is checked, not assumed from the name: on every ride the plugin's
+//   float and fixed law outputs must equal, bit for bit, those of the core law of that name
+//   (harness::make_chain, parameters rebuilt from the plugin's values through the built-in
+//   catalog ebike/plugin/builtin/law_params.hpp) fed the same inputs. The bounds hold only in
+//   the equivalence suite's set-up, so --param (options.params), --assist-level, --no-snap or
+//   a ride longer than harness::kLawToleranceMaxRideS fall back to the generic value.
+//   TorqueTolerance::reason says which applies and why. CheckOptions::tolerance_nm, when set,
+//   replaces both.
+// - Range: both law outputs must be finite and within [0, rated]; the float output with a
+//   slack of kGenericToleranceNm (it has no quantisation error), the fixed output with the law
+//   tolerance that applies.
 // - Parameters: the plugin's defaults, then the scenario's bike for the parameters named like
 //   harness::configure_for's (rated_torque_nm, ct_torque_nm, wheel_radius_m,
 //   drivetrain_ratio), then the user's. With snap_params every value is rounded to a multiple
@@ -68,6 +81,22 @@ class PluginChain final : public harness::Chain {
 
 inline constexpr std::uint8_t kAutoAssistLevel = 3;
 
+// The default per-sample tolerance of a torque plugin that is not one of the built-in laws.
+inline constexpr double kGenericToleranceNm = 1e-4;
+
+// Per-sample float-vs-fixed tolerances of a torque plugin, N·m.
+struct TorqueTolerance {
+  double law_nm = kGenericToleranceNm;    // the plugin's own output
+  double motor_nm = kGenericToleranceNm;  // after the limiters
+  bool derived = false;  // from the built-in laws' table (not the user's or the generic value)
+  std::string reason;    // why this tolerance applies (check_plugin; printed by the program)
+};
+
+// The candidate default for the plugin `name`: the derived bound of the law of the cores of
+// that name, else kGenericToleranceNm. check_plugin grants the derived bound only after the
+// identity check (see Conventions); the name alone proves nothing.
+[[nodiscard]] TorqueTolerance default_tolerance(std::string_view name) noexcept;
+
 // Per-sample float-vs-fixed tolerances of a CVT plugin (MG1 target, MG2 target).
 struct CvtTolerance {
   double mg1_rad_s = 0.0;
@@ -85,7 +114,9 @@ struct CvtTolerance {
 
 struct CheckOptions {
   std::filesystem::path scenario_dir;
-  double tolerance_nm = 1e-4;
+  // Torque plugins: the per-sample tolerance of the law and the motor output; unset =
+  // default_tolerance(the plugin's name).
+  std::optional<double> tolerance_nm;
   std::map<std::string, double, std::less<>> params;  // user values, by name
   bool snap_params = true;
   // 1..5: this assist level for the whole of every ride. 0 (auto): a scenario's own
@@ -118,13 +149,13 @@ struct ScenarioResult {
   std::size_t worst_mg1_tick = 0;
   std::size_t worst_mg2_tick = 0;
   CvtTolerance cvt_tolerance{};  // what this ride was checked against
-  [[nodiscard]] bool passed(double tolerance_nm) const noexcept {
+  [[nodiscard]] bool passed(const TorqueTolerance& tolerance) const noexcept {
     if (!error.empty() || samples == 0 || out_of_range != 0 || faults != 0) return false;
     if (cvt) {
       return max_mg1_error_rad_s <= cvt_tolerance.mg1_rad_s &&
              max_mg2_error_nm <= cvt_tolerance.mg2_nm;
     }
-    return max_law_error_nm <= tolerance_nm && max_motor_error_nm <= tolerance_nm &&
+    return max_law_error_nm <= tolerance.law_nm && max_motor_error_nm <= tolerance.motor_nm &&
            state_mismatches == 0;
   }
 };
@@ -132,7 +163,7 @@ struct ScenarioResult {
 struct CheckReport {
   std::vector<ScenarioResult> scenarios;
   std::vector<std::string> errors;  // problems not tied to one scenario
-  double tolerance_nm = 0.0;
+  TorqueTolerance tolerance{};      // what the torque rides were checked against
   pluginhost::Drivetrain drivetrain = pluginhost::Drivetrain::kTorque;
   [[nodiscard]] bool passed() const noexcept;
 };

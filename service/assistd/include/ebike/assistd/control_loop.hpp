@@ -143,6 +143,8 @@ struct CvtLoopStatus {
   double mg2_torque_requested_nm = 0.0;    // the strategy's
   bool safe_mode = false;                  // the limiter's safe mode (forced or latched)
   double freewheel_mg1_rad_s = 0.0;        // the safe-mode MG1 target
+  double mg1_torque_cap_nm = 0.0;          // reached the motors (0 after stop(): MG1 free)
+  Mg1CapState mg1_torque_cap_state = Mg1CapState::kNotCvt;
 };
 
 // Everything status needs, read from the loop's atomics (management thread).
@@ -257,7 +259,9 @@ class ControlLoop {
     cvt::Estimate estimate{};  // as the strategy saw it (fixed: converted back to SI)
     std::uint32_t limiter_faults = 0;
     double freewheel_mg1_rad_s = 0.0;
+    double mg1_max_torque_nm = 0.0;  // the limiter's normal-mode cap (its own word, as double)
     bool safe_mode = false;
+    bool stop_window = false;
     bool latched = false;
     bool strategy_fault = false;
   };
@@ -383,6 +387,11 @@ class ControlLoop {
   std::atomic<double> mg2_requested_nm_{0.0};
   std::atomic<bool> cvt_safe_mode_{false};
   std::atomic<double> freewheel_mg1_rad_s_{0.0};
+  // The MG1 cap and its state in ONE word, so that status never pairs one tick's cap with
+  // another's state: low 32 bits the cap as a float's bits (status is for people: 24 bits of
+  // mantissa, <= 6e-8 relative), high 32 bits the Mg1CapState code. Lock-free on every target
+  // the daemon runs on (64-bit atomics), no allocation on the tick.
+  std::atomic<std::uint64_t> mg1_cap_word_{0};
   LatencyHistogram latency_{};
 
   std::thread thread_;

@@ -31,6 +31,40 @@ namespace ebike::assistd {
 // also used by the control socket library, which does not depend on the law interface.
 inline constexpr std::size_t kConditioningFaultCount = 14;
 
+// What the MG1 torque cap of a CVT tick means (TelemetryRecord::cvt_mg1_torque_cap_state,
+// status "cvt.mg1_torque_cap_state"), so that a reader need not know the limiter's parameters:
+// the number alone cannot tell "MG1 free" (0) from a small safe cap, nor the normal mode's
+// mg1_max_torque_nm from a cap that is still rising. docs/daemon.md "Telemetry".
+enum class Mg1CapState : std::uint8_t {
+  kNotCvt = 0,    // a torque-drivetrain record (the cap field is 0 and means nothing)
+  kFull = 1,      // normal mode: mg1_max_torque_nm, MG1 capped only by its own limit
+  kRising = 2,    // normal mode, below mg1_max_torque_nm: rising after a safe mode
+  kStop = 3,      // safe mode, its stop window: the stop torque (or P_safe / |w_fw| if larger)
+  kSafe = 4,      // safe mode after the window: P_safe / |w_fw| (the max at standstill)
+  kFree = 5,      // cap <= 0: MG1 torque-free (no plausible estimate, bad config, stop / deadline)
+  kUncapped = 6,  // >= cvt::kMg1TorqueNoCapNm: a command that never passed the limiter
+};
+
+constexpr const char* mg1_cap_state_name(Mg1CapState s) noexcept {
+  switch (s) {
+    case Mg1CapState::kNotCvt:
+      return "not_cvt";
+    case Mg1CapState::kFull:
+      return "full";
+    case Mg1CapState::kRising:
+      return "rising";
+    case Mg1CapState::kStop:
+      return "stop";
+    case Mg1CapState::kSafe:
+      return "safe";
+    case Mg1CapState::kFree:
+      return "free";
+    case Mg1CapState::kUncapped:
+      return "uncapped";
+  }
+  return "unknown";
+}
+
 struct TelemetryRecord {
   std::uint64_t cycle = 0;
   std::uint64_t time_us = 0;         // monotonic time of the tick's wake-up
@@ -60,6 +94,10 @@ struct TelemetryRecord {
   std::uint32_t cvt_limiter_faults = 0;
   std::uint8_t est_mode = 0;  // 0 standstill, 1 constant torque, 2 sine
   bool est_valid = false;
+  // The MG1 torque cap that reached the motors (Command::mg1_torque_limit_nm, N·m at the MG1
+  // shaft) and what it means.
+  double cvt_mg1_torque_cap_nm = 0.0;
+  Mg1CapState cvt_mg1_torque_cap_state = Mg1CapState::kNotCvt;
   bool cvt = false;  // this record is of a CVT loop
 };
 

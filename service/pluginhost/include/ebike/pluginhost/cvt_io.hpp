@@ -4,16 +4,16 @@
 //
 // Conventions
 // - Signs and units as ebike/cvt/signals.hpp (positive = forward; SI doubles in float).
-// - Fixed: the Q formats of ebike/fixed/cvt/signals.hpp (torques Q8_23, MG1 speed Q12_19, dt
-//   Q0_31, crank angle as a binary angle wrapped to one turn).
+// - Fixed: CvtInputFixed / CvtSeedFixed live in the float-free half, cvt_io_q.hpp (Q formats
+//   of ebike/fixed/cvt/signals.hpp), which the plugins' fixed paths include alone.
 // - Rate: one step per control tick (1 kHz).
 #pragma once
 
 #include <cstdint>
 
 #include "ebike/cvt/signals.hpp"
-#include "ebike/fixed/cvt/signals.hpp"
 #include "ebike/plugin/abi.h"
+#include "ebike/pluginhost/cvt_io_q.hpp"
 #include "ebike/pluginhost/drivetrain.hpp"
 
 namespace ebike::pluginhost {
@@ -29,22 +29,10 @@ struct CvtInputFloat {
   bool brake = false;
 };
 
-struct CvtInputFixed {
-  fixed::cvt::Estimate estimate{};
-  fixed::cvt::Duration dt_s = fixed::cvt::Duration::from_raw(2147484);  // 1 ms
-  std::uint8_t assist_level = 0;
-  bool brake = false;
-};
-
 // Bumpless hand-over: the command that last reached the motors and the last input.
 struct CvtSeedFloat {
   cvt::Command last_command{};
   CvtInputFloat last_input{};
-};
-
-struct CvtSeedFixed {
-  fixed::cvt::Command last_command{};
-  CvtInputFixed last_input{};
 };
 
 }  // namespace ebike::pluginhost
