@@ -11,6 +11,7 @@
 
 #include "ebike/cvt/ekf.hpp"
 #include "ebike/cvt/simulator.hpp"
+#include "ebike/math/angle.hpp"
 #include "ekf_truth.hpp"
 
 namespace ebike::cvt {
@@ -544,7 +545,7 @@ TEST_F(EkfTest, Mg2AbsentVariantPinsItsState) {
   EXPECT_LT(std::sqrt(sq / n), 3.0);
 }
 
-// GIVEN a long ride with a varying rider and rolling hills (30 s in ctest; EBIKE_EKF_RIDE_S=3600 for the hour) WHEN the filter runs THEN the torque error of the last tenth is no worse than that of the second tenth (no error growth) and the unwrapped crank angle stays within one sensor step
+// GIVEN a long ride with a varying rider and rolling hills (30 s in ctest; EBIKE_EKF_RIDE_S=3600 for the hour) WHEN the filter runs THEN the torque error of the last tenth is no worse than that of the second tenth (no error growth), the crank angle (wrapped: the hour re-bases whole turns) stays within one sensor step
 TEST_F(EkfTest, NoErrorGrowthOverALongRide) {
   double duration_s = 30.0;
   if (const char* env = std::getenv("EBIKE_EKF_RIDE_S")) duration_s = std::atof(env);
@@ -570,12 +571,17 @@ TEST_F(EkfTest, NoErrorGrowthOverALongRide) {
       sq_late += err * err;
       ++n_late;
     }
+    // Wrapped: above rebase_above_rad (an hour's ride passes it) the filter re-bases whole turns
+    // out of its angles, which moves the unwrapped crank angle by whole turns and no wrapped one.
     if (i >= 3000)
-      crank_worst = std::fmax(crank_worst, std::fabs(e.crank_angle_rad - ride.crank_angle()));
+      crank_worst = std::fmax(
+          crank_worst,
+          std::fabs(math::wrap_angle_rad(e.crank_angle_rad - ride.crank_angle() + kPi) - kPi));
   }
   const double early = std::sqrt(sq_early / n_early), late = std::sqrt(sq_late / n_late);
-  std::printf("long ride %.0f s: rms early %.3f late %.3f N m, crank worst %.4f rad\n", duration_s,
-              early, late, crank_worst);
+  std::printf(
+      "long ride %.0f s: rms early %.3f late %.3f N m, crank worst %.4f rad, %u re-basings\n",
+      duration_s, early, late, crank_worst, ekf.rebase_count());
   // Both windows see the same rider and hill cycles: sampling scatter of an RMS over >= 3000
   // samples of a correlated error is ~20 %, so growth is flagged above 1.5x.
   EXPECT_LT(late, 1.5 * early);
