@@ -7,7 +7,15 @@ option(EBIKE_BUILD_TOOLS "Build the host programs (simulator, daemon)" ON)
 option(EBIKE_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(EBIKE_FIXED_POINT "Production numerics: the daemon and simulator default to the Q-format core" OFF)
 option(EBIKE_CORES_ONLY "Build only the law interface and the fixed-point core (cross builds, codegen checks)" OFF)
-option(EBIKE_FIXED_CVT_ZOH "Fixed-point CVT EKF: the exact ZOH (matrix exponential; about +2 KB of code, over the Cortex-M0+ size budget, docs/cvt-estimator.md)" OFF)
+# The fixed EKF's exact ZOH costs ~2 KB of code, over the Cortex-M0+ and aarch64 size budgets
+# (codegen_checks/budgets.txt): on by default where nothing is budgeted (a native build: the
+# test suite then runs it), off in the cross builds (the codegen checks, the Pi package).
+if(CMAKE_CROSSCOMPILING)
+  set(ebike_fixed_zoh_default OFF)
+else()
+  set(ebike_fixed_zoh_default ON)
+endif()
+option(EBIKE_FIXED_CVT_ZOH "Fixed-point CVT EKF: the exact ZOH (matrix exponential; docs/cvt-estimator.md)" ${ebike_fixed_zoh_default})
 option(EBIKE_GENERAL_REGS_ONLY "aarch64: compile with -mgeneral-regs-only (any float use is a compile error)" OFF)
 
 set(CMAKE_CXX_STANDARD 20)

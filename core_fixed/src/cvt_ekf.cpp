@@ -135,7 +135,39 @@ EBIKE_EKF_INLINE Wide mul_shift_inline(Wide a, Wide b, int shift) noexcept {
 
 }  // namespace
 
+#if EBIKE_EKF_SPECIALISE
+// x86-64: one signed 64 x 64 -> 128-bit multiply, no branch on the signs (wide.hpp; the same
+// value).
+[[gnu::noinline]] Wide mul(Wide a, Wide b) noexcept {
+  return ebike::fixed::detail::mul_shift_signed<kStateFrac>(a, b);
+}
+#else
 [[gnu::noinline]] Wide mul(Wide a, Wide b) noexcept { return mul_shift_inline(a, b, kStateFrac); }
+#endif
+
+namespace {
+// A product rounded at a constant shift (mul for kStateFrac, else detail::mul_shift). On x86-64
+// inlined as wide.hpp's signed kernel: one 64 x 64 -> 128-bit multiply, no branch on the signs
+// or the zero test, the same value (tests/fixed/wide_signed_product_test.cpp). Used in the
+// angle conversions and the phase slope, where it paid; in place of mul in model_step(),
+// build_transition() or implicit_transition() it was slower (docs/cvt-estimator.md). The calls
+// of before on the budgeted targets (code size).
+template <int kShift>
+#if EBIKE_EKF_SPECIALISE
+[[gnu::always_inline]] inline Wide mul_shift_k(Wide a, Wide b) noexcept {
+  return ebike::fixed::detail::mul_shift_signed<kShift>(a, b);
+}
+#else
+Wide mul_shift_k(Wide a, Wide b) noexcept {
+  if constexpr (kShift == kStateFrac) return mul(a, b);  // the code of before: no shift argument
+  return detail::mul_shift(a, b, kShift);
+}
+#endif
+// mul inlined on x86-64 (zoh_transition()).
+[[gnu::always_inline]] inline Wide mulp(Wide a, Wide b) noexcept {
+  return mul_shift_k<kStateFrac>(a, b);
+}
+}  // namespace
 
 namespace {
 
@@ -236,8 +268,14 @@ struct Mant {
   std::uint32_t mag;
   int shift;
 };
-[[gnu::noinline, gnu::noclone]] Mant normalise(ebike::fixed::detail::U128 p, int base,
-                                               int bits) noexcept {
+// Out of line on the budgeted targets (code size); inlined on x86-64, where the calls and the
+// generic bit count were 8 % of an implicit step (perf).
+#if EBIKE_EKF_SPECIALISE
+#define EBIKE_EKF_ENTRY_INLINE [[gnu::always_inline]] inline
+#else
+#define EBIKE_EKF_ENTRY_INLINE [[gnu::noinline, gnu::noclone]]
+#endif
+EBIKE_EKF_ENTRY_INLINE Mant normalise(ebike::fixed::detail::U128 p, int base, int bits) noexcept {
   const int b = p.hi != 0 ? 128 - std::countl_zero(p.hi) : 64 - std::countl_zero(p.lo);
   int drop = b > bits ? b - bits : 0;
   int shift = base - drop;
@@ -257,8 +295,8 @@ struct Mant {
 
 // An entry of F~ - I: x 2^-32 c 2^-frac (x in Q31.32, c an exact multiplier: A h, beta W, ...)
 // scaled by 2^(c_i - c_k), as a signed 31-bit mantissa (relative error <= 2^-31).
-[[gnu::noinline, gnu::noclone]] detail::FEntry f_entry(std::size_t i, std::size_t k, Wide x, Wide c,
-                                                       int frac) noexcept {
+EBIKE_EKF_ENTRY_INLINE detail::FEntry f_entry(std::size_t i, std::size_t k, Wide x, Wide c,
+                                              int frac) noexcept {
   detail::FEntry e{};
   const Mant m = normalise(mag128(x, c), 32 + frac - (kCovScale[i] - kCovScale[k]), 31);
   e.m = x < 0 ? -static_cast<std::int32_t>(m.mag) : static_cast<std::int32_t>(m.mag);
@@ -273,18 +311,18 @@ namespace detail {
 
 Wide mul_shift(Wide a, Wide b, int shift) noexcept { return mul_shift_inline(a, b, shift); }
 
-Wide counts_to_rad(Wide counts) noexcept { return mul_shift(counts, kTwoPiQ60, 60); }
+Wide counts_to_rad(Wide counts) noexcept { return mul_shift_k<60>(counts, kTwoPiQ60); }
 
 BinaryAngle rad_to_angle(Wide rad) noexcept {
   // counts = rad / (2 pi) with rad in Q31.32; the low 32 bits are the angle modulo one turn
   // (two's complement makes this right for negative angles too).
-  const Wide counts = mul_shift(rad, kInvTwoPiQ63, 63);
+  const Wide counts = mul_shift_k<63>(rad, kInvTwoPiQ63);
   return BinaryAngle::from_raw(static_cast<std::uint32_t>(static_cast<std::uint64_t>(counts)));
 }
 
 Wide wrap_pi(Wide rad) noexcept {
   if (rad >= -kPi && rad <= kPi) return rad;
-  const Wide counts = mul_shift(rad, kInvTwoPiQ63, 63);
+  const Wide counts = mul_shift_k<63>(rad, kInvTwoPiQ63);
   const Wide turns = (counts + (Wide{1} << 31)) >> 32;  // nearest whole turn (|turns| < 2^29)
   return sub(rad, counts_to_rad(turns * (Wide{1} << 32)));
 }
@@ -636,34 +674,351 @@ EBIKE_EKF_IMPLICIT_COLD [[gnu::noinline]] void Ekf::implicit_transition(Wide h) 
 
 // ---------------------------------------------------------------------------------------------
 // Exact ZOH (sec. 3.2.2) in Q15.48. Derivation and bounds: docs/cvt-estimator.md "The exact ZOH
-// in fixed point".
+// in fixed point". Built only with EBIKE_FIXED_CVT_ZOH (ebike/fixed/cvt/ekf.hpp: the codegen
+// size budgets), so nothing here is size-bound: it is written for speed.
+#if EBIKE_FIXED_CVT_ZOH
+namespace {
+
+// The balanced path's matrices: Q2.61 (range +-4; every value there is below 2 in magnitude).
+constexpr int kZohWork = 61;
+constexpr Wide kZohWorkHalf = Wide{1} << (kZohWork - 1);  // 1/2
+// The balancing shift b <= 12, so that every output shift 61 - 48 -+ b stays >= 1.
+constexpr int kZohMaxBalance = kZohWork - kZohFrac - 1;
+// The Taylor tail of phi1 is kept below 2^-kZohTail (the order is chosen per step from the norm);
+// order 14 reaches it at ||Y|| = 1/2, the path's limit (kZohOrderLimit's static_assert).
+constexpr int kZohTail = 58;
+constexpr int kZohMaxOrder = 14;
+
+// round(2^61 / (k + 1)!), k = 0..kZohMaxOrder: the coefficients of phi1(Y) = sum Y^k / (k + 1)!
+// (15! < 2^41: exact integers; each coefficient within 2^-62).
+constexpr std::array<Wide, kZohMaxOrder + 1> kZohCoeff = [] {
+  std::array<Wide, kZohMaxOrder + 1> c{};
+  Wide f = 1;
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    f *= static_cast<Wide>(k + 1);
+    c[k] = ((Wide{1} << kZohWork) + f / 2) / f;
+  }
+  return c;
+}();
+
+// Whether the tail of phi1 after the Y^m / (m + 1)! term is provably below 2^-kZohTail for
+// ||Y||_inf = nu 2^-61 (nu <= 2^60): the tail is at most t = nu^(m+1) / (m+2)! / (1 - nu / (m+3))
+// <= (6/5) nu^(m+1) / (m+2)!. The term is carried as mant 2^-(61+e) and every operation rounds
+// it up (the + 1s), so the test is conservative; integers only (the header's rule).
+constexpr bool zoh_tail_below(std::uint64_t nu, int m) noexcept {
+  std::uint64_t t = std::uint64_t{1} << 61;  // the k = 0 term, 1 / 1!
+  int e = 0;
+  for (int k = 1; k <= m + 1; ++k) {
+    const ebike::fixed::detail::U128 p = ebike::fixed::detail::mul_wide(t, nu);  // < 2^122
+    const std::uint64_t q = ((p.hi << 3) | (p.lo >> 61)) + 1;                    // >= p / 2^61
+    t = q / static_cast<std::uint64_t>(k + 1) + 1;                               // >= q / (k+1)
+    while (t < (std::uint64_t{1} << 60)) {  // keep 60 significant bits
+      t <<= 1;
+      ++e;
+    }
+  }
+  // (6/5) t 2^-(61+e) <= 2^-kZohTail  <=>  6 t <= 5 2^d, d = 61 + e - kZohTail; t < 2^61.
+  const int d = 61 + e - kZohTail;
+  if (d < 0) return false;
+  if (d >= 62) return true;
+  return 6 * t <= (std::uint64_t{5} << d);
+}
+
+// The largest norm (Q2.61) for which order m meets the tail bound, by bisection at compile
+// time; the run time picks the least m whose threshold covers the norm. Each threshold is
+// itself checked (zoh_tail_below is an upper bound), and the true tail grows with the norm, so
+// every norm below a threshold is covered; 0 marks an order that covers no norm (the norm is
+// never 0: delta = h 2^b > 0).
+constexpr std::array<std::uint64_t, kZohMaxOrder + 1> kZohOrderLimit = [] {
+  std::array<std::uint64_t, kZohMaxOrder + 1> lim{};
+  for (int m = 0; m <= kZohMaxOrder; ++m) {
+    std::uint64_t lo = 0, hi = std::uint64_t{1} << 60;
+    if (zoh_tail_below(hi, m)) {
+      lim[static_cast<std::size_t>(m)] = hi;
+      continue;
+    }
+    while (hi - lo > 1) {
+      const std::uint64_t mid = lo + (hi - lo) / 2;
+      (zoh_tail_below(mid, m) ? lo : hi) = mid;
+    }
+    lim[static_cast<std::size_t>(m)] = lo;
+  }
+  return lim;
+}();
+static_assert(kZohOrderLimit[kZohMaxOrder] == std::uint64_t{1} << 60,
+              "the largest order covers every norm of the balanced path");
+
+// Exact sum of two to four signed 64 x 64-bit products, rounded once: floor((sum + 2^60) /
+// 2^61). The callers keep |sum| < 2^124 and the result below 2^62 (docs: the values of the
+// balanced path are below 2). Native 128-bit where the compiler has it, 32-bit limbs elsewhere
+// (the same bits).
+#if EBIKE_FIXED_NATIVE_WIDE
+__extension__ using ZohI128 = __int128;
+struct ZohAcc {
+  ZohI128 v = 0;
+  [[gnu::always_inline]] void add(Wide a, Wide b) noexcept { v += static_cast<ZohI128>(a) * b; }
+  [[gnu::always_inline]] Wide round() const noexcept {
+    return static_cast<Wide>((v + (ZohI128{1} << (kZohWork - 1))) >> kZohWork);
+  }
+};
+#else
+struct ZohAcc {
+  std::uint64_t hi = 0, lo = 0;  // two's complement
+  void add(Wide a, Wide b) noexcept {
+    const auto mag = [](Wide v) {
+      return v < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(v)
+                   : static_cast<std::uint64_t>(v);
+    };
+    ebike::fixed::detail::U128 p = ebike::fixed::detail::mul_wide(mag(a), mag(b));
+    if ((a < 0) != (b < 0)) {
+      p.lo = ~p.lo + 1;
+      p.hi = ~p.hi + (p.lo == 0 ? 1U : 0U);
+    }
+    const std::uint64_t l = lo + p.lo;
+    hi += p.hi + (l < lo ? 1U : 0U);
+    lo = l;
+  }
+  Wide round() const noexcept {
+    const std::uint64_t l = lo + (std::uint64_t{1} << (kZohWork - 1));
+    const std::uint64_t h = hi + (l < lo ? 1U : 0U);
+    return static_cast<Wide>((l >> kZohWork) | (h << (64 - kZohWork)));
+  }
+};
+#endif
+
+// One product of the balanced path, rounded: round(a b / 2^61).
+[[gnu::always_inline]] inline Wide zoh_prod(Wide a, Wide b) noexcept {
+  ZohAcc s;
+  s.add(a, b);
+  return s.round();
+}
+
+// round(v / 2^r), r >= 1 (half up): the balanced Q2.61 words to Q15.48.
+[[gnu::always_inline]] inline Wide zoh_out(Wide v, int r) noexcept {
+  return (v + (Wide{1} << (r - 1))) >> r;
+}
+
+// out = c I + Y G (c = 0: Y G) on the structure of Y = [[0, delta I], [Y_2; Y_3]]: rows 0, 1
+// are delta times rows 2, 3 of G (one product each), rows 2, 3 are dot products over the
+// columns of Y_2, Y_3 (column 2, omega_sun, is zero in this model: kSkip2 drops it).
+template <bool kSkip2>
+[[gnu::always_inline]] inline void zoh_step(const detail::Mat4& y, Wide delta,
+                                            const detail::Mat4& g, Wide c,
+                                            detail::Mat4& out) noexcept {
+  for (std::size_t r = 0; r < 2; ++r)
+    for (std::size_t j = 0; j < 4; ++j) out[r][j] = zoh_prod(delta, g[r + 2][j]) + (r == j ? c : 0);
+  for (std::size_t r = 2; r < 4; ++r)
+    for (std::size_t j = 0; j < 4; ++j) {
+      ZohAcc s;
+      s.add(y[r][0], g[0][j]);
+      s.add(y[r][1], g[1][j]);
+      if constexpr (!kSkip2) s.add(y[r][2], g[2][j]);
+      s.add(y[r][3], g[3][j]);
+      out[r][j] = s.round() + (r == j ? c : 0);
+    }
+}
+
+// Horner on phi1 to order m, then e^Y - I = Y phi1(Y): m + 1 structured products (G and t
+// alternate, no copies; phi1 ends in g).
+template <bool kSkip2>
+void zoh_horner(const detail::Mat4& y, Wide delta, int m, detail::Mat4& g, detail::Mat4& t,
+                detail::Mat4& e) noexcept {
+  detail::Mat4* cur = &g;
+  detail::Mat4* next = &t;
+  for (std::size_t i = 0; i < 4; ++i)
+    for (std::size_t j = 0; j < 4; ++j)
+      g[i][j] = i == j ? kZohCoeff[static_cast<std::size_t>(m)] : 0;
+  for (int k = m - 1; k >= 0; --k) {  // G = c_k I + Y G
+    zoh_step<kSkip2>(y, delta, *cur, kZohCoeff[static_cast<std::size_t>(k)], *next);
+    detail::Mat4* const done = next;
+    next = cur;
+    cur = done;
+  }
+  zoh_step<kSkip2>(y, delta, *cur, 0, e);
+  if (cur != &g) g = *cur;
+}
+
+// The scaled path (the first version, unchanged): X = A_m h 2^-s in Q15.48 with ||X||_inf <= 1/2,
+// phi1 by Horner to the fixed kZohOrder, then s squarings. Only where balancing cannot bring the
+// norm to 1/2 (dt far above 1 ms with a large T_max).
+Wide zoh_add(Wide a, Wide b) noexcept {  // saturating to +-(2^63 - 1)
+  if (b > 0 && a > kMax - b) return kMax;
+  if (b < 0 && a < -kMax - b) return -kMax;
+  return a + b;
+}
+// out = a b with every product rounded by 2^-shift (shift = kZohFrac keeps Q15.48), saturated.
+void zoh_mul(const detail::Mat4& a, const detail::Mat4& b, int shift, detail::Mat4& out) noexcept {
+  for (std::size_t i = 0; i < 4; ++i)
+    for (std::size_t j = 0; j < 4; ++j) {
+      Wide acc = 0;
+      for (std::size_t l = 0; l < 4; ++l)
+        acc = zoh_add(acc, detail::mul_shift(a[i][l], b[l][j], shift));
+      out[i][j] = acc;
+    }
+}
+[[gnu::cold]] [[gnu::noinline]] void zoh_exponential_scaled(const EkfVector& a2,
+                                                            const EkfVector& a3, Wide h,
+                                                            detail::ZohMats& z) noexcept {
+  detail::Mat4& e1 = z.e1;
+  detail::Mat4& g = z.g;
+  detail::Mat4& x = z.x;
+  detail::Mat4& t = z.t;
+  constexpr Wide kOneZ = Wide{1} << kZohFrac;
+  Wide norm = kOne;  // rows 0, 1 of A_m are unit rows
+  for (std::size_t r = 0; r < 2; ++r) {
+    Wide sum = 0;
+    for (std::size_t j = 0; j < 4; ++j) {
+      const Wide v = (r == 0 ? a2 : a3)[j];
+      sum = zoh_add(sum, v < 0 ? -v : v);
+    }
+    norm = sum > norm ? sum : norm;
+  }
+  Wide nh = detail::mul_shift(norm, h, kStateFrac);
+  int s = 0;
+  while (nh > kOne / 2 && s < 62) {  // halving rounded up: never below the true norm
+    nh = (nh + 1) >> 1;
+    ++s;
+  }
+  for (std::size_t i = 0; i < 4; ++i)
+    for (std::size_t j = 0; j < 4; ++j) {
+      const Wide am = i < 2 ? (j == i + 2 ? kOne : 0) : (i == 2 ? a2 : a3)[j];
+      x[i][j] = detail::mul_shift(am, h, 2 * kStateFrac - kZohFrac + s);
+      g[i][j] = i == j ? kOneZ : 0;
+    }
+  for (int k = detail::kZohOrder; k >= 1; --k) {  // G = I + X G / (k + 1)
+    zoh_mul(x, g, kZohFrac, t);
+    const Wide recip = ((Wide{1} << 62) + (k + 1) / 2) / (k + 1);  // round(2^62 / (k + 1))
+    for (std::size_t i = 0; i < 4; ++i)
+      for (std::size_t j = 0; j < 4; ++j)
+        g[i][j] = zoh_add(i == j ? kOneZ : 0, detail::mul_shift(t[i][j], recip, 62));
+  }
+  zoh_mul(x, g, kZohFrac, e1);
+  z.balanced = false;
+  z.b = 0;
+  z.s = s;
+  for (int q = 0; q < s; ++q) {
+    zoh_mul(e1, g, kZohFrac + 1, t);
+    for (std::size_t i = 0; i < 4; ++i)
+      for (std::size_t j = 0; j < 4; ++j) g[i][j] = zoh_add(g[i][j], t[i][j]);
+    zoh_mul(e1, e1, kZohFrac, t);
+    for (std::size_t i = 0; i < 4; ++i)
+      for (std::size_t j = 0; j < 4; ++j) e1[i][j] = zoh_add(zoh_add(e1[i][j], e1[i][j]), t[i][j]);
+  }
+}
+
+std::uint64_t zoh_mag(Wide v) noexcept {
+  return v < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(v) : static_cast<std::uint64_t>(v);
+}
+
+}  // namespace
+
+namespace detail {
+// The balanced path: with D = diag(2^-b, 2^-b, 1, 1), Y = D^-1 X D = [[0, h 2^b I], [P h 2^-b,
+// R h]] has the same exponential up to the exact power-of-two scaling e^X = D e^Y D^-1, and for
+// the stiff mechanical block (P h ~ 1, h ~ 1e-3) a far smaller norm: ~sqrt(|P| h^2) instead of
+// |P| h, so no squaring and a low order. Y in Q2.61, the order from ||Y||_inf, the products
+// exact in 128 bits and rounded once per entry.
+void zoh_exponential(const EkfVector& a2, const EkfVector& a3, Wide h, ZohMats& z) noexcept {
+  Mat4& e1 = z.e1;
+  Mat4& g = z.g;
+  Mat4& x = z.x;
+  Mat4& t = z.t;
+  // b from the row sums (Q31.32, capped: only a choice; the norm below is exact): the least b
+  // where raising it no longer lowers max(2^b, (|P_r| 2^-b + |R_r|)) (times h both sides).
+  std::uint64_t pr[2]{}, rr[2]{};
+  for (std::size_t r = 0; r < 2; ++r) {
+    const EkfVector& a = r == 0 ? a2 : a3;
+    constexpr std::uint64_t kCap = std::uint64_t{1} << 61;
+    const auto cap = [](std::uint64_t v) { return v > kCap ? kCap : v; };
+    pr[r] = cap(zoh_mag(a[0])) + cap(zoh_mag(a[1]));
+    rr[r] = cap(zoh_mag(a[2])) + cap(zoh_mag(a[3]));
+  }
+  const auto cost = [&pr, &rr](int b) {
+    std::uint64_t c = std::uint64_t{1} << (kStateFrac + b);
+    for (std::size_t r = 0; r < 2; ++r) {
+      const std::uint64_t v = (pr[r] >> b) + rr[r];
+      c = v > c ? v : c;
+    }
+    return c;
+  };
+  int b = 0;
+  std::uint64_t cb = cost(0);
+  while (b < kZohMaxBalance) {
+    const std::uint64_t cn = cost(b + 1);
+    if (cn >= cb) break;
+    cb = cn;
+    ++b;
+  }
+  // delta = h 2^b exactly (Q31.32 to Q2.61 is a left shift); the path needs delta <= 1/2.
+  if (h <= 0 || h > (kOne / 2) >> b) {
+    zoh_exponential_scaled(a2, a3, h, z);
+    return;
+  }
+  const Wide delta = h << (kZohWork - kStateFrac + b);
+  std::uint64_t nu = static_cast<std::uint64_t>(delta);
+  for (std::size_t r = 0; r < 2; ++r) {
+    const EkfVector& a = r == 0 ? a2 : a3;
+    std::uint64_t sum = 0;
+    for (std::size_t j = 0; j < 4; ++j) {
+      // Q31.32 x Q31.32 to Q2.61 (right shift 3), bottom-left also 2^-b: rounded (2^-62).
+      const Wide v = mul_shift(a[j], h, 2 * kStateFrac - kZohWork + (j < 2 ? b : 0));
+      x[r + 2][j] = v;
+      const std::uint64_t m = zoh_mag(v);
+      sum += m > (std::uint64_t{1} << 61) ? (std::uint64_t{1} << 61) : m;  // no wrap
+    }
+    nu = sum > nu ? sum : nu;
+  }
+  if (nu > static_cast<std::uint64_t>(kZohWorkHalf)) {
+    zoh_exponential_scaled(a2, a3, h, z);
+    return;
+  }
+  x[0] = {0, 0, delta, 0};
+  x[1] = {0, 0, 0, delta};
+  z.balanced = true;
+  z.b = b;
+  z.s = 0;
+  int m = 0;
+  while (nu > kZohOrderLimit[static_cast<std::size_t>(m)]) ++m;  // m <= kZohMaxOrder
+  Mat4 e{};
+  if (x[2][2] == 0 && x[3][2] == 0)
+    zoh_horner<true>(x, delta, m, g, t, e);
+  else
+    zoh_horner<false>(x, delta, m, g, t, e);
+  // Back to the state frame and Q15.48: (e^X)_ij = 2^(b (j < 2) - b (i < 2)) (e^Y)_ij.
+  for (std::size_t i = 0; i < 4; ++i)
+    for (std::size_t j = 0; j < 4; ++j) {
+      const int r = kZohWork - kZohFrac + (i < 2 ? b : 0) - (j < 2 ? b : 0);
+      e1[i][j] = zoh_out(e[i][j], r);
+      g[i][j] = zoh_out(g[i][j], r);
+    }
+}
+}  // namespace detail
 
 // Phi = e^{A_m h}, Gamma_m = h G, Psi = Gamma_m B_m = h G[:, 2:4] A[2:4, 4:10] (B_m has zero
 // rows 0, 1), x+ = x + h G f. The covariance entries: Phi - I from its Q15.48 word alone, Psi
 // from y = G[:, 2:4] A[2:4, k] (Q15.48) times the exact h, each a 31-bit mantissa as for the
-// other schemes (after predict()'s zoh_exponential(), in a sibling frame: the M0+ stack
-// budget; [[gnu::cold]] as the implicit schemes). Built only with EBIKE_FIXED_CVT_ZOH
-// (ebike/fixed/cvt/ekf.hpp: the codegen size budgets).
-#if EBIKE_FIXED_CVT_ZOH
-[[gnu::cold]] [[gnu::noinline]] void Ekf::zoh_transition(Wide h) noexcept {
+// other schemes (after predict()'s zoh_exponential(), in a sibling frame).
+[[gnu::noinline]] void Ekf::zoh_transition(Wide h) noexcept {
   const EkfVector& a2 = t_[0];
   const EkfVector& a3 = t_[1];
   // fb_ stays zero (the scheme is fixed at construction): Phi's top rows are not beta times
   // its bottom rows.
   for (std::size_t i = 0; i < 4; ++i) {
     Wide acc = 0;
-    for (std::size_t k = 0; k < 4; ++k)
-      acc = add(acc, detail::mul_shift(zg_[i][k], fx_[k], kZohFrac));
-    dx_[i] = mul(h, acc);
+    for (std::size_t k = 0; k < 4; ++k)  // the products inlined: detail::mul_shift's values
+      acc = add(acc, ebike::fixed::detail::mul_shift_signed<kZohFrac>(zoh_.g[i][k], fx_[k]));
+    dx_[i] = mulp(h, acc);
+    // Two loops, so that the constant factor of Phi's entries folds into f_entry (inlined on
+    // x86-64); the entries keep their order.
     std::uint32_t cnt = 0;
-    for (std::size_t k = 0; k < kEkfStates; ++k) {
+    for (std::size_t k = 0; k < 4; ++k) {
+      const Wide x = zoh_.e1[i][k];
+      if (!pinned_[k] && x != 0) fe_[i][cnt++] = f_entry(i, k, x, 1, kZohFrac - kStateFrac);
+    }
+    for (std::size_t k = 4; k < kEkfStates; ++k) {
       if (pinned_[k]) continue;
-      const bool phi = k < 4;
-      const Wide x = phi ? ze_[i][k]
-                         : add(detail::mul_shift(zg_[i][2], a2[k], kStateFrac),
-                               detail::mul_shift(zg_[i][3], a3[k], kStateFrac));
-      if (x != 0)
-        fe_[i][cnt++] = f_entry(i, k, x, phi ? 1 : h, phi ? kZohFrac - kStateFrac : kZohFrac);
+      const Wide x = add(mulp(zoh_.g[i][2], a2[k]), mulp(zoh_.g[i][3], a3[k]));
+      if (x != 0) fe_[i][cnt++] = f_entry(i, k, x, h, kZohFrac);
     }
     fn_[i] = cnt;
   }
@@ -682,7 +1037,7 @@ void Ekf::predict(Wide h) noexcept {
   build_transition(h, dload_dw_, dload_da_);
 #if EBIKE_FIXED_CVT_ZOH
   if (k_.scheme == Discretisation::kZoh) {
-    detail::zoh_exponential(t_[0], t_[1], h, ze_, zg_, zx_, n_);  // rows 2, 3 of A (t_)
+    detail::zoh_exponential(t_[0], t_[1], h, zoh_);  // rows 2, 3 of A (t_)
     zoh_transition(h);
   } else if (k_.scheme != Discretisation::kExplicitEuler) {
     implicit_transition(h);
@@ -730,7 +1085,7 @@ void Ekf::predict(Wide h) noexcept {
   dtcyc[kThetaCarrier] = mul(dt_dcrank, k_.gc);
   dtcyc[kCycOffset] = kOne;
   dtcyc[kCycMax] = shape;
-  dtcyc[kCycPhase] = detail::mul_shift(x_[kCycMax], cos_c, kStateFrac + 1);
+  dtcyc[kCycPhase] = mul_shift_k<kStateFrac + 1>(x_[kCycMax], cos_c);
   dload_dw_ = dload_dw;
   dload_da_ = dload_da;
 
@@ -790,6 +1145,36 @@ bool propagate_rank4(const EkfMatrix& p, std::array<EkfVector, 4>& t,
   }
   return mag < (std::uint64_t{1} << 57);
 }
+
+// The top-left block of propagate_covariance() after propagate_rank4() (or its vector twin)
+// accepted: the same products, plain sums (bounded there). Row j's entries are read into
+// locals once for its j + 1 sums.
+void top_left_unsaturated(EkfMatrix& p, const std::array<EkfVector, 4>& t,
+                          const std::array<std::array<detail::FEntry, kEkfStates>, 4>& fe,
+                          const std::array<std::uint32_t, 4>& fn,
+                          const std::array<detail::FEntry, 2>& fb) noexcept {
+  for (std::size_t q = 0; q < 4; ++q) {
+    const std::size_t j = row_order(q);
+    const std::uint32_t n = fn[j];
+    std::array<std::int32_t, kEkfStates> m{};
+    std::array<int, kEkfStates> sh{};
+    std::array<std::uint32_t, kEkfStates> col{};
+    for (std::uint32_t e = 0; e < n; ++e) {
+      m[e] = fe[j][e].m;
+      sh[e] = fe[j][e].shift;
+      col[e] = fe[j][e].col;
+    }
+    const bool beta = j < 2 && fb[j & 1U].m != 0;
+    for (std::size_t i = 0; i <= j; ++i) {
+      Wide acc = t[i][j];
+      for (std::uint32_t e = 0; e < n; ++e) acc += mul_s32_right(t[i][col[e]], m[e], sh[e]);
+      // beta' P~+_(i,j+2) (computed before: i <= j < j + 2)
+      if (beta) acc += mul_s32_right(p[i][j + 2], fb[j & 1U].m, fb[j & 1U].shift);
+      p[i][j] = acc;
+      p[j][i] = acc;
+    }
+  }
+}
 }  // namespace
 #endif
 
@@ -812,8 +1197,10 @@ bool propagate_rank4(const EkfMatrix& p, std::array<EkfVector, 4>& t,
       scaled = false;
     }
   };
-  for (std::size_t i = 0; i < 4; ++i)
-    for (std::uint32_t e = 0; e < fn_[i]; ++e) rescale(fe_[i][e]);
+  for (std::size_t i = 0; i < 4; ++i) {
+    const std::uint32_t n = fn_[i];  // a local: the stores into fe_ made fn_ reload (perf)
+    for (std::uint32_t e = 0; e < n; ++e) rescale(fe_[i][e]);
+  }
   // fb_ only where used (m != 0): explicit Euler's zero entries have shift 0 and cannot be
   // rescaled, and until 2026-12-12 evening that sent explicit Euler to the saturating loops on
   // every step (the "4.5 % cost of the factorisation" of docs/cvt-estimator.md "Speed").
@@ -852,42 +1239,38 @@ bool propagate_rank4(const EkfMatrix& p, std::array<EkfVector, 4>& t,
       }
     }
   }
+  // The live count in a local: the stores to p_ cannot alias it then (perf: n_live_ was
+  // reloaded after every store). A local copy of live_ too was 368 B more on aarch64.
+  const std::size_t n_live = n_live_;
+  const std::array<std::uint8_t, kEkfStates>& live = live_;
   for (std::size_t i = 0; i < 4; ++i)
-    for (std::size_t jj = 0; jj < n_live_; ++jj) {
-      const std::size_t j = live_[jj];
+    for (std::size_t jj = 0; jj < n_live; ++jj) {
+      const std::size_t j = live[jj];
       if (j < 4) continue;
       p_[i][j] = t[i][j];
       p_[j][i] = t[i][j];
     }
-  // P~+ top-left = T~ F~[0:4, :]^T, upper triangle, mirrored (exact symmetry). Columns 2, 3
-  // first: the implicit schemes' columns 0, 1 add beta' P~+_(i,j+2), by the same identity.
-  for (std::size_t q = 0; q < 4; ++q) {
-    const std::size_t j = row_order(q);
-    for (std::size_t i = 0; i <= j; ++i) {
-      Wide acc = t[i][j];
-      for (std::uint32_t e = 0; e < fn_[j]; ++e) {
-        const detail::FEntry& f = fe_[j][e];
+    // P~+ top-left = T~ F~[0:4, :]^T, upper triangle, mirrored (exact symmetry). Columns 2, 3
+    // first: the implicit schemes' columns 0, 1 add beta' P~+_(i,j+2), by the same identity.
 #if EBIKE_EKF_SPECIALISE
-        if (fast) {  // bounded (propagate_rank4): plain sums, the same result
-          acc += mul_s32_right(t[i][f.col], f.m, f.shift);
-          continue;
-        }
+  if (fast) {
+    top_left_unsaturated(p_, t, fe_, fn_, fb_);
+  } else
 #endif
-        acc = add(acc, mul_s32(t[i][f.col], f.m, f.shift));
-      }
-      if (j < 2 && fb_[j].m != 0) {  // beta' P~+_(i,j+2) (computed above: i <= j < j + 2)
-#if EBIKE_EKF_SPECIALISE
-        if (fast) {
-          acc += mul_s32_right(p_[i][j + 2], fb_[j].m, fb_[j].shift);
-        } else {
-          acc = add_product(acc, p_[i][j + 2], fb_[j]);
+  {
+    for (std::size_t q = 0; q < 4; ++q) {
+      const std::size_t j = row_order(q);
+      for (std::size_t i = 0; i <= j; ++i) {
+        Wide acc = t[i][j];
+        for (std::uint32_t e = 0; e < fn_[j]; ++e) {
+          const detail::FEntry& f = fe_[j][e];
+          acc = add(acc, mul_s32(t[i][f.col], f.m, f.shift));
         }
-#else
-        acc = add_product(acc, p_[i][j + 2], fb_[j]);
-#endif
+        // beta' P~+_(i,j+2) (computed above: i <= j < j + 2)
+        if (j < 2 && fb_[j].m != 0) acc = add_product(acc, p_[i][j + 2], fb_[j]);
+        p_[i][j] = acc;
+        p_[j][i] = acc;
       }
-      p_[i][j] = acc;
-      p_[j][i] = acc;
     }
   }
 #if EBIKE_FIXED_EKF_SIMD
@@ -933,7 +1316,8 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
   const bool unit = nh == 1 && hr[0].mag == 0x80000000U && hr[0].shift == 31 && hr[0].neg_mask == 0;
 #if EBIKE_FIXED_EKF_SIMD
   // The vector passes (ekf_simd.hpp) where their preconditions hold, else the loops below.
-  const bool u_done = simd_ && detail::u_row_avx512(p_, hr, nh, unit, u);
+  const bool u_done =
+      simd_ && (simd_off_ & detail::kPassURow) == 0 && detail::u_row_avx512(p_, hr, nh, unit, u);
 #else
   constexpr bool u_done = false;
 #endif
@@ -967,8 +1351,15 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
   const ebike::fixed::detail::U128 sr = ebike::fixed::detail::mul_wide(big_s, r0);
   const auto t62 = static_cast<Wide>((sr.hi << 32) | (sr.lo >> 32));  // S r0 2^-32 ~ 2^62
   const Wide e62 = (Wide{1} << 62) - t62;                             // e 2^62, |e| < 2^-29
+#if EBIKE_EKF_SPECIALISE
+  // (x86-64: the branch-free product inline, on the update's dependence chain; the same value)
+  const std::uint64_t big_r =
+      (r0 << 31) + static_cast<std::uint64_t>(
+                       ebike::fixed::detail::mul_shift_signed<31>(static_cast<Wide>(r0), e62));
+#else
   const std::uint64_t big_r =
       (r0 << 31) + static_cast<std::uint64_t>(detail::mul_shift(static_cast<Wide>(r0), e62, 31));
+#endif
   // w = nu / s~ = nu R 2^(n - 125): a 32-bit mantissa and its sign.
   const Wide nu_sign = innovation < 0 ? -1 : 0;
   const Mant w = normalise(ebike::fixed::detail::mul_wide(
@@ -986,8 +1377,8 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
   rejects_[channel] = 0;
   // State: x_i += u~_i w 2^(c_y - c_i) on the active states.
 #if EBIKE_FIXED_EKF_SIMD
-  const bool x_done =
-      simd_ && detail::state_step_avx512(x_, u, active_mask_, nu_sign, w.mag, w.shift - cy);
+  const bool x_done = simd_ && (simd_off_ & detail::kPassStateStep) == 0 &&
+                      detail::state_step_avx512(x_, u, active_mask_, nu_sign, w.mag, w.shift - cy);
 #else
   constexpr bool x_done = false;
 #endif
@@ -1006,9 +1397,18 @@ int Ekf::update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
   // Covariance gain as a block: K_j = u~_j R32 2^-t with t = max(32, bits(max |u~|) + 1), so
   // |K_j| < 2^31, and k~'_j = K_j 2^-shP, shP = 94 - n - t (R32 = R 2^-31 < 2^32).
 #if EBIKE_FIXED_EKF_SIMD
-  if (simd_) {
-    const int shv = detail::gains_avx512(u, detail::GainInputs{active_mask_, n, big_r, s}, kq_, z_);
-    if (shv >= 0) return shv;
+  if (simd_ && (simd_off_ & detail::kPassGains) == 0) {
+    const detail::GainInputs gi{active_mask_, n, big_r, s, live_mask_};
+    if ((simd_off_ & detail::kPassJoseph) != 0) {
+      const int shv = detail::gains_avx512(u, gi, kq_, z_);
+      if (shv >= 0) return shv;
+    } else {
+      // The gains and, where its fast path accepts, the Joseph update in one kernel (the
+      // vectors stay in registers): then nothing is left for joseph().
+      const detail::GainsJoseph gj = detail::gains_joseph_avx512(p_, u, gi, kq_, z_, p_mag_);
+      if (gj.applied) return kCovarianceUpdated;
+      if (gj.sh >= 0) return gj.sh;
+    }
   }
 #endif
   Wide umax = 0;
@@ -1095,7 +1495,8 @@ void joseph_rank2(EkfMatrix& p, const std::array<std::uint8_t, kEkfStates>& live
   // The vector kernel takes the same decision, splits and updates the upper triangle
   // (ekf_simd.hpp); where it declines, the saturating loop below runs.
   if (simd_) {
-    if (detail::joseph_update_avx512(p_, u, z, kq, detail::JosephShape{live_mask_, sh}, p_mag_))
+    if ((simd_off_ & detail::kPassJoseph) == 0 &&
+        detail::joseph_update_avx512(p_, u, z, kq, detail::JosephShape{live_mask_, sh}, p_mag_))
       return;
     p_mag_ = -1;  // the loops below change P~
   }
@@ -1383,6 +1784,46 @@ void joseph_rank2_generic(EkfMatrix& p, const JosephOperands& o) noexcept {
   joseph_rank2<true>(p, live, kEkfStates, um, zm, kc);
   for (std::size_t i = 1; i < kEkfStates; ++i)  // as the vector kernel: the upper triangle only
     for (std::size_t j = 0; j < i; ++j) p[i][j] = lower[i][j];
+}
+
+// update_scalar()'s state-step and gain loops as free functions over the states of the masks,
+// with the vector kernels' contracts (false / -1 and nothing written where those decline), for
+// the tests' edge operands; the filter runs the loops inside update_scalar().
+bool state_step_generic(EkfVector& x, const EkfVector& u, std::uint32_t active_mask,
+                        std::int64_t nu_sign, std::uint32_t w_mag, int shift_base) noexcept {
+  for (std::size_t i = 0; i < kEkfStates; ++i) {
+    const int shift = shift_base + kCovScale[i];
+    if (((active_mask >> i) & 1U) != 0 && (shift < 33 || shift > 64)) return false;
+  }
+  for (std::size_t i = 0; i < kEkfStates; ++i)
+    if ((active_mask >> i) & 1U)
+      x[i] = add(x[i], mul_u32(negate_if(u[i], nu_sign), w_mag, shift_base + kCovScale[i]));
+  return true;
+}
+
+int gains_generic(const EkfVector& u, const GainInputs& in,
+                  std::array<std::int32_t, kEkfStates>& kq, EkfVector& z) noexcept {
+  const auto active = [&in](std::size_t i) { return ((in.active_mask >> i) & 1U) != 0; };
+  Wide umax = 0;
+  for (std::size_t i = 0; i < kEkfStates; ++i)
+    if (active(i)) umax = abs_w(u[i]) > umax ? abs_w(u[i]) : umax;
+  const int ub = 64 - std::countl_zero(static_cast<std::uint64_t>(umax));
+  int t = ub + 1 > 32 ? ub + 1 : 32;
+  int sh = 94 - in.n - t;
+  if (sh < 0) {
+    t += -sh;
+    sh = 0;
+  }
+  if (t > 64) return -1;
+  const std::uint64_t r32_wide = in.big_r >> 31;
+  const auto r32 = static_cast<std::uint32_t>(r32_wide > 0xFFFFFFFFULL ? 0xFFFFFFFFULL : r32_wide);
+  for (std::size_t j = 0; j < kEkfStates; ++j) {
+    const std::int32_t kj =
+        active(j) ? static_cast<std::int32_t>(clamp_abs(mul_u32(u[j], r32, t), 0x7FFFFFFF)) : 0;
+    kq[j] = kj;
+    z[j] = sub(u[j], mul_s32(in.s, kj, sh));
+  }
+  return sh;
 }
 
 bool propagate_rows_generic(const EkfMatrix& p, std::array<EkfVector, 4>& t, const FRows& fe,

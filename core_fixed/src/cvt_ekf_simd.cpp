@@ -1,5 +1,5 @@
 // AVX-512 kernels of the fixed CVT EKF (ebike/fixed/cvt/ekf_simd.hpp), x86-64 only: compiled
-// with target("avx512f,avx512cd") on the baseline ISA and called only where the CPU has both. Each is
+// with target("avx512f,avx512cd,avx512vl") on the baseline ISA and called only where the CPU has them. Each is
 // the same integer arithmetic as its generic twin in cvt_ekf.cpp, lane by lane, so the
 // results are bit-identical (tests/cvt/ekf_simd_test.cpp). docs/cvt-estimator.md "Vector
 // kernels (x86-64)".
@@ -18,9 +18,11 @@
 
 #include <cstddef>
 
-// avx512f, and avx512cd for vplzcntq (simd_supported() checks both).
-#define EBIKE_AVX512 __attribute__((target("avx512f,avx512cd")))
-#define EBIKE_AVX512_INLINE __attribute__((target("avx512f,avx512cd"), always_inline)) inline
+// avx512f, avx512cd for vplzcntq and avx512vl for the 256- and 128-bit forms of the 64-bit
+// operations (simd_supported() checks all three).
+#define EBIKE_AVX512 __attribute__((target("avx512f,avx512cd,avx512vl")))
+#define EBIKE_AVX512_INLINE \
+  __attribute__((target("avx512f,avx512cd,avx512vl"), always_inline)) inline
 
 namespace ebike::fixed::cvt::detail {
 namespace {
@@ -98,7 +100,8 @@ EBIKE_AVX512_INLINE Mult mult(const FEntry& f) {
 }  // namespace
 
 bool simd_supported() noexcept {
-  return __builtin_cpu_supports("avx512f") != 0 && __builtin_cpu_supports("avx512cd") != 0;
+  return __builtin_cpu_supports("avx512f") != 0 && __builtin_cpu_supports("avx512cd") != 0 &&
+         __builtin_cpu_supports("avx512vl") != 0;
 }
 
 // Joseph operands in registers: lane group g holds states 8 g .. 8 g + 7 (8, 9 in group 1).
@@ -106,16 +109,117 @@ struct Ops {
   __m512i um[2], us[2], uh[2], zm[2], zs[2], zh[2], k[2];
 };
 
-// Row r of the upper triangle, lanes c >= r (the ten columns as lane groups 0..7 and 8, 9):
-// P~_rc -= ((um_r K_c + uh_r) >> us_r) + ((zm_c K_r + zh_c) >> zs_c), i.e. one broadcast and
-// one per-lane operand in each product. Each entry is read and written once, as in the generic
-// kernel, so the results are its values; the lower triangle is not touched. kSaturate = false
-// where the caller proved that no difference overflows (joseph_update_avx512()): the plain
-// difference is then sub()'s value. Returns the OR of |P~_rc| over the new upper triangle (a
-// bound of the same bit length as its largest entry, for the next update's proof).
+namespace {
+
+// Per-width forms of the row operations of rank2() (zmm, ymm, xmm; the narrow ones need
+// avx512vl for the 64-bit shifts, abs and masks).
+// (Overloads on a like-typed argument, not templates: GCC warns that a vector type's
+// attributes are dropped as a template argument.)
+EBIKE_AVX512_INLINE __m512i loadu(const std::int64_t* p, __m512i) { return _mm512_loadu_si512(p); }
+EBIKE_AVX512_INLINE __m256i loadu(const std::int64_t* p, __m256i) {
+  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
+}
+EBIKE_AVX512_INLINE __m128i loadu(const std::int64_t* p, __m128i) {
+  return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+}
+EBIKE_AVX512_INLINE void storeu(std::int64_t* p, __m512i v) { _mm512_storeu_si512(p, v); }
+EBIKE_AVX512_INLINE void storeu(std::int64_t* p, __m256i v) {
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v);
+}
+EBIKE_AVX512_INLINE void storeu(std::int64_t* p, __m128i v) {
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(p), v);
+}
+EBIKE_AVX512_INLINE __m512i mul32(__m512i a, __m512i b) { return _mm512_mul_epi32(a, b); }
+EBIKE_AVX512_INLINE __m256i mul32(__m256i a, __m256i b) { return _mm256_mul_epi32(a, b); }
+EBIKE_AVX512_INLINE __m128i mul32(__m128i a, __m128i b) { return _mm_mul_epi32(a, b); }
+EBIKE_AVX512_INLINE __m512i add64(__m512i a, __m512i b) { return _mm512_add_epi64(a, b); }
+EBIKE_AVX512_INLINE __m256i add64(__m256i a, __m256i b) { return _mm256_add_epi64(a, b); }
+EBIKE_AVX512_INLINE __m128i add64(__m128i a, __m128i b) { return _mm_add_epi64(a, b); }
+EBIKE_AVX512_INLINE __m512i sub64(__m512i a, __m512i b) { return _mm512_sub_epi64(a, b); }
+EBIKE_AVX512_INLINE __m256i sub64(__m256i a, __m256i b) { return _mm256_sub_epi64(a, b); }
+EBIKE_AVX512_INLINE __m128i sub64(__m128i a, __m128i b) { return _mm_sub_epi64(a, b); }
+EBIKE_AVX512_INLINE __m512i srav64(__m512i a, __m512i s) { return _mm512_srav_epi64(a, s); }
+EBIKE_AVX512_INLINE __m256i srav64(__m256i a, __m256i s) { return _mm256_srav_epi64(a, s); }
+EBIKE_AVX512_INLINE __m128i srav64(__m128i a, __m128i s) { return _mm_srav_epi64(a, s); }
+EBIKE_AVX512_INLINE __m512i abs64(__m512i a) { return _mm512_abs_epi64(a); }
+EBIKE_AVX512_INLINE __m256i abs64(__m256i a) { return _mm256_abs_epi64(a); }
+EBIKE_AVX512_INLINE __m128i abs64(__m128i a) { return _mm_abs_epi64(a); }
+EBIKE_AVX512_INLINE __m512i mask_mov64(__m512i a, __mmask8 m, __m512i b) {
+  return _mm512_mask_mov_epi64(a, m, b);
+}
+EBIKE_AVX512_INLINE __m256i mask_mov64(__m256i a, __mmask8 m, __m256i b) {
+  return _mm256_mask_mov_epi64(a, m, b);
+}
+EBIKE_AVX512_INLINE __m128i mask_mov64(__m128i a, __mmask8 m, __m128i b) {
+  return _mm_mask_mov_epi64(a, m, b);
+}
+EBIKE_AVX512_INLINE __m512i mask_or64(__m512i a, __mmask8 m, __m512i b) {
+  return _mm512_mask_or_epi64(a, m, a, b);
+}
+EBIKE_AVX512_INLINE __m256i mask_or64(__m256i a, __mmask8 m, __m256i b) {
+  return _mm256_mask_or_epi64(a, m, a, b);
+}
+EBIKE_AVX512_INLINE __m128i mask_or64(__m128i a, __mmask8 m, __m128i b) {
+  return _mm_mask_or_epi64(a, m, a, b);
+}
+// sat_sub() at the narrow widths (the same three steps).
+EBIKE_AVX512_INLINE __m256i sat_sub(__m256i a, __m256i b) {
+  const __m256i r = _mm256_sub_epi64(a, b);
+  const __mmask8 ovf =
+      _mm256_cmplt_epi64_mask(_mm256_ternarylogic_epi64(a, b, r, 0x18), _mm256_setzero_si256());
+  const __m256i sat = _mm256_xor_si256(_mm256_srai_epi64(b, 63), _mm256_set1_epi64x(-kMax - 1));
+  return _mm256_max_epi64(_mm256_mask_blend_epi64(ovf, r, sat), _mm256_set1_epi64x(-kMax));
+}
+EBIKE_AVX512_INLINE __m128i sat_sub(__m128i a, __m128i b) {
+  const __m128i r = _mm_sub_epi64(a, b);
+  const __mmask8 ovf =
+      _mm_cmplt_epi64_mask(_mm_ternarylogic_epi64(a, b, r, 0x18), _mm_setzero_si128());
+  const __m128i sat = _mm_xor_si128(_mm_srai_epi64(b, 63), _mm_set1_epi64x(-kMax - 1));
+  return _mm_max_epi64(_mm_mask_blend_epi64(ovf, r, sat), _mm_set1_epi64x(-kMax));
+}
+
+// Four operands of one window of rank2() per width: the row's broadcasts um_r, uh_r, us_r, K_r,
+// or the columns' K_c, zm_c, zh_c, zs_c (lane l: column first + l).
+struct Quad512 {
+  __m512i a, b, c, d;
+};
+struct Quad256 {
+  __m256i a, b, c, d;
+};
+struct Quad128 {
+  __m128i a, b, c, d;
+};
+
+// One window of row r: dst points at P~_r,first, lanes marks the columns c >= r. The lanes c <
+// r get their loaded value back (a whole store: see load_group()).
+template <bool kSaturate, typename Q>
+EBIKE_AVX512_INLINE void row_window(std::int64_t* dst, const Q& row, const Q& col, __mmask8 lanes,
+                                    decltype(Q::a)& mag) {
+  const auto t1 = srav64(add64(mul32(row.a, col.a), row.b), row.c);
+  const auto t2 = srav64(add64(mul32(col.b, row.d), col.c), col.d);
+  const auto old = loadu(dst, mag);
+  const auto d = add64(t1, t2);
+  const auto v = kSaturate ? sat_sub(old, d) : sub64(old, d);
+  mag = mask_or64(mag, lanes, abs64(v));  // |v| <= kMax
+  storeu(dst, mask_mov64(old, lanes, v));
+}
+
+}  // namespace
+
+// Row r of the upper triangle, lanes c >= r: P~_rc -= ((um_r K_c + uh_r) >> us_r) + ((zm_c K_r +
+// zh_c) >> zs_c), i.e. one broadcast and one per-lane operand in each product. Each entry is
+// read and written once, as in the generic kernel, so the results are its values; the lower
+// triangle is not touched. kSaturate = false where the caller proved that no difference
+// overflows (joseph_core()): the plain difference is then sub()'s value. Returns the
+// OR of |P~_rc| over the new upper triangle (a bound of the same bit length as its largest
+// entry, for the next update's proof).
+// Each row is covered by windows that fit its 10 - r upper entries: rows 0, 1 by columns 0..7
+// (zmm) and 8, 9 (xmm), rows 2..5 by columns 2..9 (zmm), rows 6..9 by columns 6..9 (ymm).
+// Zen 4 runs a 512-bit operation as two 256-bit halves, so this is 18 half-width passes per
+// update where two full lane groups per row took 36; the column operands are realigned once
+// per update (valignq).
 template <bool kSaturate>
 EBIKE_AVX512_INLINE __m512i rank2(EkfMatrix& p, const Ops& o) {
-  __m512i mag = _mm512_setzero_si512();
   // The row operands once in memory: a broadcast from memory is a load, where one from a
   // register (vpermq) takes a shuffle per operand and row (4 x 10 per update).
   // Not value-initialised: the stores below write all of it, and the zeroing (rep stos) cost
@@ -127,25 +231,39 @@ EBIKE_AVX512_INLINE __m512i rank2(EkfMatrix& p, const Ops& o) {
     _mm512_store_si512(row[2].data() + 8 * g, o.us[g]);
     _mm512_store_si512(row[3].data() + 8 * g, o.k[g]);
   }
-  for (std::size_t r = 0; r < kEkfStates; ++r) {
-    const __m512i ur = _mm512_set1_epi64(row[0][r]), uhr = _mm512_set1_epi64(row[1][r]);
-    const __m512i usr = _mm512_set1_epi64(row[2][r]), kr = _mm512_set1_epi64(row[3][r]);
-    for (std::size_t g = r < 8 ? 0 : 1; g < 2; ++g) {
-      // lanes c >= r of the group: bits (r - 8 g) .. of kLanes[g]
-      const std::size_t first = r > 8 * g ? r - 8 * g : 0;
-      const auto lanes = static_cast<__mmask8>(kLanes[g] & (0xFFU << first));
-      const __m512i t1 =
-          _mm512_srav_epi64(_mm512_add_epi64(_mm512_mul_epi32(ur, o.k[g]), uhr), usr);
-      const __m512i t2 =
-          _mm512_srav_epi64(_mm512_add_epi64(_mm512_mul_epi32(o.zm[g], kr), o.zh[g]), o.zs[g]);
-      const __m512i old = load_group(p[r].data(), g, kLanes[g]);  // lanes c < r: stored back
-      const __m512i d = _mm512_add_epi64(t1, t2);
-      const __m512i v = kSaturate ? sat_sub(old, d) : _mm512_sub_epi64(old, d);
-      mag = _mm512_mask_or_epi64(mag, lanes, mag, _mm512_abs_epi64(v));  // |v| <= kMax
-      store_group(p[r].data(), g, _mm512_mask_mov_epi64(old, lanes, v));
+  const Quad512 c0{o.k[0], o.zm[0], o.zh[0], o.zs[0]};
+  const Quad128 c8{_mm512_castsi512_si128(o.k[1]), _mm512_castsi512_si128(o.zm[1]),
+                   _mm512_castsi512_si128(o.zh[1]), _mm512_castsi512_si128(o.zs[1])};
+  const Quad512 c2{_mm512_alignr_epi64(o.k[1], o.k[0], 2), _mm512_alignr_epi64(o.zm[1], o.zm[0], 2),
+                   _mm512_alignr_epi64(o.zh[1], o.zh[0], 2),
+                   _mm512_alignr_epi64(o.zs[1], o.zs[0], 2)};
+  const Quad256 c6{_mm512_castsi512_si256(_mm512_alignr_epi64(o.k[1], o.k[0], 6)),
+                   _mm512_castsi512_si256(_mm512_alignr_epi64(o.zm[1], o.zm[0], 6)),
+                   _mm512_castsi512_si256(_mm512_alignr_epi64(o.zh[1], o.zh[0], 6)),
+                   _mm512_castsi512_si256(_mm512_alignr_epi64(o.zs[1], o.zs[0], 6))};
+  __m512i mag = _mm512_setzero_si512();
+  __m256i mag6 = _mm256_setzero_si256();
+  __m128i mag8 = _mm_setzero_si128();
+  for (std::size_t r = 0; r < 6; ++r) {
+    const Quad512 rb{_mm512_set1_epi64(row[0][r]), _mm512_set1_epi64(row[1][r]),
+                     _mm512_set1_epi64(row[2][r]), _mm512_set1_epi64(row[3][r])};
+    if (r < 2) {
+      row_window<kSaturate>(p[r].data(), rb, c0, static_cast<__mmask8>(0xFFU << r), mag);
+      const Quad128 rb8{_mm512_castsi512_si128(rb.a), _mm512_castsi512_si128(rb.b),
+                        _mm512_castsi512_si128(rb.c), _mm512_castsi512_si128(rb.d)};
+      row_window<kSaturate>(p[r].data() + 8, rb8, c8, 0x03, mag8);
+    } else {
+      row_window<kSaturate>(p[r].data() + 2, rb, c2, static_cast<__mmask8>(0xFFU << (r - 2)), mag);
     }
   }
-  return mag;
+  for (std::size_t r = 6; r < kEkfStates; ++r) {
+    const Quad256 rb{_mm256_set1_epi64x(row[0][r]), _mm256_set1_epi64x(row[1][r]),
+                     _mm256_set1_epi64x(row[2][r]), _mm256_set1_epi64x(row[3][r])};
+    row_window<kSaturate>(p[r].data() + 6, rb, c6, static_cast<__mmask8>((0xFU << (r - 6)) & 0xFU),
+                          mag6);
+  }
+  return _mm512_or_si512(
+      mag, _mm512_zextsi256_si512(_mm256_or_si256(mag6, _mm256_zextsi128_si256(mag8))));
 }
 
 EBIKE_AVX512 void joseph_rank2_avx512(EkfMatrix& p, const JosephOperands& o) noexcept {
@@ -192,41 +310,41 @@ EBIKE_AVX512_INLINE std::int64_t upper_mag(const EkfMatrix& p) {
   return _mm512_reduce_or_epi64(mag);
 }
 
-EBIKE_AVX512 bool joseph_update_avx512(EkfMatrix& p, const EkfVector& u, const EkfVector& z,
-                                       const std::array<std::int32_t, kEkfStates>& kq,
-                                       JosephShape shape, std::int64_t& p_mag) noexcept {
-  const std::uint32_t live_mask = shape.live_mask;
-  const int sh = shape.sh;
-  __m512i uv[2], zv[2];
-  __m512i umax = _mm512_setzero_si512(), zmax = _mm512_setzero_si512();
-  const __mmask8 live[2] = {static_cast<__mmask8>(live_mask & 0xFFU),
-                            static_cast<__mmask8>((live_mask >> 8) & kLanes[1])};
-  for (std::size_t g = 0; g < 2; ++g) {
-    uv[g] = load_group(u.data(), g, live[g]);
-    zv[g] = load_group(z.data(), g, live[g]);
-    umax = _mm512_max_epi64(umax, _mm512_abs_epi64(uv[g]));
-    zmax = _mm512_max_epi64(zmax, _mm512_abs_epi64(zv[g]));
+// The rank-two update out of line, the operands in memory (Ops): inlined into its two callers
+// it cost each a 1.9 KB frame (vector spills), over the tick's stack budget on the call chain
+// update_scalar() -> gains_joseph_avx512() (codegen.assistd_tick_callgraph, host-tick 4096 B).
+// The saturating variant is rare (P~ at 2^62 or more) and cold.
+[[gnu::noinline]] EBIKE_AVX512 static std::int64_t rank2_exact(EkfMatrix& p, const Ops& o) {
+  return _mm512_reduce_or_epi64(rank2<false>(p, o));
+}
+[[gnu::noinline, gnu::cold]] EBIKE_AVX512 static std::int64_t rank2_saturating(EkfMatrix& p,
+                                                                               const Ops& o) {
+  return _mm512_reduce_or_epi64(rank2<true>(p, o));
+}
+
+// The fast path of Ekf::joseph() on operands in registers: u~, z~ and K as int64 lanes, zero
+// on the pinned states (joseph_update_avx512() loads them, gains_joseph_avx512() computed them).
+EBIKE_AVX512_INLINE bool joseph_core(EkfMatrix& p, const __m512i (&uv)[2], const __m512i (&zv)[2],
+                                     const __m512i (&kv)[2], int sh, std::int64_t& p_mag) {
+  // Ekf::joseph()'s decision: bits(|v|) < 31 + sh for every u~, z~, i.e. |v| < 2^(30 + sh), as
+  // one unsigned compare per lane (|-2^63| = 2^63 unsigned has 64 bits, as in the generic
+  // test); no reduction. Where 30 + sh > 63 every value passes, where 30 + sh < 0 none.
+  if (30 + sh < 0) return false;  // (sh >= 0 from the gains; the tests pass any shift)
+  if (30 + sh < 64) {
+    const __m512i lim = _mm512_set1_epi64(static_cast<std::int64_t>(std::uint64_t{1} << (30 + sh)));
+    __mmask8 over = 0;
+    for (std::size_t g = 0; g < 2; ++g)
+      over = static_cast<__mmask8>(over | _mm512_cmpge_epu64_mask(_mm512_abs_epi64(uv[g]), lim) |
+                                   _mm512_cmpge_epu64_mask(_mm512_abs_epi64(zv[g]), lim));
+    if (over != 0) return false;
   }
-  // Ekf::joseph()'s decision: every |u~|, |z~| below 2^(31 + sh) (|u~| <= 2^63 - 1).
-  const auto bits = [](std::int64_t v) {
-    return 64 - __builtin_clzll(static_cast<unsigned long long>(v) | 1ULL) - (v == 0 ? 1 : 0);
-  };
-  if (!(bits(_mm512_reduce_max_epi64(umax)) < 31 + sh &&
-        bits(_mm512_reduce_max_epi64(zmax)) < 31 + sh))
-    return false;
   Ops o;  // every member set below (split() and the gains; as row in rank2())
   const __m512i shv = _mm512_set1_epi64(sh);
   for (std::size_t g = 0; g < 2; ++g) {
     split(uv[g], shv, o.um[g], o.us[g], o.uh[g]);
     split(zv[g], shv, o.zm[g], o.zs[g], o.zh[g]);
+    o.k[g] = kv[g];
   }
-  // K as int64 lanes (zero on pinned states).
-  o.k[0] = _mm512_maskz_mov_epi64(
-      live[0],
-      _mm512_cvtepi32_epi64(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(kq.data()))));
-  o.k[1] = _mm512_maskz_mov_epi64(
-      live[1], _mm512_cvtepi32_epi64(_mm256_zextsi128_si256(
-                   _mm_loadl_epi64(reinterpret_cast<const __m128i*>(kq.data() + 8)))));
   // No difference can overflow where |P~_rc| < 2^62 (the static Cauchy-Schwarz bound does not
   // hold for the integer P~ and gain, so the bound is the data's: the OR of |P~_rc|):
   // - each term t = (m K + h) >> s, |K| < 2^31, has |t| <= 2^61 once the decision above
@@ -240,8 +358,29 @@ EBIKE_AVX512 bool joseph_update_avx512(EkfMatrix& p, const EkfVector& u, const E
   // tests/cvt/ekf_simd_test.cpp drives updates at this bound (a kernel without the P~ test fails).
   if (p_mag < 0) p_mag = upper_mag(p);
   const bool exact = p_mag >= 0 && p_mag < (std::int64_t{1} << 62);
-  p_mag = _mm512_reduce_or_epi64(exact ? rank2<false>(p, o) : rank2<true>(p, o));
+  p_mag = exact ? rank2_exact(p, o) : rank2_saturating(p, o);
   return true;
+}
+
+EBIKE_AVX512 bool joseph_update_avx512(EkfMatrix& p, const EkfVector& u, const EkfVector& z,
+                                       const std::array<std::int32_t, kEkfStates>& kq,
+                                       JosephShape shape, std::int64_t& p_mag) noexcept {
+  const std::uint32_t live_mask = shape.live_mask;
+  const __mmask8 live[2] = {static_cast<__mmask8>(live_mask & 0xFFU),
+                            static_cast<__mmask8>((live_mask >> 8) & kLanes[1])};
+  __m512i uv[2], zv[2], kv[2];
+  for (std::size_t g = 0; g < 2; ++g) {
+    uv[g] = load_group(u.data(), g, live[g]);
+    zv[g] = load_group(z.data(), g, live[g]);
+  }
+  // K as int64 lanes (zero on pinned states).
+  kv[0] = _mm512_maskz_mov_epi64(
+      live[0],
+      _mm512_cvtepi32_epi64(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(kq.data()))));
+  kv[1] = _mm512_maskz_mov_epi64(
+      live[1], _mm512_cvtepi32_epi64(_mm256_zextsi128_si256(
+                   _mm_loadl_epi64(reinterpret_cast<const __m128i*>(kq.data() + 8)))));
+  return joseph_core(p, uv, zv, kv, shape.sh, p_mag);
 }
 
 // As propagate_rows_generic, the ten columns as two lane groups: each FEntry is a broadcast
@@ -285,6 +424,10 @@ EBIKE_AVX512 bool propagate_rows_avx512(const EkfMatrix& p, std::array<EkfVector
 EBIKE_AVX512_INLINE __m512i gather(__m512i idx, const std::int64_t* base) {
   return _mm512_i64gather_epi64(idx, base, 8);
 }
+// src where a lane of m is clear, base[idx] where it is set (only those are read).
+EBIKE_AVX512_INLINE __m512i gather(__m512i src, __mmask8 m, __m512i idx, const std::int64_t* base) {
+  return _mm512_mask_i64gather_epi64(src, m, idx, base, 8);
+}
 #pragma GCC diagnostic pop
 
 // ---- update_scalar()'s passes ----
@@ -327,19 +470,21 @@ EBIKE_AVX512_INLINE __m512i negate_if(__m512i a, std::int64_t mask) {
   return _mm512_sub_epi64(_mm512_xor_si512(a, mv), mv);
 }
 
-// Entry (i, c) of the upper-triangle P~ for lanes i: p[min(i, c)][max(i, c)], gathered.
+// Entry (i, c) of the upper-triangle P~ for lanes i: p[min(i, c)][max(i, c)]. The entries
+// i >= c are row c's, loaded whole; only those i < c are gathered from column c (the gather was
+// ~6 % of the step with both lane groups gathered on every column: the torque channels' columns
+// 7, 8 now gather 7 and 8 words, the angle and speed columns 0..2 at most two).
 EBIKE_AVX512_INLINE __m512i upper_column(const EkfMatrix& p, std::size_t c, std::size_t g) {
-  const __m512i i = _mm512_add_epi64(_mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0),
-                                     _mm512_set1_epi64(static_cast<std::int64_t>(8 * g)));
-  const auto ci = static_cast<std::int64_t>(c);
-  const __m512i cv = _mm512_set1_epi64(ci);
-  const __m512i i10 = _mm512_add_epi64(_mm512_slli_epi64(i, 3), _mm512_slli_epi64(i, 1));
-  const __mmask8 below = _mm512_cmple_epi64_mask(i, cv);  // i <= c: row i, column c
-  const __m512i idx = _mm512_mask_blend_epi64(
-      below, _mm512_add_epi64(_mm512_set1_epi64(10 * ci), i), _mm512_add_epi64(i10, cv));
-  // Lanes beyond the ten read entry 0 and are cleared.
-  return _mm512_maskz_mov_epi64(kLanes[g],
-                                gather(_mm512_maskz_mov_epi64(kLanes[g], idx), p.data()->data()));
+  if (g == 1) {  // i = 8, 9
+    if (c <= 8) return load_group(p[c].data(), 1, kLanes[1]);
+    return _mm512_zextsi128_si512(_mm_set_epi64x(p[9][9], p[8][9]));  // c = 9
+  }
+  const __m512i i10 = _mm512_set_epi64(70, 60, 50, 40, 30, 20, 10, 0);
+  const __m512i idx = _mm512_add_epi64(i10, _mm512_set1_epi64(static_cast<std::int64_t>(c)));
+  if (c >= 8) return gather(idx, p.data()->data());
+  const __m512i row = load_group(p[c].data(), 0, kLanes[0]);
+  if (c == 0) return row;
+  return gather(row, static_cast<__mmask8>((1U << c) - 1U), idx, p.data()->data());
 }
 
 EBIKE_AVX512_INLINE __m512i h_term(const EkfMatrix& p, const HEntry& h, std::size_t g) {
@@ -370,18 +515,25 @@ EBIKE_AVX512 bool u_row_avx512(const EkfMatrix& p, const std::array<HEntry, 2>& 
 EBIKE_AVX512 bool state_step_avx512(EkfVector& x, const EkfVector& u, std::uint32_t active_mask,
                                     std::int64_t nu_sign, std::uint32_t w_mag,
                                     int shift_base) noexcept {
-  for (std::size_t i = 0; i < kEkfStates; ++i) {
-    if (((active_mask >> i) & 1U) == 0) continue;
-    const int shift = shift_base + kCovScale[i];
-    if (shift < 33 || shift > 64) return false;
-  }
+  // k_i = shift_i - 32 from a constant table (a table built with scalar stores just before
+  // would stall the vector load: no store forwarding from narrower stores); every active
+  // shift_i = shift_base + c_i in [33, 64], i.e. k_i in [1, 32], checked on the lanes before
+  // anything is written.
+  __m512i kvs[2];
+  __mmask8 out = 0;
   for (std::size_t g = 0; g < 2; ++g) {
     const auto act = static_cast<__mmask8>((active_mask >> (8 * g)) & kLanes[g]);
-    // k_i = shift_i - 32 from a constant table (a table built with scalar stores just before
-    // would stall the vector load: no store forwarding from narrower stores).
-    const __m512i kv = _mm512_max_epi64(_mm512_add_epi64(_mm512_load_si512(kCovScale64[g].data()),
-                                                         _mm512_set1_epi64(shift_base - 32)),
-                                        _mm512_set1_epi64(1));
+    kvs[g] = _mm512_add_epi64(_mm512_load_si512(kCovScale64[g].data()),
+                              _mm512_set1_epi64(shift_base - 32));
+    out = static_cast<__mmask8>(out |
+                                _mm512_mask_cmplt_epi64_mask(act, kvs[g], _mm512_set1_epi64(1)) |
+                                _mm512_mask_cmpgt_epi64_mask(act, kvs[g], _mm512_set1_epi64(32)));
+  }
+  if (out != 0) return false;
+  for (std::size_t g = 0; g < 2; ++g) {
+    const auto act = static_cast<__mmask8>((active_mask >> (8 * g)) & kLanes[g]);
+    // (an inactive lane's k only needs to be >= 1: its result is not stored)
+    const __m512i kv = _mm512_max_epi64(kvs[g], _mm512_set1_epi64(1));
     const __m512i inc =
         mul_u32v(negate_if(load_group(u.data(), g, kLanes[g]), nu_sign), w_mag, kv, 0);
     const __m512i old = load_group(x.data(), g, kLanes[g]);
@@ -419,13 +571,15 @@ EBIKE_AVX512_INLINE __m512i round_shift(__m512i hi, __m512i lo, int shift) {
                                _mm512_set1_epi64(-kMax));
 }
 
-EBIKE_AVX512 int gains_avx512(const EkfVector& u, const GainInputs& in,
-                              std::array<std::int32_t, kEkfStates>& kq, EkfVector& z) noexcept {
+// gains_avx512(), with u~, z~ and K also left in registers (uv, zv, kv; every lane of u~, K zero
+// off the active states) for gains_joseph_avx512().
+EBIKE_AVX512_INLINE int gains_core(const EkfVector& u, const GainInputs& in,
+                                   std::array<std::int32_t, kEkfStates>& kq, EkfVector& z,
+                                   __m512i (&uv)[2], __m512i (&zv)[2], __m512i (&kv)[2]) {
   const std::uint32_t active_mask = in.active_mask;
   const int n = in.n;
   const std::uint64_t big_r = in.big_r;
   const std::int64_t s = in.s;
-  __m512i uv[2];
   __m512i umax = _mm512_setzero_si512();
   for (std::size_t g = 0; g < 2; ++g) {
     uv[g] = load_group(u.data(), g, kLanes[g]);
@@ -462,7 +616,9 @@ EBIKE_AVX512 int gains_avx512(const EkfVector& u, const GainInputs& in,
     lo = _mm512_mask_sub_epi64(lo, _mm512_cmplt_epi64_mask(kj, _mm512_setzero_si512()), lo,
                                _mm512_slli_epi64(s_lo, 32));
     const __m512i hi = _mm512_add_epi64(_mm512_mul_epi32(s_hi, kj), _mm512_srai_epi64(lo, 32));
-    store_group(z.data(), g, sat_sub(uv[g], round_shift(hi, lo, sh)));
+    zv[g] = sat_sub(uv[g], round_shift(hi, lo, sh));
+    kv[g] = kj;
+    store_group(z.data(), g, zv[g]);
     if (g == 0) {
       _mm256_storeu_si256(reinterpret_cast<__m256i*>(kq.data()), _mm512_cvtepi64_epi32(kj));
     } else {
@@ -471,6 +627,28 @@ EBIKE_AVX512 int gains_avx512(const EkfVector& u, const GainInputs& in,
     }
   }
   return sh;
+}
+
+EBIKE_AVX512 int gains_avx512(const EkfVector& u, const GainInputs& in,
+                              std::array<std::int32_t, kEkfStates>& kq, EkfVector& z) noexcept {
+  __m512i uv[2], zv[2], kv[2];
+  return gains_core(u, in, kq, z, uv, zv, kv);
+}
+
+EBIKE_AVX512 GainsJoseph gains_joseph_avx512(EkfMatrix& p, const EkfVector& u, const GainInputs& in,
+                                             std::array<std::int32_t, kEkfStates>& kq, EkfVector& z,
+                                             std::int64_t& p_mag) noexcept {
+  __m512i uv[2], zv[2], kv[2];
+  const int sh = gains_core(u, in, kq, z, uv, zv, kv);
+  if (sh < 0) return GainsJoseph{-1, false};
+  // joseph_update_avx512()'s operands: u~ and z~ on the live states (K is zero off the active
+  // ones, a subset).
+  for (std::size_t g = 0; g < 2; ++g) {
+    const auto live = static_cast<__mmask8>((in.live_mask >> (8 * g)) & kLanes[g]);
+    uv[g] = _mm512_maskz_mov_epi64(live, uv[g]);
+    zv[g] = _mm512_maskz_mov_epi64(live, zv[g]);
+  }
+  return GainsJoseph{sh, joseph_core(p, uv, zv, kv, sh, p_mag)};
 }
 
 }  // namespace ebike::fixed::cvt::detail

@@ -26,9 +26,15 @@ Q<I, F> slew(Q<I, F> state, Q<I, F> target, Q<I, F> step) noexcept {
   return div<Torque>(power, w_abs);
 }
 
+// The stop brake's torque of a tick, min(L, R): R < L is a word (R is in Q8_23 LSB x ticks).
+Torque brake_torque(Torque level, std::int64_t impulse) noexcept {
+  return impulse < std::int64_t{level.raw()} ? Torque::from_raw(impulse) : level;
+}
+
 bool config_ok(const CvtLimiterParams& p) noexcept {
   // The host converter checks the float values; here only what a hand-built struct could break
-  // (non-positive bounds and steps, saturated plausibility limits).
+  // (non-positive bounds and steps, saturated plausibility limits; a zero stop torque or window
+  // would disable the stop brake silently, which the float core's crank-stop check refuses).
   return p.config_ok && p.assist_cutoff_speed_mps > BikeSpeed{} && p.inv_fade > Q5_26{} &&
          p.mg2_max_torque_nm > Torque{} && p.mg2_max_power_w > Q16_15{} &&
          p.mg2_step_nm > Torque{} && p.mg1_max_speed_rad_s > MotorSpeed{} &&
@@ -38,8 +44,8 @@ bool config_ok(const CvtLimiterParams& p) noexcept {
          p.mg2_fault_nm < Torque::max() && p.max_bike_speed_mps > BikeSpeed{} &&
          p.max_bike_speed_mps < BikeSpeed::max() && p.max_wheel_speed_rad_s > ShaftSpeed{} &&
          p.max_wheel_speed_rad_s < ShaftSpeed::max() && p.mg1_max_torque_nm > Torque{} &&
-         p.mg1_safe_stop_torque_nm >= Torque{} && p.safe_cap_wheel_w > Q16_15{} &&
-         p.mg1_cap_step_nm > Torque{};
+         p.mg1_safe_stop_torque_nm > Torque{} && p.safe_cap_wheel_w > Q16_15{} &&
+         p.mg1_cap_step_nm > Torque{} && p.stop_ticks > 0u;
 }
 
 }  // namespace
@@ -52,7 +58,47 @@ CvtLimiter::CvtLimiter(const CvtLimiterParams& params) noexcept : p_(params) {
     out_.mg1_torque_limit_nm = Torque{};
     return;
   }
+  stop_torque_ = min(p_.mg1_safe_stop_torque_nm, p_.mg1_max_torque_nm);
+  impulse_max_ = std::int64_t{stop_torque_.raw()} * std::int64_t{p_.stop_ticks};
+  base_cap_ = p_.mg1_max_torque_nm;
+  run_peak_ = p_.mg1_max_torque_nm;
+  run_impulse_ = impulse_max_;
   out_.mg1_torque_limit_nm = p_.mg1_max_torque_nm;
+}
+
+Torque CvtLimiter::mg1_cap(Torque limit, bool safe_mode, CvtLimiterStatus& st) noexcept {
+  // As the float twin: the base cap is the slew's state; the brake only lifts this tick.
+  base_cap_ = min(limit, base_cap_ + p_.mg1_cap_step_nm);
+  Torque cap = base_cap_;
+  Torque beta{};
+  if (safe_mode) {
+    if (!was_safe_) {
+      if (run_peak_ > Torque{}) {
+        // Entry: level min(T_stop, peak), impulse the run's sum, merged with a pending brake's
+        // next-tick torque min(L, R) and, by a sum saturated at T_stop W, its impulse (float
+        // twin). Both terms <= T_stop W < 2^33: the sum cannot overflow.
+        brake_level_ =
+            max(min(stop_torque_, run_peak_), brake_torque(brake_level_, brake_impulse_));
+        brake_impulse_ += run_impulse_;
+        if (brake_impulse_ > impulse_max_) brake_impulse_ = impulse_max_;
+      }
+      run_impulse_ = 0;
+      run_peak_ = Torque{};
+    }
+    beta = brake_torque(brake_level_, brake_impulse_);
+    brake_impulse_ -= beta.raw();
+    // b <= its limit <= T_max and beta <= L <= min(T_stop, T_max): no clamp needed.
+    cap = max(cap, beta);
+  } else {
+    run_impulse_ += cap.raw();
+    if (run_impulse_ > impulse_max_) run_impulse_ = impulse_max_;
+    run_peak_ = max(run_peak_, cap);
+  }
+  was_safe_ = safe_mode;
+  st.mg1_base_cap_nm = base_cap_;
+  st.mg1_brake_nm = beta;
+  st.stop_window = beta > Torque{};
+  return cap;
 }
 
 void CvtLimiter::reset() noexcept {
@@ -97,35 +143,21 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   // 3. Safe mode, and the MG1 torque cap (as the float twin).
   if (in.force_safe) bits |= kCvtLimForcedSafe;
   st.safe_mode = in.force_safe || latched();
-  Torque cap = p_.mg1_max_torque_nm;
-  bool stop_window = false;
+  Torque limit = p_.mg1_max_torque_nm;
   if (st.safe_mode) {
-    Torque safe_cap{};
+    limit = Torque{};
     if (st.estimate_ok) {
       // P_safe / |w_fw| as (P_safe / 14.6) / |w_wheel|: the MG2 bound's product and quotient
       // formats (code shared). 12 N·m x 200 rad/s = 2400: inside Q16_15.
       const ShaftSpeed w = abs(e.wheel_speed_rad_s);
-      safe_cap = mul<Q16_15>(p_.mg1_max_torque_nm, w) > p_.safe_cap_wheel_w
-                     ? power_quotient(p_.safe_cap_wheel_w, w)
-                     : p_.mg1_max_torque_nm;
+      limit = mul<Q16_15>(p_.mg1_max_torque_nm, w) > p_.safe_cap_wheel_w
+                  ? power_quotient(p_.safe_cap_wheel_w, w)
+                  : p_.mg1_max_torque_nm;
     }
-    stop_window = safe_ticks_ < p_.stop_ticks;
-    if (stop_window) {
-      safe_cap = max(safe_cap, p_.mg1_safe_stop_torque_nm);
-      ++safe_ticks_;
-    }
-    cap = min(cap, safe_cap);
-  } else {
-    safe_ticks_ = 0;
   }
-  // As the float twin: every rise slewed, but inside the stop window never below the stop
-  // torque (a prompt stop on re-entry, no kick when the estimate turns valid mid-window).
-  Torque rise_limit = out_.mg1_torque_limit_nm + p_.mg1_cap_step_nm;
-  if (stop_window) rise_limit = max(rise_limit, p_.mg1_safe_stop_torque_nm);
-  cap = min(cap, rise_limit);
+  const Torque cap = mg1_cap(limit, st.safe_mode, st);
   if (cap < p_.mg1_max_torque_nm) bits |= kCvtLimMg1TorqueCap;
   st.mg1_torque_cap_nm = cap;
-  st.stop_window = stop_window;
 
   if (st.safe_mode) {
     const MotorSpeed target = st.estimate_ok ? st.freewheel_mg1_rad_s : out_.mg1_speed_target_rad_s;

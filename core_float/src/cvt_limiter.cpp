@@ -66,10 +66,60 @@ CvtLimiter::CvtLimiter(const CvtLimiterParams& params) noexcept : p_(params) {
   // The cap rises from 0 to the full torque in safe_stop_time_s: leaving safe mode, MG1 takes
   // the rider's torque back over the same time the crank stop takes, not in one tick.
   cap_step_nm_ = p_.mg1_max_torque_nm * p_.dt_s / p_.safe_stop_time_s;
-  // The stop window in whole ticks, so that both cores end it on the same tick (the converter
-  // computes the same count); fmin keeps an absurd T / dt inside 32 bits.
-  stop_ticks_ = stop_window_ticks(p_.safe_stop_time_s, p_.dt_s);
+  // The stop window in whole ticks, the count the converter gives the fixed twin; fmin keeps an
+  // absurd T / dt inside 32 bits. The brake's impulse after a normal ride is T_stop W: the
+  // impulse that stops a crank at the design's highest cadence (config_ok, crank_stop_time_s).
+  stop_torque_nm_ = std::min(p_.mg1_safe_stop_torque_nm, p_.mg1_max_torque_nm);
+  impulse_max_ =
+      stop_torque_nm_ * static_cast<double>(stop_window_ticks(p_.safe_stop_time_s, p_.dt_s));
+  // As after a normal ride: the first entry into safe mode brakes with T_stop for W ticks.
+  base_cap_nm_ = p_.mg1_max_torque_nm;
+  run_impulse_ = impulse_max_;
+  run_peak_nm_ = p_.mg1_max_torque_nm;
   out_.mg1_torque_limit_nm = p_.mg1_max_torque_nm;
+}
+
+double CvtLimiter::mg1_cap(double limit_nm, bool safe_mode, CvtLimiterStatus& st) noexcept {
+  // The base cap: falls at once, rises at most T_max per safe_stop_time_s. It, not the brake,
+  // is the slew's state, so that a brake never lifts the cap of the ticks after it.
+  base_cap_nm_ = std::min(limit_nm, base_cap_nm_ + cap_step_nm_);
+  double cap = base_cap_nm_;
+  double beta = 0.0;
+  if (safe_mode) {
+    if (!was_safe_ && run_peak_nm_ > 0.0) {
+      // Entry: the brake takes out what the cap let MG1 put into the crank during the run
+      // just ended (impulse matching), at no more than the run's peak (no kick) nor T_stop. A
+      // brake still pending merges: its next tick's torque min(L, R) (continuous in R: a brake
+      // on its last, partial tick does not lift the level) and the SUM of the impulses,
+      // saturated at T_stop W: an exit in the middle of a brake adds its I to what the crank
+      // still holds, and a max() would under-brake it (docs/cvt-control.md "The stop brake").
+      // The impulse needs no min(I, L W): out of safe mode b rises by T_max / W per tick, so a
+      // run whose peak A is below T_stop lasted < A W / T_max ticks and I < A W; above it
+      // I <= T_stop W by its saturation.
+      const double level = std::min(stop_torque_nm_, run_peak_nm_);
+      brake_level_nm_ = std::max(level, std::min(brake_level_nm_, brake_impulse_));
+      brake_impulse_ = std::min(impulse_max_, brake_impulse_ + run_impulse_);
+    }
+    if (!was_safe_) {
+      run_impulse_ = 0.0;
+      run_peak_nm_ = 0.0;
+    }
+    beta = std::min(brake_level_nm_, brake_impulse_);
+    brake_impulse_ -= beta;
+    // Below one Q8_23 LSB x tick (the fixed twin's resolution): spent. Keeps a rounding residue
+    // of the subtractions from adding a tick of "stop" after the window.
+    if (brake_impulse_ < 0x1p-23) brake_impulse_ = 0.0;
+    // b <= its limit <= T_max and beta <= L <= min(T_stop, T_max): no clamp needed.
+    cap = std::max(cap, beta);
+  } else {
+    run_impulse_ = std::min(impulse_max_, run_impulse_ + cap);
+    run_peak_nm_ = std::max(run_peak_nm_, cap);
+  }
+  was_safe_ = safe_mode;
+  st.mg1_base_cap_nm = base_cap_nm_;
+  st.mg1_brake_nm = beta;
+  st.stop_window = beta > 0.0;
+  return cap;
 }
 
 void CvtLimiter::reset() noexcept {
@@ -124,38 +174,21 @@ Command CvtLimiter::step(const CvtLimiterInput& in) noexcept {
   // The MG1 torque cap. With massless gears the gear set puts (1 + rho) / (rho K_ms) T_mg1 on the
   // wheel (drivetrain.hpp), i.e. the drive power T_mg1 |w_fw|, whether the crank stands or the
   // rider spins it (his share is MG1's reaction too). So T <= P_safe / |w_fw| bounds it; the
-  // first safe_stop_time_s get the stop torque that brakes a turning crank to rest
-  // (docs/cvt-control.md). Without a wheel speed the power cannot be bounded: 0, MG1 free.
-  double cap = p_.mg1_max_torque_nm;
-  bool stop_window = false;
+  // stop brake (mg1_cap) lets MG1 brake a turning crank to rest (docs/cvt-control.md). Without
+  // a wheel speed the power cannot be bounded: 0, MG1 free.
+  double limit = p_.mg1_max_torque_nm;
   if (st.safe_mode) {
-    double safe_cap = 0.0;
+    limit = 0.0;
     if (st.estimate_ok) {
       // P_safe / |w_fw| written as (P_safe / 14.6) / |w_wheel|, as the fixed twin computes it.
       const double w = std::fabs(e.wheel_speed_rad_s);
-      safe_cap = p_.mg1_max_torque_nm * w > safe_cap_wheel_w_ ? safe_cap_wheel_w_ / w
-                                                              : p_.mg1_max_torque_nm;
+      limit = p_.mg1_max_torque_nm * w > safe_cap_wheel_w_ ? safe_cap_wheel_w_ / w
+                                                           : p_.mg1_max_torque_nm;
     }
-    stop_window = safe_ticks_ < stop_ticks_;
-    if (stop_window) {
-      safe_cap = std::max(safe_cap, p_.mg1_safe_stop_torque_nm);
-      ++safe_ticks_;
-    }
-    cap = std::min(cap, safe_cap);
-  } else {
-    safe_ticks_ = 0;
   }
-  // The rise slew makes the EXIT from safe mode bumpless (MG1 takes a pushing rider's torque
-  // back over safe_stop_time_s) and must equally soften any rise inside safe mode (an estimate
-  // turning valid mid-window: 3 -> 12 N·m at standstill). It must not delay a stop: inside the
-  // window the slewed value never lies below the stop torque, so a window that opens while the
-  // cap is still rising has its stopping torque at once; only the part above it is slewed.
-  double rise_limit = out_.mg1_torque_limit_nm + cap_step_nm_;
-  if (stop_window) rise_limit = std::max(rise_limit, p_.mg1_safe_stop_torque_nm);
-  cap = std::min(cap, rise_limit);
+  const double cap = mg1_cap(limit, st.safe_mode, st);
   if (cap < p_.mg1_max_torque_nm) bits |= kCvtLimMg1TorqueCap;
   st.mg1_torque_cap_nm = cap;
-  st.stop_window = stop_window;
 
   if (st.safe_mode) {
     const double target = st.estimate_ok ? st.freewheel_mg1_rad_s : out_.mg1_speed_target_rad_s;

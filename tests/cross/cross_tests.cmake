@@ -91,6 +91,24 @@ foreach(arch IN LISTS EBIKE_CROSS_ARCHES)
     set_tests_properties(cross_${arch}_${folder} PROPERTIES
       LABELS cross FIXTURES_REQUIRED cross_${arch} TIMEOUT 1800)
   endforeach()
+  # The fixed EKF's bits on this target against the native ones (tests/cvt/ekf_digest_test.cpp
+  # writes the hashes of whole rides): the cvt folder's run under qemu writes them too.
+  if("cvt" IN_LIST _arch_folders)
+    set(_digest_dir ${CMAKE_BINARY_DIR}/ekf-digest)
+    set_tests_properties(cross_${arch}_cvt PROPERTIES
+      ENVIRONMENT EBIKE_EKF_DIGEST_OUT=${_digest_dir}/${arch}.txt FIXTURES_SETUP ekf_digest_${arch})
+    if(NOT TEST ekf_digest_native)
+      add_test(NAME ekf_digest_native
+               COMMAND ${CMAKE_COMMAND} -E env EBIKE_EKF_DIGEST_OUT=${_digest_dir}/native.txt
+                       $<TARGET_FILE:ebike_cvt_tests> --gtest_filter=EkfDigestTest.*)
+      set_tests_properties(ekf_digest_native PROPERTIES LABELS cross FIXTURES_SETUP ekf_digest_native)
+      file(MAKE_DIRECTORY ${_digest_dir})
+    endif()
+    add_test(NAME cross_${arch}_ekf_digest
+             COMMAND diff -u ${_digest_dir}/native.txt ${_digest_dir}/${arch}.txt)
+    set_tests_properties(cross_${arch}_ekf_digest PROPERTIES
+      LABELS cross FIXTURES_REQUIRED "ekf_digest_native;ekf_digest_${arch}")
+  endif()
 endforeach()
 
 include(${CMAKE_CURRENT_LIST_DIR}/../package/package_tests.cmake OPTIONAL)

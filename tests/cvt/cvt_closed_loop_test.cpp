@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "cvt_truth_estimate.hpp"
 #include "ebike/cvt/control.hpp"
 #include "ebike/cvt/ekf.hpp"
 #include "ebike/cvt/limiter.hpp"
@@ -20,7 +21,6 @@
 #include "ebike/fixed/cvt/limiter.hpp"
 #include "ebike/fixed/host/cvt_control_convert.hpp"
 #include "ebike/fixed/host/cvt_limiter_convert.hpp"
-#include "truth_estimate.hpp"
 
 namespace ebike::cvt {
 namespace {

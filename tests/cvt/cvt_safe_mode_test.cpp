@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <vector>
 
+#include "cvt_truth_estimate.hpp"
 #include "ebike/cvt/control.hpp"
 #include "ebike/cvt/limiter.hpp"
 #include "ebike/cvt/simulator.hpp"
@@ -19,7 +20,6 @@
 #include "ebike/fixed/cvt/limiter.hpp"
 #include "ebike/fixed/host/cvt_control_convert.hpp"
 #include "ebike/fixed/host/cvt_limiter_convert.hpp"
-#include "truth_estimate.hpp"
 
 namespace ebike::cvt {
 namespace {

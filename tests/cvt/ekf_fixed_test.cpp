@@ -316,7 +316,8 @@ TEST_F(EkfFixedTest, StaysBoundedOnHostileInputs) {
 // than those Q31.32 words, and Gamma f then in Q31.32 as the other schemes: (a) still
 // dominates, and the same kTolerance applies to it too.
 // The fixed ZOH is in the filter only in the EBIKE_FIXED_CVT_ZOH build (ebike/fixed/cvt/ekf.hpp:
-// the codegen size budgets); by default kZoh runs Tustin (ZohRunsAsTustinByDefault).
+// the codegen size budgets; a native build's default); in the cross (qemu) trees kZoh runs
+// Tustin (ZohRunsAsTustinByDefault).
 constexpr std::array<Discretisation, 3> kImplicitSchemes{
     Discretisation::kImplicitEuler, Discretisation::kTustin, Discretisation::kZoh};
 constexpr std::size_t kSchemeCount = fc::kZohIsExact ? 3 : 2;
@@ -420,50 +421,101 @@ TEST_F(EkfFixedTest, ImplicitSchemesShowNoErrorGrowthOverALongRide) {
   }
 }
 
-// GIVEN random filter states (|T_max| <= 100 N m, |v| <= 15 m/s, |alpha| <= 0.3, any phase and crank angle) and h = 1 ms or 5 ms (|T_max| <= 20 there), so that n = ||A_m h||_inf <= 4 WHEN the fixed ZOH exponential and the float ekf_discretise(kZoh) discretise the same Jacobian (A and h rounded to Q31.32 and fed to both) THEN Phi, Gamma and Psi agree within the bound of the fixed arithmetic
+// GIVEN random filter states (|T_max| <= 100 N m, |v| <= 15 m/s, |alpha| <= 0.3, any phase and crank angle) and h = 1 ms or 5 ms (|T_max| <= 20 there), so that n = ||A_m h||_inf <= 4 and the balanced path runs, states at h = 20 ms (|T_max| <= 20) until 50 of them cannot be balanced to the norm 1/2 and run scaling and squaring, and 100 states at 1 / 5 ms with a nonzero omega_sun column A[2:4, 2] (the general Horner step) WHEN the fixed ZOH exponential, the float ekf_discretise(kZoh) and a long-double Taylor exponential discretise the same Jacobian (A and h rounded to Q31.32 and fed to all three) THEN the fixed code reports the path the balanced norm implies, Phi, Gamma and Psi agree with the float within the bound of the scaled arithmetic on both paths, and Phi and Gamma agree with the long-double exponential within the bound of the path that ran (balanced: with the reported b, per entry)
 TEST_F(EkfFixedTest, ZohMatchesTheFloatDiscretisation) {
-  // Bound: every product of zoh_exponential is rounded to Q15.48 (2^-49), four per entry of a
-  // 4x4 product, so the Horner result (||X|| <= 1/2 shrinks the carried error by ||X|| / (k+1)
-  // per step) is within eps0 = 2^-46 per entry. A squaring maps the errors of E1 = e^Y - I and
-  // G~ by at most 2 (1 + ||E1||) and (1 + ||E1||), and prod_q (1 + ||E1_q||) <= e^n, so after s
-  // squarings |dPhi| <= eps0 2^s e^n = 2^(s-46) e^n, |dGamma| <= h 2^(s-46) e^n, and
-  // |dPsi_ik| <= |dGamma| (|B_2k| + |B_3k|) + 2 h 2^-49 (the Q15.48 y and its two products).
-  // The Taylor remainder (1.5e-15 < 2^-49) is inside eps0; the float reference's own error,
-  // ~2^-50 e^n, is covered by using 2^(s-45) instead of 2^(s-46) (so a factor 2 is spent on it).
-  std::mt19937 gen(20261212);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  int cases = 0;
-  double worst = 0.0;
-  for (int c = 0; c < 400; ++c) {
-    const bool slow = c % 2 == 1;
-    const double h_nominal = slow ? 5e-3 : 1e-3;
-    EkfVector x{};
-    x[kThetaSun] = 100.0 * u(gen);
-    x[kThetaCarrier] = 100.0 * u(gen);
-    x[kOmegaSun] = 300.0 * u(gen);
-    x[kOmegaCarrier] = 15.0 / p_.wheel_radius_m * u(gen);
-    x[kCycOffset] = 50.0 * u(gen);
-    x[kCycMax] = (slow ? 20.0 : 100.0) * u(gen);
-    x[kCycPhase] = kPi * u(gen);
-    x[kTorqueMg1] = 20.0 * u(gen);
-    x[kTorqueMg2] = 20.0 * u(gen);
-    x[kGradient] = 0.3 * u(gen);
-    EkfMatrix a{};
-    ekf_jacobian(p_, x, cfg_.static_band_mps, a);
-    // The same (Q31.32) A and h for both: the test sees the arithmetic only.
-    fc::EkfVector a2{}, a3{};
-    for (std::size_t j = 0; j < 10; ++j) {
-      a2[j] = fh::q32_from_double(a[2][j]);
-      a3[j] = fh::q32_from_double(a[3][j]);
-      a[2][j] = fh::q32_to_double(a2[j]);
-      a[3][j] = fh::q32_to_double(a3[j]);
+#if !EBIKE_FIXED_CVT_ZOH
+  GTEST_SKIP() << "the fixed exact ZOH is built only with EBIKE_FIXED_CVT_ZOH (native builds)";
+#else
+  // Bounds (docs/cvt-estimator.md "The exact ZOH in fixed point").
+  // Scaled path: every product is rounded to Q15.48 (2^-49), four per entry of a 4x4 product,
+  // so the Horner result (||X|| <= 1/2 shrinks the carried error by ||X|| / (k+1) per step) is
+  // within eps0 = 2^-46 per entry. A squaring maps the errors of E1 = e^Y - I and G~ by at most
+  // 2 (1 + ||E1||) and (1 + ||E1||), and prod_q (1 + ||E1_q||) <= e^n, so after s squarings
+  // |dPhi| <= eps0 2^s e^n = 2^(s-46) e^n, |dGamma| <= h 2^(s-46) e^n, and |dPsi_ik| <=
+  // |dGamma| (|B_2k| + |B_3k|) + 2 h 2^-49 (the Q15.48 y and its two products). The Taylor
+  // remainder (1.5e-15 < 2^-49) is inside eps0; the float reference's own error, ~2^-50 e^n,
+  // is covered by using 2^(s-45) instead of 2^(s-46) (so a factor 2 is spent on it).
+  // Balanced path (Y = D^-1 X D, ||Y||_inf <= 1/2, Q2.61, u = 2^-62): the rounded Y is within
+  // 4u (row sum), Horner adds <= 5u per step (one rounding per entry, the coefficient's on the
+  // diagonal), damped by ||Y||: 10u; the tail <= 2^-58 = 16u; Y phi1 one more rounding; the
+  // perturbation of Y through phi1' (1/2) < 0.71 and e^(1/2) < 1.65: ||dphi1|| <= 29u,
+  // ||d(e^Y - I)|| <= 24u. D^-1 scales entry (i, j) by 2^sh, sh = b [j < 2] - b [i < 2] <= b
+  // (b as zoh_exponential reports it), and the Q15.48 words round by 2^-49: |dPhi_ij| <= 2^-49 +
+  // 24u 2^sh, |dGamma_ij| <= h (2^-49 + 29u 2^sh); with 2^b <= min(2^12, 1 / (2h)) (delta = h 2^b
+  // <= 1/2) that is at most 15.5 2^-49 < 2^-45 <= 2^(s-45) e^n: the float check holds for it
+  // unchanged. The long-double references and their own errors: below.
+  using M4 = std::array<std::array<long double, 4>, 4>;
+  const auto mm = [](const M4& a, const M4& b) {
+    M4 o{};
+    for (std::size_t i = 0; i < 4; ++i)
+      for (std::size_t j = 0; j < 4; ++j)
+        for (std::size_t l = 0; l < 4; ++l) o[i][j] += a[i][l] * b[l][j];
+    return o;
+  };
+  // e^X - I and phi1(X) = sum X^k / (k+1)! in long double: X 2^-s with norm <= lim, Taylor
+  // (Horner) to 30 terms, then s squarings e^2Y - I = 2 E + E^2, phi1(2Y) = phi1(Y) + E phi1 / 2.
+  const auto reference = [&mm](const M4& x0, long double lim, M4& e, M4& g) {
+    long double n = 0.0L;
+    for (const auto& row : x0)
+      n = std::fmax(n,
+                    std::fabs(row[0]) + std::fabs(row[1]) + std::fabs(row[2]) + std::fabs(row[3]));
+    int s = 0;
+    for (; n > lim; n *= 0.5L) ++s;
+    M4 x = x0;
+    for (auto& row : x)
+      for (auto& v : row) v = std::ldexp(v, -s);
+    M4 eye{};
+    for (std::size_t i = 0; i < 4; ++i) eye[i][i] = 1.0L;
+    g = eye;
+    for (int k = 30; k >= 0; --k) {
+      const M4 t = mm(x, g);
+      for (std::size_t i = 0; i < 4; ++i)
+        for (std::size_t j = 0; j < 4; ++j) g[i][j] = eye[i][j] + t[i][j] / (k + 2);
     }
-    const std::int64_t hq = fh::q32_from_double(h_nominal);
+    e = mm(x, g);
+    for (int q = 0; q < s; ++q) {
+      const M4 eg = mm(e, g), ee = mm(e, e);
+      for (std::size_t i = 0; i < 4; ++i)
+        for (std::size_t j = 0; j < 4; ++j) {
+          g[i][j] += eg[i][j] / 2;
+          e[i][j] = 2 * e[i][j] + ee[i][j];
+        }
+    }
+  };
+  static_assert(std::numeric_limits<long double>::digits >= 64, "the reference needs 64 bits");
+  // The long-double references (u_L = 2^-64, Taylor remainder negligible at 30 terms):
+  // - balanced path: in the fixed path's own frame, Y = D^-1 X D with the b it reports (a power of
+  //   two per entry: exact), unscaled (lim 1; ||Y|| <= 1/2 + 2^-60). A Horner step's entry is
+  //   four products and three sums of terms of size ||Y|| ||phi1|| <= 0.65, a division and the
+  //   identity: <= 6.5 u_L, damped by ||Y|| / (k + 2) <= 1/4 per step, so <= 8.7 u_L; Y phi1
+  //   adds 0.5 8.7 u_L + 4.6 u_L: both within 9 u_L < 2^-60. Back in the state frame entry (i, j)
+  //   is 2^sh (sh = b [j < 2] - b [i < 2]) times its Y entry, fixed and reference alike, so
+  //   |dPhi_ij| <= 2^-49 + 2^sh (24 2^-62 + 2^-60), |dGamma_ij / h| <= 2^-49 + 2^sh (29 2^-62 +
+  //   2^-60) with the REAL b.
+  // - scaled path: the state frame scaled to 2^-8 (s + 8 squarings for the fixed path's s): the
+  //   Horner result within 9 u_L < 2^-60 as above, each squaring maps the error as the fixed
+  //   path's (2 (1 + ||E1||)) plus its own rounding (~8 u_L (1 + ||E1||)^2, of the same order),
+  //   so <= 2^-59 2^(s+8) e^n = 2^(s-51) e^n. Fixed within 2^(s-46) e^n (eps0 above), so
+  //   |dPhi|, |dGamma / h| <= (2^-46 + 2^-51) 2^s e^n: half the float check's bound.
+  const auto balanced_bound = [](long double amp, long double k) {
+    return std::ldexp(1.0L, -49) + amp * (k * std::ldexp(1.0L, -62) + std::ldexp(1.0L, -60));
+  };
+  double worst = 0.0, worst_tight = 0.0, worst_excess = 0.0, worst_scaled_ld = 0.0;
+  // One state: A (rows 2, 3 exactly the Q31.32 a2, a3) and h exactly the Q31.32 hq. Checks
+  // Phi, Gamma, Psi against the float, and Phi, Gamma against the long double with the bound of
+  // the path the fixed code reports (expect_balanced: 1 balanced, 0 scaled, -1 either).
+  const auto check = [&](const EkfMatrix& a, const fc::EkfVector& a2, const fc::EkfVector& a3,
+                         std::int64_t hq, int expect_balanced, const char* what, int c,
+                         fc::detail::ZohMats& z) {
     const double h = fh::q32_to_double(hq);
     EkfDiscrete d{};
     ekf_discretise(Discretisation::kZoh, a, h, d);
-    fc::detail::Mat4 e1{}, g{}, xs{}, t{};
-    fc::detail::zoh_exponential(a2, a3, hq, e1, g, xs, t);
+    fc::detail::zoh_exponential(a2, a3, hq, z);
+    if (expect_balanced >= 0) {
+      ASSERT_EQ(z.balanced, expect_balanced == 1) << what << " " << c;
+    }
+    const fc::detail::Mat4& e1 = z.e1;
+    const fc::detail::Mat4& g = z.g;
     double n = 1.0;
     for (std::size_t r = 2; r < 4; ++r) {
       double row = 0.0;
@@ -471,20 +523,66 @@ TEST_F(EkfFixedTest, ZohMatchesTheFloatDiscretisation) {
       n = std::fmax(n, row);
     }
     n *= h;
-    ASSERT_LE(n, 4.0) << "case " << c;
     int s = 0;
     for (double v = n; v > 0.5; v *= 0.5) ++s;
+    if (z.balanced) {
+      ASSERT_EQ(z.s, 0) << what << " " << c;
+      ASSERT_GE(z.b, 0) << what << " " << c;
+      ASSERT_LE(z.b, 12) << what << " " << c;
+      ASSERT_LE(std::ldexp(h, z.b), 0.5) << what << " " << c;  // delta = h 2^b <= 1/2
+    } else {
+      ASSERT_EQ(z.b, 0) << what << " " << c;
+      ASSERT_EQ(z.s, s) << what << " " << c;  // the fixed norm is the same one, rounded up
+    }
     const double q48 = std::ldexp(1.0, -fc::kZohFrac);
     const double dphi = std::ldexp(1.0, s - 45) * std::exp(n);
     const double dgamma = h * dphi;
+    M4 xl{}, re{}, rg{};
+    const int bb = z.balanced ? z.b : 0;
+    for (std::size_t i = 0; i < 4; ++i)
+      for (std::size_t j = 0; j < 4; ++j) {
+        const long double v = i < 2
+                                  ? (j == i + 2 ? static_cast<long double>(h) : 0.0L)
+                                  : static_cast<long double>(a[i][j]) * static_cast<long double>(h);
+        xl[i][j] = std::ldexp(v, (i < 2 ? bb : 0) - (j < 2 ? bb : 0));  // Y = D^-1 X D
+      }
+    reference(xl, z.balanced ? 1.0L : 1.0L / 256.0L, re, rg);
+    const long double scaled_ld = (std::ldexp(1.0L, -46) + std::ldexp(1.0L, -51)) *
+                                  std::ldexp(1.0L, s) * std::exp(static_cast<long double>(n));
     for (std::size_t i = 0; i < 4; ++i) {
       for (std::size_t k = 0; k < 4; ++k) {
         const double phi = (i == k ? 1.0 : 0.0) + static_cast<double>(e1[i][k]) * q48;
         const double gamma = h * static_cast<double>(g[i][k]) * q48;
-        ASSERT_NEAR(phi, d.phi[i][k], dphi) << "case " << c << " Phi " << i << k;
-        ASSERT_NEAR(gamma, d.gamma[i][k], dgamma) << "case " << c << " Gamma " << i << k;
+        ASSERT_NEAR(phi, d.phi[i][k], dphi) << what << " " << c << " Phi " << i << k;
+        ASSERT_NEAR(gamma, d.gamma[i][k], dgamma) << what << " " << c << " Gamma " << i << k;
         worst = std::fmax(worst, std::fabs(phi - d.phi[i][k]) / dphi);
         worst = std::fmax(worst, std::fabs(gamma - d.gamma[i][k]) / dgamma);
+        const int sh = (k < 2 ? bb : 0) - (i < 2 ? bb : 0);  // back to the state frame
+        const long double ephi =
+            std::fabs(std::ldexp(static_cast<long double>(e1[i][k]), -fc::kZohFrac) -
+                      std::ldexp(re[i][k], sh));
+        const long double eg =
+            std::fabs(std::ldexp(static_cast<long double>(g[i][k]), -fc::kZohFrac) -
+                      std::ldexp(rg[i][k], sh));
+        if (z.balanced) {
+          const long double amp = std::ldexp(1.0L, sh);
+          const long double tight_phi = balanced_bound(amp, 24.0L);
+          const long double tight_g = balanced_bound(amp, 29.0L);
+          ASSERT_LE(ephi, tight_phi) << what << " " << c << " Phi " << i << k;
+          ASSERT_LE(eg, tight_g) << what << " " << c << " Gamma / h " << i << k;
+          worst_tight = std::fmax(worst_tight,
+                                  static_cast<double>(std::fmax(ephi / tight_phi, eg / tight_g)));
+          // The part beyond the output rounding (2^-49), against the bound's part beyond it.
+          const long double r = std::ldexp(1.0L, -49);
+          worst_excess =
+              std::fmax(worst_excess, static_cast<double>(std::fmax((ephi - r) / (tight_phi - r),
+                                                                    (eg - r) / (tight_g - r))));
+        } else {
+          ASSERT_LE(ephi, scaled_ld) << what << " " << c << " Phi " << i << k;
+          ASSERT_LE(eg, scaled_ld) << what << " " << c << " Gamma / h " << i << k;
+          worst_scaled_ld =
+              std::fmax(worst_scaled_ld, static_cast<double>(std::fmax(ephi, eg) / scaled_ld));
+        }
       }
       for (std::size_t k = 4; k < 10; ++k) {
         // Psi as zoh_transition forms it: y = G[:, 2:4] A[2:4, k] in Q15.48, times h.
@@ -493,15 +591,111 @@ TEST_F(EkfFixedTest, ZohMatchesTheFloatDiscretisation) {
         const double psi = h * static_cast<double>(y) * q48;
         const double dpsi =
             dgamma * (std::fabs(a[2][k]) + std::fabs(a[3][k])) + 2.0 * h * std::ldexp(1.0, -49);
-        ASSERT_NEAR(psi, d.psi[i][k - 4], dpsi) << "case " << c << " Psi " << i << k;
+        ASSERT_NEAR(psi, d.psi[i][k - 4], dpsi) << what << " " << c << " Psi " << i << k;
         worst = std::fmax(worst, std::fabs(psi - d.psi[i][k - 4]) / dpsi);
       }
     }
+  };
+  // The least balanced norm over b = 0..12 (the fixed choice attains it): <= 0.45 means the
+  // balanced path must run, >= 0.55 the scaled one (margins for the fixed norm's rounding).
+  const auto expected_path = [](const EkfMatrix& a, double h) {
+    double nb = 1e9;
+    for (int b = 0; b <= 12; ++b) {
+      double v = std::ldexp(h, b);
+      for (std::size_t r = 2; r < 4; ++r)
+        v = std::fmax(v, (std::fabs(a[r][0]) + std::fabs(a[r][1])) * h * std::ldexp(1.0, -b) +
+                             (std::fabs(a[r][2]) + std::fabs(a[r][3])) * h);
+      nb = std::fmin(nb, v);
+    }
+    return nb <= 0.45 ? 1 : (nb >= 0.55 ? 0 : -1);
+  };
+  std::mt19937 gen(20261212);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  // A random state's Jacobian (float model).
+  const auto random_jacobian = [&](double t_max, EkfMatrix& a) {
+    EkfVector x{};
+    x[kThetaSun] = 100.0 * u(gen);
+    x[kThetaCarrier] = 100.0 * u(gen);
+    x[kOmegaSun] = 300.0 * u(gen);
+    x[kOmegaCarrier] = 15.0 / p_.wheel_radius_m * u(gen);
+    x[kCycOffset] = 50.0 * u(gen);
+    x[kCycMax] = t_max * u(gen);
+    x[kCycPhase] = kPi * u(gen);
+    x[kTorqueMg1] = 20.0 * u(gen);
+    x[kTorqueMg2] = 20.0 * u(gen);
+    x[kGradient] = 0.3 * u(gen);
+    ekf_jacobian(p_, x, cfg_.static_band_mps, a);
+  };
+  // Rows 2, 3 of A to Q31.32 (a2, a3) and back: the same A for all three.
+  const auto quantise = [](EkfMatrix& a, fc::EkfVector& a2, fc::EkfVector& a3) {
+    for (std::size_t j = 0; j < 10; ++j) {
+      a2[j] = fh::q32_from_double(a[2][j]);
+      a3[j] = fh::q32_from_double(a[3][j]);
+      a[2][j] = fh::q32_to_double(a2[j]);
+      a[3][j] = fh::q32_to_double(a3[j]);
+    }
+  };
+  int cases = 0, balanced = 0, balanced_20ms = 0, scaled_path = 0;
+  // 400 states at 1 and 5 ms, then 20 ms ones until 50 have taken the scaled path.
+  for (int c = 0; c < 400 || (scaled_path < 50 && c < 2400); ++c) {
+    const bool long_step = c >= 400;  // 20 ms: scaling and squaring where nb >= 0.55
+    const bool slow = c % 2 == 1;
+    const double h_nominal = long_step ? 20e-3 : (slow ? 5e-3 : 1e-3);
+    EkfMatrix a{};
+    fc::EkfVector a2{}, a3{};
+    random_jacobian(slow || long_step ? 20.0 : 100.0, a);
+    quantise(a, a2, a3);
+    const std::int64_t hq = fh::q32_from_double(h_nominal);
+    const double h = fh::q32_to_double(hq);
+    double n = 1.0;
+    for (std::size_t r = 2; r < 4; ++r)
+      n = std::fmax(
+          n, std::fabs(a[r][0]) + std::fabs(a[r][1]) + std::fabs(a[r][2]) + std::fabs(a[r][3]));
+    ASSERT_LE(n * h, long_step ? 16.0 : 4.0) << "case " << c;
+    const int expect = expected_path(a, h);
+    if (!long_step) {
+      ASSERT_EQ(expect, 1) << "case " << c;
+    }
+    fc::detail::ZohMats z{};
+    check(a, a2, a3, hq, expect, "case", c, z);
     ++cases;
+    if (z.balanced) {
+      ++balanced;
+      if (long_step) ++balanced_20ms;
+    } else {
+      ++scaled_path;
+    }
   }
-  std::printf("ZOH Phi / Gamma / Psi: %d random states, worst |fixed - float| / bound %.3g\n",
-              cases, worst);
-  EXPECT_EQ(cases, 400);
+  // The general Horner step (zoh_horner<false>): the model's A has no omega_sun column, so set
+  // A[2:4, 2] to |.| <= 20 s^-1 (R h <= 0.1 at 5 ms) on 1 and 5 ms states (T_max <= 20 N m).
+  int general = 0;
+  for (int c = 0; c < 100; ++c) {
+    const double h_nominal = c % 2 == 1 ? 5e-3 : 1e-3;
+    EkfMatrix a{};
+    fc::EkfVector a2{}, a3{};
+    random_jacobian(20.0, a);
+    a[2][2] = 20.0 * u(gen);
+    a[3][2] = 20.0 * u(gen);
+    quantise(a, a2, a3);
+    ASSERT_NE(a2[2], 0);
+    const std::int64_t hq = fh::q32_from_double(h_nominal);
+    const int expect = expected_path(a, fh::q32_to_double(hq));
+    ASSERT_EQ(expect, 1) << "column-2 case " << c;
+    fc::detail::ZohMats z{};
+    check(a, a2, a3, hq, expect, "column-2 case", c, z);
+    if (z.balanced) ++general;
+  }
+  std::printf(
+      "ZOH Phi / Gamma / Psi: %d random states + %d with A[2:4, 2] != 0, worst |fixed - float| / "
+      "bound %.3g; balanced path (%d, %d of them at 20 ms): worst |fixed - long double| / its "
+      "bound %.6g (beyond the 2^-49 output rounding: %.3g of the rest); scaled path at 20 ms (%d): "
+      "worst |fixed - long double| / its bound %.3g\n",
+      cases, general, worst, balanced, balanced_20ms, worst_tight, worst_excess, scaled_path,
+      worst_scaled_ld);
+  EXPECT_GE(balanced, 400);
+  EXPECT_EQ(scaled_path, 50);
+  EXPECT_EQ(general, 100);
+#endif
 }
 
 // GIVEN kZoh selected in the float config WHEN it is converted (the converter no longer maps it) and run on the steady ride beside a fixed Tustin filter THEN the fixed filter carries kZoh, and runs the exact ZOH in the EBIKE_FIXED_CVT_ZOH build (it then differs from Tustin) or Tustin bit for bit otherwise

@@ -8,7 +8,9 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <bit>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <random>
 
@@ -218,6 +220,120 @@ TEST_F(EkfSimdTest, JosephUpdatesAgreeAtTheOverflowBound) {
   EXPECT_GT(saturated, 100);
 }
 
+// GIVEN random u~ of every bit length, innovation variances s~ > 0 with their normalisation n
+// and reciprocals R (the 32-bit R32 clamped on some), random live and active masks, P~ of every
+// bit length and its bound unknown, exact or loose WHEN update_scalar()'s gains and the Joseph
+// update run as one kernel (gains_joseph_avx512) and as the two kernels it fuses THEN the
+// shift, the decision, K, z~, P~ and the returned bound are equal, with the gains declining
+// (t > 64), the Joseph update declining and both accepting each occurring
+TEST_F(EkfSimdTest, FusedGainsAndJosephMatchTheSeparateKernels) {
+  int applied = 0, joseph_declined = 0, gains_declined = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const int ubits = static_cast<int>(rng_() % 64);
+    fc::EkfVector u{};
+    for (std::size_t i = 0; i < fc::kEkfStates; ++i) u[i] = value(ubits, kMax);
+    std::int64_t s = value(63, kMax);
+    s = s < 0 ? -s : s;
+    if (s == 0) s = 1;
+    const int n = std::countl_zero(static_cast<std::uint64_t>(s)) - 1;
+    const std::uint64_t big_r = trial % 5 == 0 ? rng_() | (std::uint64_t{1} << 63)
+                                               : (rng_() >> 2) | (std::uint64_t{1} << 62);
+    const auto live = static_cast<std::uint32_t>(rng_() % 1024U) | (trial % 3 == 0 ? 1023U : 0U);
+    const auto active =
+        live & static_cast<std::uint32_t>(rng_() % 1024U | (trial % 2 ? 1023U : 0U));
+    const fc::detail::GainInputs in{active, n, big_r, s, live};
+    const int pbits = trial % 2 == 0 ? 63 : static_cast<int>(rng_() % 64);
+    fc::EkfMatrix pa = random_symmetric(*this, rng_, pbits, kMax, trial % 4 != 1), pb = pa;
+    std::int64_t mag = -1;
+    if (trial % 3 != 0) {
+      mag = 0;
+      for (std::size_t i = 0; i < fc::kEkfStates; ++i)
+        for (std::size_t j = i; j < fc::kEkfStates; ++j) mag |= pa[i][j] < 0 ? -pa[i][j] : pa[i][j];
+      if (trial % 3 == 2) mag |= std::int64_t{1} << (rng_() % 63);
+    }
+    std::int64_t mag_a = mag, mag_b = mag;
+    std::array<std::int32_t, fc::kEkfStates> ka{}, kb{};
+    fc::EkfVector za{}, zb{};
+    const int sh = fc::detail::gains_avx512(u, in, ka, za);
+    const bool ja = sh >= 0 && fc::detail::joseph_update_avx512(pa, u, za, ka, {live, sh}, mag_a);
+    const fc::detail::GainsJoseph gj = fc::detail::gains_joseph_avx512(pb, u, in, kb, zb, mag_b);
+    ASSERT_EQ(sh, gj.sh) << "trial " << trial;
+    ASSERT_EQ(ja, gj.applied) << "trial " << trial;
+    ASSERT_EQ(ka, kb) << "trial " << trial;
+    ASSERT_EQ(za, zb) << "trial " << trial;
+    ASSERT_EQ(pa, pb) << "trial " << trial;
+    ASSERT_EQ(mag_a, mag_b) << "trial " << trial;
+    (sh < 0 ? gains_declined : (ja ? applied : joseph_declined)) += 1;
+  }
+  std::printf("fused gains + Joseph: %d applied, %d Joseph declined, %d gains declined\n", applied,
+              joseph_declined, gains_declined);
+  EXPECT_GT(applied, 200);  // coverage: every outcome of the fused kernel
+  EXPECT_GT(joseph_declined, 200);
+  EXPECT_GT(gains_declined, 20);
+}
+
+// A value drawn from the edges of the Q31.32 range (0, +-1, +-kMax, +-2^62, +-2^32) or of a
+// random bit length.
+std::int64_t edge_or_value(EkfSimdTest& t, std::mt19937_64& rng) {
+  const std::array<std::int64_t, 9> edge{0,
+                                         1,
+                                         -1,
+                                         kMax,
+                                         -kMax,
+                                         std::int64_t{1} << 62,
+                                         -(std::int64_t{1} << 62),
+                                         std::int64_t{1} << 32,
+                                         -(std::int64_t{1} << 32)};
+  return rng() % 3 == 0 ? edge[rng() % edge.size()] : t.value(63, kMax);
+}
+
+// GIVEN edge operands (u~, x at 0, +-1, +-kMax, +-2^62, +-2^32 or of any bit length; gain
+// mantissas 0, 2^31, 2^32 - 1; state shifts around [33, 64]; s~ from 1 to kMax with R from
+// 2^62 to 2^64 - 1, so that t > 64, every mul_u32 / mul_s32 branch and their saturation
+// occur) and random masks WHEN update_scalar()'s state step and gains run as the generic loops
+// and as the AVX-512 kernels THEN both decline together, or x, K, z~ and sh are equal
+TEST_F(EkfSimdTest, UpdatePassKernelsAgreeOnEdgeOperands) {
+  int steps = 0, gains = 0, declined = 0;
+  const std::array<std::uint32_t, 4> w_edge{0U, 1U, 0x80000000U, 0xFFFFFFFFU};
+  for (int trial = 0; trial < 4000; ++trial) {
+    fc::EkfVector u{}, x{};
+    for (std::size_t i = 0; i < fc::kEkfStates; ++i) {
+      u[i] = edge_or_value(*this, rng_);
+      x[i] = edge_or_value(*this, rng_);
+    }
+    const auto active = static_cast<std::uint32_t>(rng_() % 1024U);
+    const std::uint32_t w =
+        trial % 2 == 0 ? w_edge[rng_() % w_edge.size()] : static_cast<std::uint32_t>(rng_());
+    const int shift_base = 20 + static_cast<int>(rng_() % 50);  // shifts from 20 + c_i
+    const std::int64_t nu_sign = rng_() % 2 == 0 ? 0 : -1;
+    fc::EkfVector xa = x, xb = x;
+    const bool sa = fc::detail::state_step_generic(xa, u, active, nu_sign, w, shift_base);
+    const bool sb = fc::detail::state_step_avx512(xb, u, active, nu_sign, w, shift_base);
+    ASSERT_EQ(sa, sb) << "trial " << trial;
+    ASSERT_EQ(xa, xb) << "trial " << trial;
+    steps += sa ? 1 : 0;
+    std::int64_t s = edge_or_value(*this, rng_);
+    s = s < 0 ? -s : s;
+    if (s == 0) s = 1;
+    const int n = std::countl_zero(static_cast<std::uint64_t>(s)) - 1;
+    const std::uint64_t big_r =
+        trial % 3 == 0 ? ~std::uint64_t{0} : (rng_() >> 1) | (std::uint64_t{1} << 62);
+    const fc::detail::GainInputs in{active, n, big_r, s, 0};
+    std::array<std::int32_t, fc::kEkfStates> ka{}, kb{};
+    fc::EkfVector za{}, zb{};
+    const int ga = fc::detail::gains_generic(u, in, ka, za);
+    const int gb = fc::detail::gains_avx512(u, in, kb, zb);
+    ASSERT_EQ(ga, gb) << "trial " << trial;
+    ASSERT_EQ(ka, kb) << "trial " << trial;
+    ASSERT_EQ(za, zb) << "trial " << trial;
+    (ga >= 0 ? gains : declined) += 1;
+  }
+  EXPECT_GT(steps, 400);  // coverage: the state step taken and declined, the gains both ways
+  EXPECT_LT(steps, 3600);
+  EXPECT_GT(gains, 400);
+  EXPECT_GT(declined, 100);
+}
+
 // Random rows of hA~ (shifts 33..64, signed 31-bit mantissas, any column), beta' on rows 0, 1
 // or not, and random P~.
 struct Rows {
@@ -292,9 +408,6 @@ void expect_same(const fc::Ekf& g, const fc::Ekf& v, const fc::Estimate& eg, con
 TEST_F(EkfSimdTest, WholeFilterRunsAreBitIdentical) {
   const std::array<Discretisation, 3> schemes{
       Discretisation::kExplicitEuler, Discretisation::kImplicitEuler, Discretisation::kTustin};
-  const std::array<double, 5> bad{std::numeric_limits<double>::quiet_NaN(),
-                                  std::numeric_limits<double>::infinity(),
-                                  -std::numeric_limits<double>::infinity(), 1e300, 1e9};
   for (const Discretisation scheme : schemes)
     for (const bool mg2 : {true, false}) {
       EkfConfig cfg;
@@ -305,22 +418,9 @@ TEST_F(EkfSimdTest, WholeFilterRunsAreBitIdentical) {
       ASSERT_TRUE(fc::detail::EkfKernelAccess::uses_simd(vec));  // its own choice
       fc::detail::EkfKernelAccess::use_simd(gen, false);
       ASSERT_FALSE(fc::detail::EkfKernelAccess::uses_simd(gen));
-      Ride ride(cfg.drivetrain, 0.2, 11);
-      ride.hold_speed_mps = 5.0;
-      std::mt19937 rng(3);
+      StressRide ride(cfg.drivetrain, 4000);  // hostile tail from 3200
       for (int i = 0; i < 4000; ++i) {
-        ride.rider.offset_nm = i < 800 ? 5.0 : (i < 2500 ? 30.0 : 2.0);
-        ride.rider.max_nm = i < 800 ? 0.0 : (i < 2500 ? 60.0 : 0.0);
-        const double dt = 1e-3 * (1.0 + 0.05 * static_cast<double>(i % 5 - 2));
-        Measurement m = ride.step(dt);
-        if (i % 7 == 3) m.mg2_valid = false;
-        if (i >= 3200) {  // hostile tail
-          double* fields[] = {&m.crank_angle_rad, &m.mg1_angle_rad, &m.mg1_speed_rad_s,
-                              &m.mg1_torque_nm,   &m.mg2_torque_nm, &m.dt_s};
-          const double v = bad[rng() % bad.size()];
-          *fields[rng() % 6] = rng() % 2 == 0 ? v : -v;
-        }
-        const fh::FixedEkfInput in = fh::to_fixed_ekf_input(m);
+        const fh::FixedEkfInput in = fh::to_fixed_ekf_input(ride.next());
         const fc::Estimate ev = vec.step(in.m, in.invalid);
         const fc::Estimate eg = gen.step(in.m, in.invalid);
         expect_same(gen, vec, eg, ev, i);
@@ -329,6 +429,48 @@ TEST_F(EkfSimdTest, WholeFilterRunsAreBitIdentical) {
       EXPECT_GT(vec.rebase_count(), 0U);
       EXPECT_EQ(vec.mode(), gen.mode());
     }
+}
+
+// GIVEN each scheme with MG2 on a shorter ride of the same kind (hostile tail included) WHEN
+// the vector filter runs with a random subset of its update passes (measurement row, state
+// step, gains, Joseph) forced back to the generic loops on every step, i.e. each generic loop
+// between vector passes on the upper-triangle P~ (the row's below-diagonal reads, the Joseph
+// loops after and before vector updates, the gains loop before the vector Joseph) THEN every
+// observable is bit for bit the generic filter's on every step
+TEST_F(EkfSimdTest, EachUpdatePassFallsBackBitIdentically) {
+  const std::array<Discretisation, 3> schemes{
+      Discretisation::kExplicitEuler, Discretisation::kImplicitEuler, Discretisation::kTustin};
+  const std::array<double, 3> bad{std::numeric_limits<double>::quiet_NaN(),
+                                  std::numeric_limits<double>::infinity(), 1e300};
+  for (const Discretisation scheme : schemes) {
+    EkfConfig cfg;
+    cfg.scheme = scheme;
+    cfg.drivetrain.mg2_fitted = true;
+    cfg.rebase_above_rad = 40.0;
+    fc::Ekf vec(fh::to_fixed(cfg)), gen(fh::to_fixed(cfg));
+    fc::detail::EkfKernelAccess::use_simd(gen, false);
+    Ride ride(cfg.drivetrain, 0.2, 13);
+    ride.hold_speed_mps = 5.0;
+    std::mt19937 rng(5);
+    for (int i = 0; i < 1500; ++i) {
+      ride.rider.offset_nm = i < 400 ? 5.0 : 30.0;
+      ride.rider.max_nm = i < 400 ? 0.0 : 60.0;
+      Measurement m = ride.step(1e-3);
+      if (i % 7 == 3) m.mg2_valid = false;
+      if (i >= 1250) {  // hostile tail
+        double* fields[] = {&m.crank_angle_rad, &m.mg1_angle_rad, &m.mg1_speed_rad_s,
+                            &m.mg1_torque_nm, &m.mg2_torque_nm};
+        const double v = bad[rng() % bad.size()];
+        *fields[rng() % 5] = rng() % 2 == 0 ? v : -v;
+      }
+      fc::detail::EkfKernelAccess::disable_passes(vec, static_cast<std::uint32_t>(rng() % 16U));
+      const fh::FixedEkfInput in = fh::to_fixed_ekf_input(m);
+      const fc::Estimate ev = vec.step(in.m, in.invalid);
+      const fc::Estimate eg = gen.step(in.m, in.invalid);
+      expect_same(gen, vec, eg, ev, i);
+      if (HasFatalFailure()) return;
+    }
+  }
 }
 
 #endif

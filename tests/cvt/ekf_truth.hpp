@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <random>
 
 #include "ebike/cvt/drivetrain.hpp"
@@ -121,6 +122,42 @@ class Ride {
   double sun_angle() const { return ts_; }
   double sun_speed() const { return ws_; }
   double carrier_speed() const { return wc_; }
+};
+
+// The stress ride of the fixed filter's bit-identity tests (ekf_simd_test.cpp, whole-filter
+// runs; ekf_digest_test.cpp): over `steps` samples a light start (the first fifth), a hard sine
+// (to 5/8), coasting, dt jitter of +-10 % around 1 ms, MG2 invalid on every 7th sample, and
+// from 4/5 on one field per sample replaced by NaN, +-inf, +-1e300 or +-1e9.
+class StressRide {
+ public:
+  StressRide(const DrivetrainParams& p, int steps) : ride_(p, 0.2, 11), steps_(steps) {
+    ride_.hold_speed_mps = 5.0;
+  }
+  Measurement next() {
+    const int i = i_++;
+    const bool light = i < steps_ / 5, hard = !light && i < steps_ * 5 / 8;
+    ride_.rider.offset_nm = light ? 5.0 : (hard ? 30.0 : 2.0);
+    ride_.rider.max_nm = hard ? 60.0 : 0.0;
+    const double dt = 1e-3 * (1.0 + 0.05 * static_cast<double>(i % 5 - 2));
+    Measurement m = ride_.step(dt);
+    if (i % 7 == 3) m.mg2_valid = false;
+    if (i >= steps_ * 4 / 5) {
+      constexpr std::array<double, 5> kBad{std::numeric_limits<double>::quiet_NaN(),
+                                           std::numeric_limits<double>::infinity(),
+                                           -std::numeric_limits<double>::infinity(), 1e300, 1e9};
+      double* fields[] = {&m.crank_angle_rad, &m.mg1_angle_rad, &m.mg1_speed_rad_s,
+                          &m.mg1_torque_nm,   &m.mg2_torque_nm, &m.dt_s};
+      const double v = kBad[rng_() % kBad.size()];
+      *fields[rng_() % 6] = rng_() % 2 == 0 ? v : -v;
+    }
+    return m;
+  }
+
+ private:
+  Ride ride_;
+  int steps_;
+  int i_ = 0;
+  std::mt19937 rng_{3};
 };
 
 }  // namespace ebike::cvt::ekf_test_support

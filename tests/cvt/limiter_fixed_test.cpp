@@ -14,6 +14,7 @@
 #include <random>
 #include <vector>
 
+#include "cvt_truth_estimate.hpp"
 #include "ebike/cvt/control.hpp"
 #include "ebike/cvt/limiter.hpp"
 #include "ebike/cvt/simulator.hpp"
@@ -143,10 +144,14 @@ TEST_F(CvtLimiterFixedTest, RandomRawWordsBounded) {
 }
 
 // GIVEN the defaults converted WHEN the slews run THEN the steps are the Q words of rate x dt:
-// MG2 2 N·m per tick exactly (2.0 is a Q8_23 word), MG1 within 0.5 LSB of Q12_19 of 4.18879 rad/s
+// MG2 2 N·m per tick exactly (2.0 is a Q8_23 word), MG1 within 0.5 LSB of Q12_19 of 4.18879 rad/s,
+// the MG1 cap's rise within 0.5 LSB of Q8_23 (2^-24: from_double rounds to nearest) of
+// T_max dt / T_safe = 0.06 N·m (the step error the equivalence tolerances take from this word)
 TEST_F(CvtLimiterFixedTest, QuantisedSteps) {
   EXPECT_EQ(q.mg2_step_nm, Torque{2.0});
   EXPECT_NEAR(q.mg1_step_rad_s.to_double(), p.mg1_max_accel_rad_s2 * p.dt_s, 0x1p-20);
+  EXPECT_NEAR(q.mg1_cap_step_nm.to_double(), p.mg1_max_torque_nm * p.dt_s / p.safe_stop_time_s,
+              0x1p-24);
   CvtLimiter x(q);
   const Command c = x.step(in(2.0, 300.0, 30.0));
   EXPECT_EQ(c.mg2_torque_target_nm, Torque{2.0});
@@ -166,6 +171,24 @@ TEST_F(CvtLimiterFixedTest, BadConfigRefusedLikeFloat) {
   EXPECT_EQ(c.mg1_torque_limit_nm, Torque{});  // MG1 free
 }
 
+// GIVEN a hand-built fixed parameter struct (config_ok set) with a zero stop window or a zero
+// stop torque WHEN a limiter is built THEN it refuses it (latched, MG1 free) as the float core's
+// crank-stop check refuses either, instead of running without a stop brake; the same struct with
+// both intact is accepted
+TEST_F(CvtLimiterFixedTest, HandBuiltParamsWithoutAStopBrakeRefused) {
+  EXPECT_FALSE(CvtLimiter(q).latched());
+  CvtLimiterParams no_window = q;
+  no_window.stop_ticks = 0;
+  CvtLimiterParams no_torque = q;
+  no_torque.mg1_safe_stop_torque_nm = Torque{};
+  for (const CvtLimiterParams& bad : {no_window, no_torque}) {
+    ASSERT_TRUE(bad.config_ok);
+    CvtLimiter x(bad);
+    EXPECT_TRUE(x.latched());
+    EXPECT_EQ(x.step(in(2.0, 100.0, 10.0)).mg1_torque_limit_nm, Torque{});
+  }
+}
+
 // --- Equivalence -------------------------------------------------------------------------------
 //
 // Both limiters get the same Q words (the float one their exact doubles), so only the arithmetic
@@ -181,16 +204,29 @@ TEST_F(CvtLimiterFixedTest, BadConfigRefusedLikeFloat) {
 //   inv_fade (1.8, Q5_26) x (v_cut rounding 2^-24 + v_wheel product rounding 2^-24 + |w| x radius
 //   rounding 2^-32) + |v_cut - v| x 2^-27 + Q1_30 rounding 2^-31; times 40, plus the product's
 //   rounding 2^-24. e2 <- max(dB, e2 + 0) with dB that, or 2^-24 for the power division.
-// - MG1 torque cap: min(target, previous + step) is non-expansive, so with the previous tick's
-//   actual difference c: |dcap| <= max(dC, c + |d step| + 2^-50), 2^-50 the float core's own
-//   rounding of previous + step (half an ulp of a double below 16). The target is T_max (normal), 0 (no
-//   estimate), or max(T_stop, min(T_max, P / |w_fw|)) in safe mode, both cores computing
-//   P / |w_fw| as P' / |w_wheel| with P' = P (rho K_ms) / (1 + rho) = 1.71 W (Q16_15) and the same
-//   wheel word. It is used only where it is <= T_max, i.e. |w_wheel| >= P' / T_max, so its error
-//   is <= (T_max / P') |d P'| + 2^-24 (the division, correctly rounded). The parameters' own
+// - MG1 torque cap (docs/cvt-control.md "The stop brake", "Fixed point"). The base cap
+//   b = min(limit, b_prev + step) is non-expansive, so with the previous tick's actual
+//   difference: |db| <= max(dC, |db_prev| + |d step| + 2^-50), 2^-50 the float core's own
+//   rounding of b_prev + step (half an ulp of a double below 16). The limit is T_max (normal), 0
+//   (no estimate) or min(T_max, P / |w_fw|) in safe mode, both cores computing P / |w_fw| as
+//   P' / |w_wheel| with P' = P (rho K_ms) / (1 + rho) = 1.71 W (Q16_15) and the same wheel word;
+//   used only where it is <= T_max, i.e. |w_wheel| >= P' / T_max, so its error is
+//   <= (T_max / P') |d P'| + 2^-24 (the division, correctly rounded). The parameters' own
 //   conversion errors (|d T_max|, |d T_stop|, |d P'|, |d step|) are those of their from_double
-//   words. The stop window counts whole ticks in
-//   both cores (the same count), and safe mode agrees on every tick, so it ends on the same tick.
+//   words.
+//   The brake: every operation of the rule is a min / max / sum, non-expansive, and the fixed
+//   twin's sums are exact integers, so one step's error is bounded by the previous step's
+//   ACTUAL state differences (read from both cores: L, R; the run's I and A mirrored here from
+//   each core's own caps, exactly as the cores sum them):
+//     out of safe mode:  |dI'| <= max(|dI| + |da| + 2^-43, W |d T_stop|),  |dA'| <= max(|dA|, |da|)
+//     entry:             |dL'| <= max(|d T_stop|, |dA|, |dL|, |dR|),
+//                        R' = min(T_stop W, R + I): |dR'| <= max(|dR| + |dI| + 2^-43, W |d T_stop|)
+//     safe tick:         beta = min(L, R): |d beta| <= max(|dL|, |dR|);
+//                        R' = max(R - L, 0): |dR'| <= |dR| + |dL| + 2^-43 + 2^-23
+//     applied:           a = min(T_max, max(b, beta)): |da| <= max(|d T_max|, |db|, |d beta|)
+//   (2^-43: half an ulp of a float sum below 1024 N·m x ticks; 2^-23: the float core's "spent"
+//   threshold). No ceil, so no tick of brake length can differ at full level: stop_window
+//   may differ only on a tick whose brake torque is within |d beta| of 0 (a residue), counted.
 // - Decisions at a threshold (fade 1 / 0, driving sign, power check, the cap's T_max |w| > P)
 //   can differ by one rounding, but every rule is continuous there, so the output difference
 //   stays within the same bound.
@@ -210,6 +246,10 @@ struct Worst {
   std::size_t safe_ticks = 0;
   std::size_t fade_ticks = 0;
   std::size_t power_ticks = 0;
+  std::size_t entries = 0;            // safe-mode entries (brakes sized)
+  std::size_t brake_ticks = 0;        // float ticks with a brake
+  std::size_t stop_flag_differs = 0;  // ticks whose stop_window differs (a residue only)
+  double impulse = 0.0;               // worst |dR|, N·m x ticks
 };
 
 void compare(const std::vector<fc::CvtLimiterInput>& inputs, const fc::CvtLimiterParams& p,
@@ -221,14 +261,25 @@ void compare(const std::vector<fc::CvtLimiterInput>& inputs, const fc::CvtLimite
   const double inv_fade = 1.0 / p.cutoff_fade_mps;
   // Conversion errors of the cap's parameters (their from_double words).
   const double d_tmax = std::fabs(q.mg1_max_torque_nm.to_double() - p.mg1_max_torque_nm);
+  const double t_stop = std::min(p.mg1_safe_stop_torque_nm, p.mg1_max_torque_nm);
   const double d_tstop =
-      std::fabs(q.mg1_safe_stop_torque_nm.to_double() - p.mg1_safe_stop_torque_nm);
+      std::fabs(min(q.mg1_safe_stop_torque_nm, q.mg1_max_torque_nm).to_double() - t_stop);
   const double pw = p.safe_drive_power_w / fc::freewheel_mg1_per_wheel(p.drivetrain);
   const double d_p = std::fabs(q.safe_cap_wheel_w.to_double() - pw);
   const double d_step =
       std::fabs(q.mg1_cap_step_nm.to_double() - p.mg1_max_torque_nm * p.dt_s / p.safe_stop_time_s);
   const double tmax = p.mg1_max_torque_nm;
-  double cap_diff = 0.0;
+  const double ticks_w = static_cast<double>(q.stop_ticks);
+  // The run's impulse and peak, mirrored from each core's own caps (as the cores start: after a
+  // normal ride, I = T_stop W, A = T_max).
+  double i_f = t_stop * ticks_w, a_f = tmax;
+  std::int64_t i_x = std::int64_t{min(q.mg1_safe_stop_torque_nm, q.mg1_max_torque_nm).raw()} *
+                     std::int64_t{q.stop_ticks};
+  const std::int64_t i_x_max = i_x;
+  Torque a_x = q.mg1_max_torque_nm;
+  double db_prev = 0.0, dl_prev = 0.0, dr_prev = 0.0;
+  bool prev_safe = false;
+  const double lsb_ticks = 0x1p-23;  // the fixed twin's impulse unit, N·m x tick
   for (const fc::CvtLimiterInput& raw : inputs) {
     const CvtLimiterInput qi = host::to_fixed(raw);
     // The float limiter sees the exact doubles of the Q words.
@@ -246,25 +297,71 @@ void compare(const std::vector<fc::CvtLimiterInput>& inputs, const fc::CvtLimite
                          std::fabs(p.assist_cutoff_speed_mps - v) * 0x1p-27 + 0x1p-31;
     const double db = p.mg2_max_torque_nm * dfade + 0x1p-24 + 0x1p-24;
     e.mg2 = std::max(db, e.mg2);
-    const double d_power = tmax / pw * d_p + 0x1p-24;
-    const double dc = std::max({d_tmax, d_tstop, d_power});
-    // + the float core's own rounding of previous + step: half an ulp of a double below 16.
-    e.cap = std::max(dc, cap_diff + d_step + 0x1p-50);
     ASSERT_EQ(f.status().safe_mode, x.status().safe_mode) << w.ticks;
     ASSERT_EQ(f.latched(), x.latched()) << w.ticks;
     const double d1 = std::fabs(a.mg1_speed_target_rad_s - b.mg1_speed_target_rad_s);
     const double d2 = std::fabs(a.mg2_torque_target_nm - b.mg2_torque_target_nm);
     ASSERT_LE(d1, e.mg1) << w.ticks;
     ASSERT_LE(d2, e.mg2) << w.ticks;
+
+    // The MG1 torque cap: base, brake, applied (bounds above).
     const double a_cap = f.output().mg1_torque_limit_nm;
     const double b_cap = x.output().mg1_torque_limit_nm.to_double();
-    cap_diff = std::fabs(a_cap - b_cap);
-    ASSERT_LE(cap_diff, e.cap) << w.ticks;
+    const double cap_diff = std::fabs(a_cap - b_cap);
+    const double d_base =
+        std::fabs(f.status().mg1_base_cap_nm - x.status().mg1_base_cap_nm.to_double());
+    const double d_power = tmax / pw * d_p + 0x1p-24;
+    e.cap = std::max({d_tmax, d_power, db_prev + d_step + 0x1p-50});
+    ASSERT_LE(d_base, e.cap) << w.ticks;
+    const double dl = std::fabs(f.brake_level_nm() - x.brake_level_nm().to_double());
+    const double dr = std::fabs(f.brake_impulse_nm_ticks() -
+                                static_cast<double>(x.brake_impulse_q23_ticks()) * lsb_ticks);
+    const bool safe = f.status().safe_mode;
+    const double di = std::fabs(i_f - static_cast<double>(i_x) * lsb_ticks);
+    const double da = std::fabs(a_f - a_x.to_double());
+    if (safe) {
+      double dl0 = dl_prev, dr0 = dr_prev;  // L, R as the tick's brake saw them
+      if (!prev_safe) {
+        dl0 = std::max({d_tstop, da, dl_prev, dr_prev});
+        dr0 = std::max(dr_prev + di + 0x1p-43, ticks_w * d_tstop);
+        i_f = 0.0;
+        i_x = 0;
+        a_f = 0.0;
+        a_x = Torque{};
+      }
+      ASSERT_LE(dl, dl0) << w.ticks;
+      const double d_beta =
+          std::fabs(f.status().mg1_brake_nm - x.status().mg1_brake_nm.to_double());
+      ASSERT_LE(d_beta, std::max(dl0, dr0)) << w.ticks;
+      ASSERT_LE(dr, dr0 + dl0 + 0x1p-43 + 0x1p-23) << w.ticks;
+      ASSERT_LE(cap_diff, std::max({d_tmax, d_base, d_beta})) << w.ticks;
+      if (f.status().stop_window != x.status().stop_window) {
+        ++w.stop_flag_differs;
+        ASSERT_LE(std::max(f.status().mg1_brake_nm, x.status().mg1_brake_nm.to_double()),
+                  std::max(dl0, dr0))
+            << w.ticks << ": only a residue of a brake may end a tick apart";
+      }
+      if (f.status().stop_window) ++w.brake_ticks;
+    } else {
+      ASSERT_LE(cap_diff, d_base) << w.ticks;
+      i_f = std::min(t_stop * ticks_w, i_f + a_cap);
+      a_f = std::max(a_f, a_cap);
+      i_x = std::min(i_x_max, i_x + x.output().mg1_torque_limit_nm.raw());
+      a_x = max(a_x, x.output().mg1_torque_limit_nm);
+      const double di_new = std::fabs(i_f - static_cast<double>(i_x) * lsb_ticks);
+      ASSERT_LE(di_new, std::max(di + cap_diff + 0x1p-43, ticks_w * d_tstop)) << w.ticks;
+    }
+    if (safe && !prev_safe) ++w.entries;
+    prev_safe = safe;
+    db_prev = d_base;
+    dl_prev = dl;
+    dr_prev = dr;
     ASSERT_EQ(f.status().mg1_torque_cap_nm, a_cap);
     ASSERT_EQ(x.status().mg1_torque_cap_nm, x.output().mg1_torque_limit_nm);
     w.mg1 = std::max(w.mg1, d1);
     w.mg2 = std::max(w.mg2, d2);
     w.cap = std::max(w.cap, cap_diff);
+    w.impulse = std::max(w.impulse, dr);
     if (a_cap < tmax) ++w.capped_ticks;
     // (The cap's ratio is not in it: while the cap rises its bound is the previous difference plus
     // the step word's error, which that difference then meets exactly.)
@@ -330,6 +427,50 @@ TEST_F(CvtLimiterFixedTest, MatchesFloatOnRandomInputs) {
       w.ticks, w.mg1, w.mg2, w.cap, w.ratio);
 }
 
+// GIVEN 30,000 ticks of flapping force_safe (1:1, 1:2, 3:1 and random toggling, each burst
+// after a normal run or a long safe episode, speeds 0..34 km/h, a NaN wheel speed now and then)
+// WHEN both limiters step them THEN safe mode agrees on every tick, every step of the cap's base,
+// brake and applied value is within the bound propagated from the previous tick's actual state
+// differences, and stop_window differs only on ticks whose brake is a residue within that bound
+TEST_F(CvtLimiterFixedTest, MatchesFloatOnFlappingForceSafe) {
+  std::mt19937_64 rng(29);
+  std::vector<fc::CvtLimiterInput> inputs;
+  fc::CvtLimiterInput cur{};
+  cur.estimate.valid = true;
+  cur.assist_level = 3;
+  cur.command = fc::Command{100.0, 10.0};
+  while (inputs.size() < 30000) {
+    const double v = static_cast<double>(rng() % 3400) / 360.0;
+    cur.estimate.bike_speed_mps = v;
+    cur.estimate.wheel_speed_rad_s = v / p.drivetrain.wheel_radius_m;
+    const std::uint64_t lead = rng() % 3;  // what precedes the burst
+    for (int k = 0; k < (lead == 0 ? 300 : 40); ++k) {
+      cur.force_safe = lead == 2;
+      inputs.push_back(cur);
+    }
+    const std::uint64_t kind = rng() % 4;
+    const int len = 50 + static_cast<int>(rng() % 500);
+    for (int k = 0; k < len; ++k) {
+      if (kind == 0) cur.force_safe = k % 2 == 0;
+      if (kind == 1) cur.force_safe = k % 3 == 0;
+      if (kind == 2) cur.force_safe = k % 4 != 0;
+      if (kind == 3) cur.force_safe = rng() % 2 == 0;
+      fc::CvtLimiterInput i = cur;
+      if (rng() % 101 == 0) i.estimate.wheel_speed_rad_s = std::nan("");
+      inputs.push_back(i);
+    }
+  }
+  Worst w;
+  compare(inputs, p, w);
+  EXPECT_GT(w.entries, 5000u);
+  EXPECT_GT(w.brake_ticks, 5000u);
+  EXPECT_LE(w.stop_flag_differs, w.entries);
+  std::printf(
+      "flapping: %zu ticks, %zu entries, %zu brake ticks, worst |dcap| %.2e N m, |dR| %.2e N m "
+      "tick, stop_window differs on %zu ticks\n",
+      w.ticks, w.entries, w.brake_ticks, w.cap, w.impulse, w.stop_flag_differs);
+}
+
 // GIVEN the float law's commands and truth Estimates recorded from closed-loop rides (start from
 // standstill past the 25 km/h cut-off; stop pedalling at 20 km/h with safe mode forced from 1 s to
 // 1.5 s and the brake at 3 s) WHEN both limiters step them THEN they agree within the same bound
@@ -344,16 +485,7 @@ TEST_F(CvtLimiterFixedTest, MatchesFloatOnScenarioInputs) {
     fc::Truth t = sim.truth();
     const auto ticks = static_cast<std::size_t>(std::llround(s.duration_s / s.dt_s));
     for (std::size_t k = 0; k < ticks; ++k) {
-      fc::Estimate e{};
-      e.valid = true;
-      e.mode = fc::EstimatorMode::kSine;
-      e.cyclist_torque_nm = t.cyclist_torque_nm;
-      e.cyclist_offset_nm = t.cyclist_equivalent.offset_nm;
-      e.cyclist_max_nm = t.cyclist_equivalent.max_nm;
-      e.crank_speed_rad_s = t.crank_speed_rad_s;
-      e.wheel_speed_rad_s = t.wheel_speed_rad_s;
-      e.bike_speed_mps = t.bike_speed_mps;
-      e.mg1_speed_rad_s = t.mg1_speed_rad_s;
+      const fc::Estimate e = ebike::cvt::test_support::estimate_from(t);
       fc::CvtLimiterInput i{};
       i.command = law.step(e);
       i.estimate = e;

@@ -459,7 +459,8 @@ TEST_F(CvtLimiterTest, SafeModeCapWithoutPlausibleEstimateFreesMg1) {
 
 // GIVEN safe mode at 20 km/h long enough for the cap to reach 25 W / |w_fw| WHEN safe mode ends THEN
 // the cap rises by exactly max x dt / safe_stop_time_s per tick (no step to the full torque) and
-// reaches max; WHEN safe mode starts again THEN the stop window is granted again
+// reaches max; WHEN safe mode starts again THEN the stop window is granted again: the exit's
+// peak is T_max and its impulse (the rise and 2 ticks at 12 N·m, > T_stop W) is a full window
 TEST_F(CvtLimiterTest, CapRisesAtItsSlewAndTheWindowRearms) {
   const double v = 20.0 / 3.6;
   const double w = v / d.wheel_radius_m;

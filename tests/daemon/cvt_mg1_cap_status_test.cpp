@@ -5,7 +5,9 @@
 // restarts and the loop holds the limiter in safe mode for 100 ticks, all inside the 200-tick
 // stop window, so the cap there is min(12, max(T_stop, P_safe / |w_fw|)) = T_stop = 3 N·m
 // (P_safe / |w_fw| = 25 W / (14.6 x 9.5 rad/s) = 0.18 N·m, and T_stop itself while the restarted
-// estimate is not yet valid); leaving safe mode it rises by 12 N·m x 1 ms / 200 ms per tick.
+// estimate is not yet valid); leaving safe mode the cap falls to the slewed base cap (the safe
+// cap + one step: the stop brake is not carried out of safe mode, docs/cvt-control.md "The stop
+// brake") and rises from there by 12 N·m x 1 ms / 200 ms per tick.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -62,7 +64,8 @@ class CvtMg1CapStatusTest : public ::testing::TestWithParam<Numeric> {
 // lap restart's safe mode and after shutdown THEN it reports 12 N·m "full", then 3 N·m "stop",
 // then 0 N·m "free" (the drive-free write of the stop); and every record of the subscribe stream,
 // its JSON and the CSV row of the same cycle carry the cap with its state: full before the lap,
-// stop for the 100 safe ticks, then rising by exactly the limiter's step per tick up to 12
+// stop for the 100 safe ticks, then rising from below T_stop (the base cap + one step) by exactly
+// the limiter's step per tick up to 12
 TEST_P(CvtMg1CapStatusTest, StatusStreamAndCsvShowTheCapAndItsState) {
   const cvt::CvtLimiterParams lp{};
   const double q = 0x1p-23;  // one Q8_23 LSB: the fixed words
@@ -81,8 +84,9 @@ TEST_P(CvtMg1CapStatusTest, StatusStreamAndCsvShowTheCapAndItsState) {
     EXPECT_EQ(nc.at("mg1_torque_cap_nm").get<double>(), lp.mg1_max_torque_nm);
     EXPECT_EQ(nc.at("mg1_torque_cap_state"), "full");
     // Every status reply pairs the cap with the state of the SAME tick (one atomic word): full is
-    // 12, stop is 3, rising lies strictly between (the restart's window is all T_stop, see the
-    // top), whatever tick the reply catches. Two separate atomics could pair a "stop" with 12.
+    // 12, stop is 3 (the restart's window is all T_stop, see the top), rising lies strictly
+    // between 0 and 12, whatever tick the reply catches. Two separate atomics could pair a
+    // "stop" with 12.
     ControlReply window{};
     std::size_t polls = 0;
     ASSERT_TRUE(test::wait_for(
@@ -98,7 +102,7 @@ TEST_P(CvtMg1CapStatusTest, StatusStreamAndCsvShowTheCapAndItsState) {
             EXPECT_NEAR(cap, lp.mg1_safe_stop_torque_nm, q) << "poll " << polls;
           } else {
             EXPECT_EQ(state, "rising") << "poll " << polls;
-            EXPECT_GT(cap, lp.mg1_safe_stop_torque_nm - q) << "poll " << polls;
+            EXPECT_GT(cap, 0.0) << "poll " << polls;
             EXPECT_LT(cap, lp.mg1_max_torque_nm) << "poll " << polls;
           }
           return state == "stop";
@@ -122,6 +126,7 @@ TEST_P(CvtMg1CapStatusTest, StatusStreamAndCsvShowTheCapAndItsState) {
 
   // The stream: the lap's safe ticks, and each record's JSON.
   std::size_t stop_ticks = 0, rising_ticks = 0, first_stop = 0;
+  double first_rising_nm = -1.0;
   for (std::size_t i = 0; i < records.size(); ++i) {
     const TelemetryRecord& r = records[i];
     ASSERT_TRUE(r.cvt);
@@ -142,11 +147,19 @@ TEST_P(CvtMg1CapStatusTest, StatusStreamAndCsvShowTheCapAndItsState) {
       case Mg1CapState::kRising:
         ++rising_ticks;
         ASSERT_GT(i, 0u);
-        // The exit's slew, from the record before (+ 2 LSB: the fixed step's word and the sum).
-        ASSERT_NEAR(r.cvt_mg1_torque_cap_nm,
-                    std::min(lp.mg1_max_torque_nm, records[i - 1].cvt_mg1_torque_cap_nm + step),
-                    2.0 * q)
-            << r.cycle;
+        if (records[i - 1].cvt_mg1_torque_cap_state == Mg1CapState::kStop) {
+          // The exit: the base cap (at most P_safe / |w_fw| = 0.18 N·m here, see the top) plus
+          // one step, below the brake's T_stop.
+          first_rising_nm = r.cvt_mg1_torque_cap_nm;
+          ASSERT_GE(r.cvt_mg1_torque_cap_nm, step - 2.0 * q) << r.cycle;
+          ASSERT_LT(r.cvt_mg1_torque_cap_nm, lp.mg1_safe_stop_torque_nm) << r.cycle;
+        } else {
+          // The exit's slew, from the record before (+ 2 LSB: the fixed step's word and the sum).
+          ASSERT_NEAR(r.cvt_mg1_torque_cap_nm,
+                      std::min(lp.mg1_max_torque_nm, records[i - 1].cvt_mg1_torque_cap_nm + step),
+                      2.0 * q)
+              << r.cycle;
+        }
         ASSERT_EQ(r.limiter_state, 0u) << r.cycle;
         break;
       default:
@@ -155,14 +168,15 @@ TEST_P(CvtMg1CapStatusTest, StatusStreamAndCsvShowTheCapAndItsState) {
     }
   }
   EXPECT_GT(first_stop, 0u);
-  // One lap restart in the run: 100 settling ticks, then (12 - 3) / 0.06 = 150 rising ticks.
+  // One lap restart in the run: 100 settling ticks, then the rise from the first rising cap r0
+  // to 12 in steps of 0.06: (12 - r0) / 0.06 ticks below 12, give or take the one a rounding
+  // (the float sum of 0.06s, the fixed step's Q8_23 word) moves across 12.
   EXPECT_GE(stop_ticks, 100u);
-  // The 150th step lands on 12 exactly or a rounding short of it (the float sum of 0.06s, the
-  // fixed step's Q8_23 word): 149 or 150 ticks below 12.
-  const auto rise = static_cast<std::size_t>(
-      std::llround((lp.mg1_max_torque_nm - lp.mg1_safe_stop_torque_nm) / step));
-  EXPECT_GE(rising_ticks, rise - 1);
-  EXPECT_LE(rising_ticks, rise);
+  ASSERT_GE(first_rising_nm, 0.0) << "no exit from the lap's safe mode";
+  const auto rise =
+      static_cast<std::size_t>(std::llround((lp.mg1_max_torque_nm - first_rising_nm) / step));
+  EXPECT_GE(rising_ticks, rise);
+  EXPECT_LE(rising_ticks, rise + 1);
 
   // The CSV log: the two new columns after every older one, the same values (printed %.6f).
   std::ifstream csv(dir_ / "ride.csv");

@@ -81,6 +81,15 @@ cvt::Scenario uphill() {
   return s;
 }
 
+// The fault cases' loop: a CVT strategy that faults after 300 steps, the cvt_safe fallback.
+std::unique_ptr<ControlLoop> faulting_loop(Backend& backend, Numeric numeric) {
+  auto bad = std::make_unique<ScriptedCvtStrategy>("bad", 0.0, 6.0, numeric);
+  bad->misbehaviour = CvtMisbehaviour::kFault;
+  bad->after_steps = 300;
+  return std::make_unique<ControlLoop>(test::test_loop_config(kPeriodUs, numeric), backend,
+                                       std::move(bad), std::make_unique<CvtSafeStrategy>(numeric));
+}
+
 class CvtSafeModeLoopTest : public ::testing::TestWithParam<Numeric> {};
 
 // GIVEN a CVT strategy on cvt_sim (uphill at 12 km/h) that faults after 300 steps WHEN the loop
@@ -90,11 +99,8 @@ class CvtSafeModeLoopTest : public ::testing::TestWithParam<Numeric> {};
 TEST_P(CvtSafeModeLoopTest, StrategyFaultCapsMg1OnTheSameTick) {
   const cvt::CvtLimiterParams lp{};
   RecordingCvtSim backend(uphill());
-  auto bad = std::make_unique<ScriptedCvtStrategy>("bad", 0.0, 6.0, GetParam());
-  bad->misbehaviour = CvtMisbehaviour::kFault;
-  bad->after_steps = 300;
-  ControlLoop loop(test::test_loop_config(kPeriodUs, GetParam()), backend, std::move(bad),
-                   std::make_unique<CvtSafeStrategy>(GetParam()));
+  const std::unique_ptr<ControlLoop> looped = faulting_loop(backend, GetParam());
+  ControlLoop& loop = *looped;
   loop.start();
   std::vector<TelemetryRecord> records;
   ASSERT_TRUE(test::wait_for(
@@ -163,11 +169,8 @@ TEST_P(CvtSafeModeLoopTest, TelemetryAndStatusReportTheCapTheMotorsGot) {
   const auto window = static_cast<std::size_t>(
       std::llround(lp.safe_stop_time_s / (static_cast<double>(kPeriodUs) * 1e-6)));
   RecordingCvtSim backend(uphill());
-  auto bad = std::make_unique<ScriptedCvtStrategy>("bad", 0.0, 6.0, GetParam());
-  bad->misbehaviour = CvtMisbehaviour::kFault;
-  bad->after_steps = 300;
-  ControlLoop loop(test::test_loop_config(kPeriodUs, GetParam()), backend, std::move(bad),
-                   std::make_unique<CvtSafeStrategy>(GetParam()));
+  const std::unique_ptr<ControlLoop> looped = faulting_loop(backend, GetParam());
+  ControlLoop& loop = *looped;
   loop.start();
   std::vector<TelemetryRecord> records;
   ASSERT_TRUE(test::wait_for([&] { return loop.cycles() > 100; }, std::chrono::seconds(20)));

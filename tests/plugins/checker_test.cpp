@@ -58,6 +58,19 @@ class PluginCheckerTest : public ::testing::Test {
     std::ofstream(scenarios_.path() / "flat_4s.toml") << toml;
     options_.scenario_dir = scenarios_.path();
   }
+  // A plugin of the bad-plugin dir named like built-in law `law`, checked with the defaults: it
+  // must get the generic tolerance, with `why` and the words "generic tolerance" in the reason.
+  CheckReport check_named_like(const char* file, const char* law, const char* why) {
+    pluginhost::PluginHost host(plugintest::kBadPluginDir);
+    EXPECT_TRUE(std::holds_alternative<std::string>(host.load(file)));
+    CheckReport report = check_plugin(host, law, options_);
+    EXPECT_FALSE(report.tolerance.derived);
+    EXPECT_EQ(report.tolerance.law_nm, kGenericToleranceNm);
+    EXPECT_EQ(report.tolerance.motor_nm, kGenericToleranceNm);
+    plugintest::expect_contains(report.tolerance.reason, why);
+    plugintest::expect_contains(report.tolerance.reason, "generic tolerance");
+    return report;
+  }
   plugintest::TempDir scenarios_;
   CheckOptions options_;
 };
@@ -202,14 +215,8 @@ TEST_F(PluginCheckerTest, RealDobIsGrantedItsDerivedTolerance) {
 
 TEST_F(PluginCheckerTest, PluginNamedDobButNotDobGetsTheGenericToleranceAndFails) {
   // GIVEN a third-party plugin named "dob" computing 0.5 x pedal torque with a fixed path 2^-10 N·m above its float path WHEN checked THEN the generic 1e-4 applies (not dob's 4.5e-2, which the gap is within), the reason says why, and the verdict is FAIL
-  pluginhost::PluginHost host(plugintest::kBadPluginDir);
-  ASSERT_TRUE(std::holds_alternative<std::string>(host.load("libnamed_dob.so")));
-  const CheckReport report = check_plugin(host, "dob", options_);
-  EXPECT_FALSE(report.tolerance.derived);
-  EXPECT_EQ(report.tolerance.law_nm, kGenericToleranceNm);
-  EXPECT_EQ(report.tolerance.motor_nm, kGenericToleranceNm);
-  plugintest::expect_contains(report.tolerance.reason, "named like the built-in law 'dob' but");
-  plugintest::expect_contains(report.tolerance.reason, "generic tolerance");
+  const CheckReport report =
+      check_named_like("libnamed_dob.so", "dob", "named like the built-in law 'dob' but");
   ASSERT_EQ(report.scenarios.size(), 1u);
   // 2^13 LSB of Q8_23, give or take the fixed path's own error: the pedal torque rounded to
   // Q8_23 (2^-24) times the gain 0.5, plus the rounded product (2^-24): 1.5 x 2^-24 N·m.
@@ -220,15 +227,9 @@ TEST_F(PluginCheckerTest, PluginNamedDobButNotDobGetsTheGenericToleranceAndFails
 
 TEST_F(PluginCheckerTest, PluginNamedTorqueWithOtherOutputsGetsTheGenericToleranceAndPasses) {
   // GIVEN a third-party plugin named "torque" (with a parameter named like the law's) whose float and fixed paths differ by 2^-17 N·m WHEN checked THEN its outputs differ from the core torque law, the generic 1e-4 applies (not torque's 1e-6, which it exceeds) and the verdict is PASS
-  pluginhost::PluginHost host(plugintest::kBadPluginDir);
-  ASSERT_TRUE(std::holds_alternative<std::string>(host.load("libnamed_torque.so")));
-  const CheckReport report = check_plugin(host, "torque", options_);
-  EXPECT_FALSE(report.tolerance.derived);
-  EXPECT_EQ(report.tolerance.law_nm, kGenericToleranceNm);
-  plugintest::expect_contains(
-      report.tolerance.reason,
-      "named like the built-in law 'torque' but its outputs differ from it");
-  plugintest::expect_contains(report.tolerance.reason, "generic tolerance");
+  const CheckReport report =
+      check_named_like("libnamed_torque.so", "torque",
+                       "named like the built-in law 'torque' but its outputs differ from it");
   ASSERT_EQ(report.scenarios.size(), 1u);
   EXPECT_NEAR(report.scenarios[0].max_law_error_nm, 0x1p-17, 0x1.8p-24);  // as for named_dob
   EXPECT_GT(report.scenarios[0].max_law_error_nm, default_tolerance("torque").law_nm);

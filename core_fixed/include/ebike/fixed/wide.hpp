@@ -165,4 +165,39 @@ constexpr std::uint64_t shr_round(U128 p, int r) noexcept {
 #endif
 }
 
+// Signed a b / 2^kShift with the magnitude rounded half up (ties away from zero) and saturated
+// to +-(2^63 - 1): for every a, b (-2^63 included) the value of sign(a b) mul_shift_mag(|a|,
+// |b|, kShift). With the native 128-bit integer it is one signed 64 x 64 -> 128-bit multiply
+// and no branch on the signs: for p = a b < 0, -floor((|p| + 2^(k-1)) / 2^k) = floor((p +
+// 2^(k-1) - 1) / 2^k), so the rounding constant is 2^(k-1) minus the sign bit of p, and an
+// arithmetic shift floors (|p| <= 2^126: the sum cannot overflow). The clamp to [-kMax, kMax]
+// is -min(magnitude, kMax) on the negative side. A zero operand gives p = 0 and 0.
+template <int kShift>
+[[gnu::always_inline]] constexpr std::int64_t mul_shift_signed(std::int64_t a,
+                                                               std::int64_t b) noexcept {
+  static_assert(kShift >= 1 && kShift <= 64, "the rounding constant is one 64-bit word");
+  constexpr auto kMax = static_cast<std::int64_t>(kWideMax);
+#if EBIKE_FIXED_NATIVE_WIDE
+  __extension__ using NativeI128 = __int128;
+  const NativeI128 p = static_cast<NativeI128>(a) * b;
+  const auto sign = static_cast<std::int64_t>(p >> 64) >> 63;  // -1 where p < 0
+  // 2^(k-1) - 1 or 2^(k-1), in uint64 (wrapping: k = 64 too), zero-extended.
+  const std::uint64_t round = (std::uint64_t{1} << (kShift - 1)) + static_cast<std::uint64_t>(sign);
+  const NativeI128 q = (p + static_cast<NativeI128>(round)) >> kShift;
+  // q fits 64 bits iff its high word is the sign extension of its low word; otherwise +-kMax
+  // by the sign of q, and the max() maps -2^63 (fitting, or the negative saturation) to -kMax.
+  const auto lo = static_cast<std::int64_t>(q);
+  const auto hi = static_cast<std::int64_t>(q >> 64);
+  const std::int64_t r = hi == (lo >> 63) ? lo : (kMax ^ (hi >> 63));
+  return r < -kMax ? -kMax : r;
+#else
+  const std::uint64_t ua =
+      a < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(a) : static_cast<std::uint64_t>(a);
+  const std::uint64_t ub =
+      b < 0 ? std::uint64_t{0} - static_cast<std::uint64_t>(b) : static_cast<std::uint64_t>(b);
+  const auto r = static_cast<std::int64_t>(mul_shift_mag(ua, ub, kShift));
+  return ((a < 0) != (b < 0)) ? -r : r;
+#endif
+}
+
 }  // namespace ebike::fixed::detail

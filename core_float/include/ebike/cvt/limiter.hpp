@@ -22,15 +22,22 @@
 //   6 MG2 envelope (clips at once, after the slew so it is never exceeded): speed fade to 0 at
 //     the cut-off, drive power |T w_wheel| <= P;
 //   7 MG1: clamp to +-mg1_max_speed_rad_s, slew at mg1_max_accel_rad_s2;
-//   and every tick (after 2) the MG1 torque cap: mg1_max_torque_nm in normal mode; in safe mode
-//   min(max, max(P_safe / |w_fw|, stop torque during the first safe_stop_time_s)), where w_fw =
-//   (1 + rho) / (rho K_ms) w_wheel, so that the drive power the gear set can put into the wheel,
-//   cap x |w_fw|, is <= safe_drive_power_w after the stop; 0 without a plausible Estimate
-//   after the stop. The cap falls at once and rises at most mg1_max_torque_nm per
-//   safe_stop_time_s (a bumpless exit), except that inside the stop window it is never below
-//   the stop torque: cap = min(target, max(previous + step, stop torque)), so a window that
-//   opens while the cap is still rising gets the stop torque at once, and anything above the
-//   stop torque (an estimate turning valid mid-window) is slewed.
+//   and every tick (after 2) the MG1 torque cap. A BASE cap b slews toward its limit, T_max in
+//   normal mode and, in safe mode, min(T_max, P_safe / |w_fw|) (w_fw = (1 + rho) / (rho K_ms)
+//   w_wheel, so that the drive power the gear set can put into the wheel, cap x |w_fw|, is <=
+//   safe_drive_power_w; T_max at standstill; 0 without a plausible Estimate): b = min(limit,
+//   b_prev + T_max dt / safe_stop_time_s), i.e. it falls at once and rises bumplessly. The
+//   APPLIED cap is b, except in safe mode while a stop brake is pending: min(T_max, max(b, beta))
+//   with beta = min(L, R) (docs/cvt-control.md "The stop brake"). The brake is sized on each
+//   entry into safe mode from what the cap let MG1 do during the run out of safe mode just
+//   ended (impulse matching): level L = min(T_stop, peak cap of the run), impulse R = the sum
+//   of the run's caps x 1 tick (saturated at T_stop W, W = safe_stop_time_s in ticks), merged with a brake still
+//   pending (L = max(L_new, min(L_old, R_old)), R = min(T_stop W, R_old + R_new)); each safe
+//   tick spends beta from R. After a normal ride long enough to re-earn T_stop W (>= 141 ticks
+//   at the defaults after a safe episode) that is T_stop for exactly W ticks; a flapping
+//   force_safe gets back only what its exits had, never a re-armed window. The level is never
+//   above the exit's peak cap or the pending brake's level. Out of safe mode the slew
+//   continues from b, not from the brake (a fall is no kick on the rider's legs).
 // - Output always finite and bounded: |MG1| <= mg1_max_speed_rad_s, |MG2| <= mg2_max_torque_nm,
 //   0 <= MG1 torque cap <= mg1_max_torque_nm.
 // - No heap, no exceptions, no I/O; step() is O(1).
@@ -168,7 +175,9 @@ struct CvtLimiterStatus {
   double freewheel_mg1_rad_s = 0.0;  // MG1 speed holding the crank still (safe-mode target)
   double mg2_bound_nm = 0.0;         // |MG2| allowed this tick after fade and power
   double mg1_torque_cap_nm = 0.0;    // the MG1 torque cap sent this tick
-  bool stop_window = false;          // safe mode's first safe_stop_time_s (the stop torque)
+  double mg1_base_cap_nm = 0.0;      // the base cap b (the slewed cap without the brake)
+  double mg1_brake_nm = 0.0;         // the stop brake beta applied this tick (0: none)
+  bool stop_window = false;          // safe mode with a stop brake pending (beta applied)
 };
 
 class CvtLimiter {
@@ -184,8 +193,16 @@ class CvtLimiter {
   [[nodiscard]] const CvtLimiterParams& params() const noexcept { return p_; }
   [[nodiscard]] bool latched() const noexcept { return (latched_bits_ & kCvtLimLatchedMask) != 0; }
   [[nodiscard]] const Command& output() const noexcept { return out_; }
+  // The stop brake's state after the last step (tests, telemetry): its level L and the impulse
+  // R still pending (N·m x ticks; 0: none).
+  [[nodiscard]] double brake_level_nm() const noexcept { return brake_level_nm_; }
+  [[nodiscard]] double brake_impulse_nm_ticks() const noexcept { return brake_impulse_; }
 
  private:
+  // The applied MG1 torque cap of this tick from the base cap's limit (T_max, or the safe cap),
+  // updating the base cap, the run's impulse / peak and the stop brake; fills st's cap fields.
+  double mg1_cap(double limit_nm, bool safe_mode, CvtLimiterStatus& st) noexcept;
+
   CvtLimiterParams p_;
   double willis_wheel_ = 0.0;  // freewheel MG1 speed per rad/s of wheel: (1 + rho) / (rho K_ms)
   double mg2_step_nm_ = 0.0;   // per tick
@@ -194,8 +211,16 @@ class CvtLimiter {
   double inv_fade_ = 0.0;
   double cap_step_nm_ = 0.0;       // rise of the MG1 torque cap per tick
   double safe_cap_wheel_w_ = 0.0;  // P_safe / ((1 + rho) / (rho K_ms)): safe cap x |w_wheel|
-  std::uint32_t stop_ticks_ = 0;   // safe_stop_time_s in ticks
-  std::uint32_t safe_ticks_ = 0;   // ticks since safe mode began, counted up to stop_ticks_
+  double stop_torque_nm_ = 0.0;    // min(T_stop, T_max): the brake's highest level
+  double impulse_max_ = 0.0;       // stop_torque_nm_ x W [N·m tick]: the normal ride's stop
+  // The MG1 cap's state (docs/cvt-control.md "The stop brake"); the limiter starts as after a
+  // normal ride (the crank may turn when it starts): the first safe entry gets T_stop for W.
+  double base_cap_nm_ = 0.0;     // b
+  double run_impulse_ = 0.0;     // sum of the applied cap out of safe mode [N·m tick]
+  double run_peak_nm_ = 0.0;     // its peak
+  double brake_level_nm_ = 0.0;  // L
+  double brake_impulse_ = 0.0;   // R [N·m tick], 0: no brake pending
+  bool was_safe_ = false;
   std::uint32_t latched_bits_ = 0;
   Command out_{};
   CvtLimiterStatus status_{};

@@ -1,7 +1,8 @@
 // Fixed-point twin of the 10-state CVT EKF (ebike/cvt/ekf.hpp, seed 002 sec. 2.4.2, 3.1, 3.2,
 // 5): the same algorithm step by step, in integers only. Explicit Euler, implicit Euler and
 // Tustin (sec. 3.2.3-3.2.5), the exact ZOH (sec. 3.2.2; in the filter only with
-// EBIKE_FIXED_CVT_ZOH=1, otherwise kZoh runs as Tustin: the codegen size budgets), and
+// EBIKE_FIXED_CVT_ZOH=1, a native build's default; in the cross builds kZoh runs as Tustin: the
+// codegen size budgets), and
 // whole-turn angle re-basing; docs/cvt-estimator.md
 // "Fixed point", "The exact ZOH in fixed point" and "Angle re-basing" have the derivations.
 //
@@ -57,8 +58,8 @@ inline constexpr std::array<int, kEkfMeasurements> kChannelScale{21, 21, 18, 20,
 
 // Discretisation of the Jacobian (seed 002 sec. 3.2), the same enumerators and values as
 // ebike::cvt::Discretisation. kZoh: the exact matrix exponential of the mechanical block in
-// Q15.48 (kZohFrac, detail::zoh_exponential) when built with EBIKE_FIXED_CVT_ZOH=1; by default
-// it runs as Tustin, because the exponential puts core_fixed over its codegen size budgets
+// Q15.48 (kZohFrac, detail::zoh_exponential) when built with EBIKE_FIXED_CVT_ZOH=1 (a native
+// build's default); otherwise it runs as Tustin, because the exponential puts core_fixed over its codegen size budgets
 // (Cortex-M0+ and aarch64; docs/cvt-estimator.md "The exact ZOH in fixed point").
 enum class Discretisation : std::uint8_t { kZoh, kExplicitEuler, kImplicitEuler, kTustin };
 #ifndef EBIKE_FIXED_CVT_ZOH
@@ -165,76 +166,28 @@ using Mat4 = std::array<std::array<Wide, 4>, 4>;
 // Exact ZOH of the mechanical block (seed 002 sec. 3.2.2): A_m = [[0, I], [a2; a3]] with a2, a3
 // rows 2, 3 of A over the states 0..3 (Q31.32) and h (Q31.32). Out, in Q15.48 (kZohFrac):
 // e1 = e^{A_m h} - I and g = Gamma_m / h (Gamma_m = int_0^h e^{A_m s} ds). x and t are
-// scratch. Scaling and squaring to ||X||_inf <= 1/2, Taylor order kZohOrder (the bound is in
-// docs/cvt-estimator.md); saturates (never wraps) where e^{A_m h} leaves Q15.48.
-// Inline (no code in core_fixed unless the ZOH build calls it); the test checks it against the
-// float ekf_discretise on random states.
-inline constexpr int kZohOrder = 12;
-inline Wide zoh_add(Wide a, Wide b) noexcept {  // saturating to +-(2^63 - 1)
-  constexpr Wide kMax = 0x7FFFFFFFFFFFFFFFLL;
-  if (b > 0 && a > kMax - b) return kMax;
-  if (b < 0 && a < -kMax - b) return -kMax;
-  return a + b;
-}
-// out = a b with every product rounded by 2^-shift (shift = kZohFrac keeps Q15.48), saturated.
-[[gnu::cold]] [[gnu::noinline, gnu::noclone]] inline void zoh_mul(const Mat4& a, const Mat4& b,
-                                                                  int shift, Mat4& out) noexcept {
-  for (std::size_t i = 0; i < 4; ++i)
-    for (std::size_t j = 0; j < 4; ++j) {
-      Wide acc = 0;
-      for (std::size_t l = 0; l < 4; ++l) acc = zoh_add(acc, mul_shift(a[i][l], b[l][j], shift));
-      out[i][j] = acc;
-    }
-}
-// X = A_m h 2^-s with s the least shift giving ||X||_inf <= 1/2 (+ 2^-33 from rounding the
-// norm). phi1(X) = sum_k X^k / (k+1)! by Horner to order kZohOrder: the remainder is below
-// ||X||^13 / 14! / (1 - ||X|| / 15) = 1.5e-15 < 2^-49 (half an LSB of Q15.48). Then
-// e^X - I = X phi1(X), and Gamma(t) / h = 2^-s phi1(X) is carried as G~ = 2^(s - q)
-// Gamma(2^q t) / h through the squarings q = 0..s-1: e^{2Y} - I = 2 (e^Y - I) + (e^Y - I)^2
-// and Gamma(2t) = (I + e^{Yt}) Gamma(t), i.e. G~ += (e^Y - I) G~ / 2 (the halving in the shift).
-[[gnu::cold]] [[gnu::noinline]] inline void zoh_exponential(const EkfVector& a2,
-                                                            const EkfVector& a3, Wide h, Mat4& e1,
-                                                            Mat4& g, Mat4& x, Mat4& t) noexcept {
-  constexpr Wide kOneQ32 = Wide{1} << kStateFrac;
-  constexpr Wide kOneZ = Wide{1} << kZohFrac;
-  Wide norm = kOneQ32;  // rows 0, 1 of A_m are unit rows
-  for (std::size_t r = 0; r < 2; ++r) {
-    Wide sum = 0;
-    for (std::size_t j = 0; j < 4; ++j) {
-      const Wide v = (r == 0 ? a2 : a3)[j];
-      sum = zoh_add(sum, v < 0 ? -v : v);
-    }
-    norm = sum > norm ? sum : norm;
-  }
-  Wide nh = mul_shift(norm, h, kStateFrac);
+// scratch. Balanced by the power-of-two similarity D = diag(2^-b, 2^-b, 1, 1) to a norm
+// ||D^-1 A_m h D||_inf <= 1/2 (every riding state at 1 kHz), then Taylor to an order chosen from
+// that norm, in Q2.61; otherwise scaling and squaring to ||A_m h 2^-s||_inf <= 1/2 and the fixed
+// order kZohOrder. Saturates (never wraps) where e^{A_m h} leaves Q15.48. The bounds are in
+// docs/cvt-estimator.md "The exact ZOH in fixed point"; core_fixed/src/cvt_ekf.cpp defines it
+// in the EBIKE_FIXED_CVT_ZOH build only, and the test checks it against the float
+// ekf_discretise on random states.
+inline constexpr int kZohOrder = 12;  // the scaling-and-squaring path's Taylor order
+#if EBIKE_FIXED_CVT_ZOH
+// Out: e1 = e^{A_m h} - I and g = Gamma_m / h (Q15.48); x and t are scratch. One struct, so
+// that the call has <= 6 arguments in registers (a stack argument makes the caller's frame
+// dynamic for codegen.assistd_tick_callgraph).
+struct ZohMats {
+  Mat4 e1{}, g{}, x{}, t{};
+  // Reporting only (the tests), set on every call: which path ran, its balancing shift b
+  // (balanced; 0 otherwise) and its squarings s (scaled; 0 otherwise).
+  bool balanced = false;
+  int b = 0;
   int s = 0;
-  while (nh > kOneQ32 / 2 && s < 62) {  // halving rounded up: never below the true norm
-    nh = (nh + 1) >> 1;
-    ++s;
-  }
-  for (std::size_t i = 0; i < 4; ++i)
-    for (std::size_t j = 0; j < 4; ++j) {
-      const Wide am = i < 2 ? (j == i + 2 ? kOneQ32 : 0) : (i == 2 ? a2 : a3)[j];
-      x[i][j] = mul_shift(am, h, 2 * kStateFrac - kZohFrac + s);
-      g[i][j] = i == j ? kOneZ : 0;
-    }
-  for (int k = kZohOrder; k >= 1; --k) {  // G = I + X G / (k + 1)
-    zoh_mul(x, g, kZohFrac, t);
-    const Wide recip = ((Wide{1} << 62) + (k + 1) / 2) / (k + 1);  // round(2^62 / (k + 1))
-    for (std::size_t i = 0; i < 4; ++i)
-      for (std::size_t j = 0; j < 4; ++j)
-        g[i][j] = zoh_add(i == j ? kOneZ : 0, mul_shift(t[i][j], recip, 62));
-  }
-  zoh_mul(x, g, kZohFrac, e1);
-  for (int q = 0; q < s; ++q) {
-    zoh_mul(e1, g, kZohFrac + 1, t);
-    for (std::size_t i = 0; i < 4; ++i)
-      for (std::size_t j = 0; j < 4; ++j) g[i][j] = zoh_add(g[i][j], t[i][j]);
-    zoh_mul(e1, e1, kZohFrac, t);
-    for (std::size_t i = 0; i < 4; ++i)
-      for (std::size_t j = 0; j < 4; ++j) e1[i][j] = zoh_add(zoh_add(e1[i][j], e1[i][j]), t[i][j]);
-  }
-}
+};
+void zoh_exponential(const EkfVector& a2, const EkfVector& a3, Wide h, ZohMats& z) noexcept;
+#endif
 }  // namespace detail
 
 class Ekf {
@@ -266,8 +219,10 @@ class Ekf {
   void zoh_transition(Wide h) noexcept;
   void build_transition(Wide h, Wide dload_dw, Wide dload_da) noexcept;
   void joseph(int sh) noexcept;
-  // Gain and state step of one channel; returns the covariance gain's shift for joseph(), or
-  // -1 when the channel was not used.
+  // Gain and state step of one channel; returns the covariance gain's shift for joseph(), -1
+  // when the channel was not used, or kCovarianceUpdated (< -1) where the vector kernel has
+  // done joseph()'s work as well.
+  static constexpr int kCovarianceUpdated = -2;
   [[nodiscard]] int update_scalar(std::size_t channel, Wide innovation, std::uint32_t nh,
                                   std::uint32_t& faults, Wide extra_variance) noexcept;
   void correct(const Measurement& m, std::uint32_t invalid_channels, Wide crank_u, Wide mg1_u,
@@ -314,7 +269,7 @@ class Ekf {
   std::array<std::array<Wide, 2>, 2> w_{}, wp_{}, wm_{};
   std::array<Wide, 4> dx_{};
 #if EBIKE_FIXED_CVT_ZOH
-  detail::Mat4 ze_{}, zg_{}, zx_{};  // zoh_transition()'s e^X - I, Gamma / h and X (the M0+ stack)
+  detail::ZohMats zoh_{};  // zoh_transition()'s e^X - I, Gamma / h and scratch (not on the stack)
 #endif
   Wide torque_cache_ = 0;  // T_cyc of the current state, when torque_cached_
   bool torque_cached_ = false;
@@ -334,6 +289,9 @@ class Ekf {
   // OR of |P~_ij| over the upper triangle as the last vector Joseph update left it, within one
   // correct() (< 0: not known); lets the next update drop the saturation (ekf_simd.hpp).
   Wide p_mag_ = -1;
+  // Tests only (detail::EkfKernelAccess::disable_passes()): update passes forced to their
+  // generic loops while simd_ holds (bits detail::kPass*).
+  std::uint32_t simd_off_ = 0;
   bool simd_ = false;
 #endif
 };

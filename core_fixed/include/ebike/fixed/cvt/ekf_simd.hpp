@@ -7,7 +7,7 @@
 //   shifts): every vector kernel gives bit for bit the result of its generic twin, saturation
 //   included. No floating-point type or instruction.
 // - The project builds for the baseline x86-64 ISA: the kernels are compiled with GCC's
-//   target("avx512f,avx512cd") attribute and the filter calls them only where simd_supported()
+//   target("avx512f,avx512cd,avx512vl") attribute and the filter calls them only where simd_supported()
 //   (the CPU's own feature bits, __builtin_cpu_supports) says so; it keeps the generic path on any
 //   other CPU. Ekf chooses once, at construction. aarch64 and the Cortex-M targets have no
 //   vector path (their size budgets) and never see these declarations.
@@ -28,7 +28,7 @@
 namespace ebike::fixed::cvt::detail {
 
 #if EBIKE_FIXED_EKF_SIMD
-// True where the CPU runs the AVX-512 kernels (avx512f and avx512cd).
+// True where the CPU runs the AVX-512 kernels (avx512f, avx512cd and avx512vl).
 bool simd_supported() noexcept;
 
 // The Joseph rank-two correction of one scalar update (Ekf::joseph()), per state index: state i
@@ -90,21 +90,50 @@ bool u_row_avx512(const EkfMatrix& p, const std::array<HEntry, 2>& hr, std::uint
                   EkfVector& u) noexcept;
 bool state_step_avx512(EkfVector& x, const EkfVector& u, std::uint32_t active_mask,
                        std::int64_t nu_sign, std::uint32_t w_mag, int shift_base) noexcept;
+bool state_step_generic(EkfVector& x, const EkfVector& u, std::uint32_t active_mask,
+                        std::int64_t nu_sign, std::uint32_t w_mag, int shift_base) noexcept;
 // (Its scalars in one struct, for the same reason as JosephShape.)
 struct GainInputs {
   std::uint32_t active_mask;
   int n;
   std::uint64_t big_r;
   std::int64_t s;
+  std::uint32_t live_mask = 0;  // gains_joseph_avx512() only
 };
 int gains_avx512(const EkfVector& u, const GainInputs& in, std::array<std::int32_t, kEkfStates>& kq,
                  EkfVector& z) noexcept;
+// (The generic twins of the state step and the gains: update_scalar()'s loops over every state
+// of the masks, with the kernels' contracts; cvt_ekf.cpp, for the tests.)
+int gains_generic(const EkfVector& u, const GainInputs& in,
+                  std::array<std::int32_t, kEkfStates>& kq, EkfVector& z) noexcept;
+// gains_avx512() and then joseph_update_avx512() on the live states (in.live_mask) with the
+// shift it returned, u~, z~ and K kept in registers between the two (no store-to-load and no
+// reloads, the Joseph decision as a vector compare). sh = -1 where gains_avx512() declines
+// (nothing written); otherwise K and z~ are written as by gains_avx512(), and applied says
+// whether the Joseph update was (as joseph_update_avx512() returns; where not, P~ and p_mag are
+// unchanged and the caller's joseph(sh) runs its saturating loop).
+struct GainsJoseph {
+  int sh;
+  bool applied;
+};
+GainsJoseph gains_joseph_avx512(EkfMatrix& p, const EkfVector& u, const GainInputs& in,
+                                std::array<std::int32_t, kEkfStates>& kq, EkfVector& z,
+                                std::int64_t& p_mag) noexcept;
+
+// update_scalar() / joseph() passes that a test can force back to their generic loops on the
+// vector path (EkfKernelAccess::disable_passes()): the measurement row, the state step, the
+// gains (then joseph() runs its vector kernel on its own) and the Joseph update (then the gains
+// kernel runs without it and joseph() its generic loops on the upper-triangle P~).
+constexpr std::uint32_t kPassURow = 1U, kPassStateStep = 2U, kPassGains = 4U, kPassJoseph = 8U;
 
 // Test access: which path an Ekf runs, and forcing one (true is ignored where
-// !simd_supported()).
+// !simd_supported()); and single passes of the vector path forced generic (kPass* bits), so
+// that each generic loop also runs between vector passes, where P~ holds only its upper
+// triangle.
 struct EkfKernelAccess {
   static bool uses_simd(const Ekf& e) noexcept { return e.simd_; }
   static void use_simd(Ekf& e, bool on) noexcept { e.simd_ = on && simd_supported(); }
+  static void disable_passes(Ekf& e, std::uint32_t passes) noexcept { e.simd_off_ = passes; }
 };
 #endif
 

@@ -15,10 +15,14 @@
 //   saturated word (from_measurement), and the fault ranges (fault_range_factor x bound) sit
 //   well inside the Q ranges, so a saturated command latches the same fault as a NaN does in
 //   the float core. The same holds for the Estimate's plausibility bounds.
-// - The MG1 torque cap follows the float twin's rule: it falls at once and rises by
-//   mg1_cap_step_nm per tick, but inside the stop window the slewed value is never below the
-//   stop torque: cap = min(target, max(previous + step, stop torque)) (a re-entry gets the stop
-//   torque at once, a rise above it is slewed); status().stop_window marks the window's ticks.
+// - The MG1 torque cap follows the float twin's rule (docs/cvt-control.md "The stop brake"):
+//   the base cap b = min(limit, b_prev + mg1_cap_step_nm) (limit T_max, or the safe cap in
+//   safe mode); in safe mode the applied cap is min(T_max, max(b, beta)), beta = min(L, R) the
+//   stop brake, sized on each safe entry from the run out of safe mode just ended (a pending
+//   brake merges: its impulse by a sum saturated at T_stop W). The run's
+//   impulse and the brake's R are sums of Q8_23 words x ticks in int64 raw LSB (exact, no
+//   division: the brake's length is implicit in R / L), saturated at min(T_stop, T_max) x
+//   stop_ticks; status().stop_window marks the ticks with a brake (beta > 0).
 // - Rate: one step per control tick (per-tick steps precomputed for the nominal dt).
 #pragma once
 
@@ -89,7 +93,9 @@ struct CvtLimiterStatus {
   MotorSpeed freewheel_mg1_rad_s{};
   Torque mg2_bound_nm{};
   Torque mg1_torque_cap_nm{};
-  bool stop_window = false;
+  Torque mg1_base_cap_nm{};  // the base cap b
+  Torque mg1_brake_nm{};     // the stop brake beta of this tick (0: none)
+  bool stop_window = false;  // safe mode with a stop brake pending (beta applied)
 };
 
 struct CvtLimiterInput {
@@ -111,10 +117,25 @@ class CvtLimiter {
   [[nodiscard]] const CvtLimiterParams& params() const noexcept { return p_; }
   [[nodiscard]] bool latched() const noexcept { return (latched_bits_ & kCvtLimLatchedMask) != 0; }
   [[nodiscard]] const Command& output() const noexcept { return out_; }
+  // The stop brake's state after the last step (tests): its level L and the impulse R still
+  // pending, in Q8_23 LSB x ticks (0: none).
+  [[nodiscard]] Torque brake_level_nm() const noexcept { return brake_level_; }
+  [[nodiscard]] std::int64_t brake_impulse_q23_ticks() const noexcept { return brake_impulse_; }
 
  private:
+  Torque mg1_cap(Torque limit, bool safe_mode, CvtLimiterStatus& st) noexcept;
+
   CvtLimiterParams p_;
-  std::uint32_t safe_ticks_ = 0;  // ticks since safe mode began, counted up to stop_ticks
+  // The MG1 cap's state, as the float twin's; impulses in Q8_23 LSB x ticks. Starts as after a
+  // normal ride: the first safe entry gets T_stop for stop_ticks.
+  Torque stop_torque_{};            // min(T_stop, T_max)
+  std::int64_t impulse_max_ = 0;    // stop_torque_ x stop_ticks
+  Torque base_cap_{};               // b
+  Torque run_peak_{};               // peak of the applied cap out of safe mode
+  std::int64_t run_impulse_ = 0;    // its sum
+  Torque brake_level_{};            // L
+  std::int64_t brake_impulse_ = 0;  // R, 0: no brake pending
+  bool was_safe_ = false;
   std::uint32_t latched_bits_ = 0;
   Command out_{};
   CvtLimiterStatus status_{};

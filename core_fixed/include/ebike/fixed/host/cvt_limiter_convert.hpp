@@ -97,6 +97,8 @@ inline ebike::cvt::CvtLimiterStatus to_double(const fixed::cvt::CvtLimiterStatus
   o.freewheel_mg1_rad_s = s.freewheel_mg1_rad_s.to_double();
   o.mg2_bound_nm = s.mg2_bound_nm.to_double();
   o.mg1_torque_cap_nm = s.mg1_torque_cap_nm.to_double();
+  o.mg1_base_cap_nm = s.mg1_base_cap_nm.to_double();
+  o.mg1_brake_nm = s.mg1_brake_nm.to_double();
   o.stop_window = s.stop_window;
   return o;
 }

@@ -39,8 +39,8 @@ enum class Mg1CapState : std::uint8_t {
   kNotCvt = 0,    // a torque-drivetrain record (the cap field is 0 and means nothing)
   kFull = 1,      // normal mode: mg1_max_torque_nm, MG1 capped only by its own limit
   kRising = 2,    // normal mode, below mg1_max_torque_nm: rising after a safe mode
-  kStop = 3,      // safe mode, its stop window: the stop torque (or P_safe / |w_fw| if larger)
-  kSafe = 4,      // safe mode after the window: P_safe / |w_fw| (the max at standstill)
+  kStop = 3,      // safe mode, a stop brake applied (any entry): max(base cap, brake torque)
+  kSafe = 4,      // safe mode, no stop brake applied: P_safe / |w_fw| (the max at standstill)
   kFree = 5,      // cap <= 0: MG1 torque-free (no plausible estimate, bad config, stop / deadline)
   kUncapped = 6,  // >= cvt::kMg1TorqueNoCapNm: a command that never passed the limiter
 };

@@ -1,6 +1,6 @@
-// A perfect estimator for the CVT closed-loop tests: the simulator's truth (ebike/cvt/
-// simulator.hpp) as the Estimate a converged EKF would hand the law (ebike/cvt/signals.hpp).
-// Shared by cvt_closed_loop_test.cpp and cvt_safe_mode_test.cpp.
+// A perfect estimator for the CVT tests: the simulator's truth (ebike/cvt/simulator.hpp) as the
+// Estimate a converged EKF would hand the law (ebike/cvt/signals.hpp). Used by the closed-loop
+// and safe-mode tests (tests/cvt/) and the recorded rides (cvt_recorded_ride.hpp).
 //
 // Conventions: SI units and signs of signals.hpp; the mode is kStandstill when bike and crank
 // are both within 0.05 of rest (m/s, rad/s), otherwise kSine (the law's support shape).
