@@ -100,6 +100,9 @@ EBIKE_AVX512_INLINE Mult mult(const FEntry& f) {
 }  // namespace
 
 bool simd_supported() noexcept {
+  // The CPU model is filled by libgcc's constructor; a filter built before it runs (a static
+  // initialiser elsewhere) would otherwise read zeros and take the generic path.
+  __builtin_cpu_init();
   return __builtin_cpu_supports("avx512f") != 0 && __builtin_cpu_supports("avx512cd") != 0 &&
          __builtin_cpu_supports("avx512vl") != 0;
 }
@@ -571,8 +574,10 @@ EBIKE_AVX512_INLINE __m512i round_shift(__m512i hi, __m512i lo, int shift) {
                                _mm512_set1_epi64(-kMax));
 }
 
-// gains_avx512(), with u~, z~ and K also left in registers (uv, zv, kv; every lane of u~, K zero
-// off the active states) for gains_joseph_avx512().
+// gains_avx512(), with u~, z~ and K also left in registers (uv, zv, kv) for
+// gains_joseph_avx512(). Only K is zero off the active states: uv (and so zv) is loaded
+// unmasked, and gains_joseph_avx512() masks u~ and z~ by the live states itself - keep that
+// masking if this changes.
 EBIKE_AVX512_INLINE int gains_core(const EkfVector& u, const GainInputs& in,
                                    std::array<std::int32_t, kEkfStates>& kq, EkfVector& z,
                                    __m512i (&uv)[2], __m512i (&zv)[2], __m512i (&kv)[2]) {

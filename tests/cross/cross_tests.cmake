@@ -95,15 +95,19 @@ foreach(arch IN LISTS EBIKE_CROSS_ARCHES)
   # writes the hashes of whole rides): the cvt folder's run under qemu writes them too.
   if("cvt" IN_LIST _arch_folders)
     set(_digest_dir ${CMAKE_BINARY_DIR}/ekf-digest)
-    set_tests_properties(cross_${arch}_cvt PROPERTIES
-      ENVIRONMENT EBIKE_EKF_DIGEST_OUT=${_digest_dir}/${arch}.txt FIXTURES_SETUP ekf_digest_${arch})
     if(NOT TEST ekf_digest_native)
+      # The files of an earlier run go first: a comparison never reads stale hashes.
+      add_test(NAME ekf_digest_clean COMMAND ${CMAKE_COMMAND} -E rm -rf ${_digest_dir})
+      set_tests_properties(ekf_digest_clean PROPERTIES LABELS cross FIXTURES_SETUP ekf_digest_clean)
       add_test(NAME ekf_digest_native
                COMMAND ${CMAKE_COMMAND} -E env EBIKE_EKF_DIGEST_OUT=${_digest_dir}/native.txt
                        $<TARGET_FILE:ebike_cvt_tests> --gtest_filter=EkfDigestTest.*)
-      set_tests_properties(ekf_digest_native PROPERTIES LABELS cross FIXTURES_SETUP ekf_digest_native)
-      file(MAKE_DIRECTORY ${_digest_dir})
+      set_tests_properties(ekf_digest_native PROPERTIES LABELS cross
+        FIXTURES_SETUP ekf_digest_native FIXTURES_REQUIRED ekf_digest_clean)
     endif()
+    set_tests_properties(cross_${arch}_cvt PROPERTIES
+      ENVIRONMENT EBIKE_EKF_DIGEST_OUT=${_digest_dir}/${arch}.txt
+      FIXTURES_SETUP ekf_digest_${arch} FIXTURES_REQUIRED "cross_${arch};ekf_digest_clean")
     add_test(NAME cross_${arch}_ekf_digest
              COMMAND diff -u ${_digest_dir}/native.txt ${_digest_dir}/${arch}.txt)
     set_tests_properties(cross_${arch}_ekf_digest PROPERTIES

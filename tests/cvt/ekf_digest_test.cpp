@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <random>
@@ -124,8 +125,11 @@ TEST_F(EkfDigestTest, FixedFilterDigestIsReproducible) {
       lines += line;
     }
   if (const char* out = std::getenv("EBIKE_EKF_DIGEST_OUT"); out != nullptr && *out != '\0') {
-    std::ofstream file(out, std::ios::trunc);
+    const std::filesystem::path path(out);
+    if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
+    std::ofstream file(path, std::ios::trunc);
     file << lines;
+    file.close();
     ASSERT_TRUE(file.good()) << "cannot write " << out;
   }
 }

@@ -48,15 +48,21 @@ class PluginCheckerTest : public ::testing::Test {
  protected:
   void SetUp() override {
     // One short scenario (the flat ride, 4 s) keeps the test fast under the sanitizers.
+    write_flat_ride(scenarios_, "4.0", "flat_4s.toml");
+    options_.scenario_dir = scenarios_.path();
+  }
+  // The shipped flat ride with its duration_s replaced, as `name` in `dir`.
+  static void write_flat_ride(const plugintest::TempDir& dir, const char* duration_s,
+                              const char* name) {
     std::ifstream in(EBIKE_SOURCE_DIR "/core_float/scenarios/flat.toml");
     std::stringstream text;
     text << in.rdbuf();
     std::string toml = text.str();
-    const auto at = toml.find("duration_s = 60.0");
+    const std::string shipped = "duration_s = 60.0";
+    const auto at = toml.find(shipped);
     ASSERT_NE(at, std::string::npos);
-    toml.replace(at, std::string("duration_s = 60.0").size(), "duration_s = 4.0");
-    std::ofstream(scenarios_.path() / "flat_4s.toml") << toml;
-    options_.scenario_dir = scenarios_.path();
+    toml.replace(at, shipped.size(), std::string("duration_s = ") + duration_s);
+    std::ofstream(dir.path() / name) << toml;
   }
   // A plugin of the bad-plugin dir named like built-in law `law`, checked with the defaults: it
   // must get the generic tolerance, with `why` and the words "generic tolerance" in the reason.
@@ -257,14 +263,7 @@ TEST_F(PluginCheckerTest, DerivedToleranceNeedsTheEquivalenceSuitesSetUp) {
   }
   // A ride one second beyond the 70 s the accumulating bounds are derived for.
   plugintest::TempDir dir;
-  std::ifstream in(EBIKE_SOURCE_DIR "/core_float/scenarios/flat.toml");
-  std::stringstream text;
-  text << in.rdbuf();
-  std::string toml = text.str();
-  const auto at = toml.find("duration_s = 60.0");
-  ASSERT_NE(at, std::string::npos);
-  toml.replace(at, std::string("duration_s = 60.0").size(), "duration_s = 71.0");
-  std::ofstream(dir.path() / "flat_71s.toml") << toml;
+  write_flat_ride(dir, "71.0", "flat_71s.toml");
   CheckOptions long_ride = options_;
   long_ride.scenario_dir = dir.path();
   const CheckReport report = check_plugin(host, "dob", long_ride);

@@ -176,8 +176,8 @@ template <int kShift>
 [[gnu::always_inline]] constexpr std::int64_t mul_shift_signed(std::int64_t a,
                                                                std::int64_t b) noexcept {
   static_assert(kShift >= 1 && kShift <= 64, "the rounding constant is one 64-bit word");
-  constexpr auto kMax = static_cast<std::int64_t>(kWideMax);
 #if EBIKE_FIXED_NATIVE_WIDE
+  constexpr auto kMax = static_cast<std::int64_t>(kWideMax);
   __extension__ using NativeI128 = __int128;
   const NativeI128 p = static_cast<NativeI128>(a) * b;
   const auto sign = static_cast<std::int64_t>(p >> 64) >> 63;  // -1 where p < 0
